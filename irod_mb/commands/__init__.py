@@ -1,0 +1,1 @@
+"""Subcommands of the ``irod`` command line, one module each."""

@@ -1,0 +1,55 @@
+"""Executors for parallel work (grids, multistarts, finite differences).
+
+Every routine that fans out work accepts an ``executor`` argument, any
+:class:`concurrent.futures.Executor`; a Dask cluster's
+``Client.get_executor()`` works unchanged. ``None`` means the default, a
+process pool on this machine; :class:`SerialExecutor` runs in-process (for
+debugging, tests and tiny jobs).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import os
+from typing import Callable, Iterable, TypeVar
+
+__all__ = ["SerialExecutor", "default_executor", "map_ordered"]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+class SerialExecutor(cf.Executor):
+    """An executor that runs each task at once in the calling process."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        future: cf.Future = cf.Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 - delivered through the future
+            future.set_exception(exc)
+        return future
+
+
+def default_executor(max_workers: int | None = None) -> cf.Executor:
+    """A process pool with one worker per core (``IROD_WORKERS`` overrides)."""
+    n = max_workers or int(os.environ.get("IROD_WORKERS", "0")) or (os.cpu_count() or 1)
+    return cf.ProcessPoolExecutor(max_workers=n)
+
+
+def map_ordered(fn: Callable[[T], R], items: Iterable[T],
+                executor: cf.Executor | None = None) -> list[R]:
+    """Apply ``fn`` to every item on ``executor`` and return results in order.
+
+    With ``executor=None`` a default process pool is created and shut down
+    afterwards; a given executor is left running.
+    """
+    items = list(items)
+    own = executor is None
+    ex = default_executor() if own else executor
+    try:
+        futures = [ex.submit(fn, item) for item in items]
+        return [f.result() for f in futures]
+    finally:
+        if own:
+            ex.shutdown()

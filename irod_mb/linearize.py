@@ -1,0 +1,295 @@
+"""Minimal linearization of a closed-chain mechanism by coordinate partitioning.
+
+At a static equilibrium ``(q0, u0, w0)`` with loop multipliers ``lambda0``
+(``F(q0) + Phi_q^T lambda0 = 0``), split ``q = (q_d, q_i)`` with ``Phi_{q_d}``
+invertible (dependent coordinates chosen by QR with column pivoting, then kept
+fixed) and set ``R = [-Phi_{q_d}^{-1} Phi_{q_i}; I]`` (rows permuted back), so
+``dq = R dq_i`` on the constraint manifold. The reduced dynamics are
+``Mbar qdd_i = Qbar`` with ``Mbar = R^T M R``, ``Qbar = R^T (F - M gamma_i)``.
+
+Differentiating at the equilibrium (``v = 0``, ``qdd = 0``): since
+``M^-1 Q = 0`` there only ``Mbar^-1 dQbar`` survives (the correct identity
+``d(M^-1 Q) = M^-1 (dQ - dM M^-1 Q)``; thesis eq. 2.28 is misprinted), and
+the ``dR/dq`` term equals ``R^T d(Phi_q^T lambda0)/dq`` (because ``Phi_q R = 0``
+on the manifold gives ``dR^T Phi_q^T = -R^T dPhi_q^T``). Hence, with
+``K = dF/dq + d(Phi_q^T lambda0)/dq`` and ``Dv = dF/dv``,
+
+    A = [[0, I], [Mbar^-1 R^T K R, Mbar^-1 R^T Dv R]],
+    B = [[0], [Mbar^-1 R^T dF/d(u, w, wdot)]],
+    C = [dy/dq R, 0],  D = 0,
+
+of order ``2 (nv - m)``. The matrices act on DEVIATIONS:
+``d(x - x0)/dt = A (x - x0) + B (u - u0)``, ``y - y0 = C (x - x0) + D (u - u0)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+import scipy.linalg
+
+from irod_mb.errors import ModelError
+from irod_mb.mechanism import Mechanism
+from irod_mb.mechanism_errors import NotEquilibriumError, RedundantConstraintError, SingularMassError
+from irod_mb.operating import OperatingPoint
+
+__all__ = ["Partition", "LinearModel", "linearize", "choose_partition", "constraint_rows"]
+
+
+@dataclass(frozen=True)
+class Partition:
+    """A fixed split of the coordinates into dependent and independent ones.
+
+    Attributes
+    ----------
+    dependent, independent : tuple of int
+        Velocity indices (ascending for ``independent``: the state order).
+    names : tuple of str
+        Independent coordinate names, in state order.
+    lock : tuple of str
+        Joints held fixed (extra constraint rows).
+    """
+
+    dependent: tuple
+    independent: tuple
+    names: tuple
+    lock: tuple = ()
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """A minimal linear model of a mechanism at an operating point.
+
+    ``dx/dt = A dx + B du``, ``dy = C dx + D du`` in deviations from
+    ``x0``, ``u0``, ``y0``. States are the independent coordinates then their
+    rates; inputs are the actuators, then the exogenous displacements, then
+    the rates of those exogenous inputs that drive dampers (``<name>_rate``);
+    outputs are the sensors.
+
+    Attributes
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, n_in)
+    C : ndarray, shape (n_out, n)
+    D : ndarray, shape (n_out, n_in)
+    state_names, input_names, output_names : tuple of str
+    partition : Partition
+        Reuse it (``linearize(..., partition=lm.partition)``) to keep the
+        state definition fixed, e.g. for parameter derivatives.
+    op : OperatingPoint
+    x0, u0, y0 : ndarray
+        Values at the operating point.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    state_names: tuple
+    input_names: tuple
+    output_names: tuple
+    partition: Partition
+    op: OperatingPoint = field(repr=False)
+    x0: np.ndarray = field(repr=False, default=None)
+    u0: np.ndarray = field(repr=False, default=None)
+    y0: np.ndarray = field(repr=False, default=None)
+
+    @property
+    def order(self) -> int:
+        """Number of states."""
+        return self.A.shape[0]
+
+    def eigenvalues(self) -> np.ndarray:
+        """Eigenvalues of ``A`` (1/s), sorted by real then imaginary part."""
+        ev = np.linalg.eigvals(self.A)
+        return ev[np.lexsort((ev.imag, ev.real))]
+
+    def to_statespace(self):
+        """A :class:`control.StateSpace` with named states, inputs and outputs."""
+        import control
+
+        return control.ss(self.A, self.B, self.C, self.D, states=list(self.state_names),
+                          inputs=list(self.input_names), outputs=list(self.output_names))
+
+
+def constraint_rows(mech: Mechanism, J: np.ndarray, lock: Sequence[str]) -> np.ndarray:
+    """Stack the loop Jacobian and one unit row per locked joint."""
+    if not lock:
+        return J
+    L = np.zeros((len(lock), mech.nv))
+    for k, name in enumerate(lock):
+        L[k, mech.joint_index(name)] = 1.0
+    return np.vstack([J, L])
+
+
+def choose_partition(mech: Mechanism, J: np.ndarray, lock: Sequence[str] = (),
+                     independent: Sequence[str] | None = None, *, rtol: float = 1e-9) -> Partition:
+    """Choose dependent coordinates by QR with column pivoting of ``J``.
+
+    Parameters
+    ----------
+    mech : Mechanism
+    J : ndarray, shape (m, nv)
+        Constraint Jacobian including lock rows.
+    lock : sequence of str
+    independent : sequence of str, optional
+        Force this choice of independent joints instead (checked for rank).
+    rtol : float
+        Rank tolerance on the pivoted R diagonal.
+
+    Raises
+    ------
+    RedundantConstraintError
+        The rows of ``J`` are dependent.
+    ModelError
+        No degrees of freedom remain, or ``independent`` is not a valid choice.
+    """
+    m, nv = J.shape
+    if m >= nv:
+        raise ModelError(f"{mech.name}: {m} constraint rows (loops + locks {list(lock)}) leave no degree of "
+                         f"freedom among {nv} coordinates")
+    if independent is not None:
+        ind = sorted(mech.joint_index(n) for n in independent)
+        dep = [i for i in range(nv) if i not in ind]
+        if len(dep) != m:
+            raise ModelError(f"{mech.name}: {len(ind)} independent coordinates given, need {nv - m}")
+        s = np.linalg.svd(J[:, dep], compute_uv=False) if m else np.ones(1)
+        if m and s[-1] <= rtol * s[0]:
+            raise ModelError(f"{mech.name}: independent coordinates {list(independent)} do not make "
+                             f"Phi_q_d invertible (singular values {s}); choose others")
+    else:
+        if m:
+            _, Rq, piv = scipy.linalg.qr(J, mode="economic", pivoting=True)
+            d = np.abs(np.diag(Rq))
+            if d[-1] <= rtol * d[0]:
+                _, Rr, prow = scipy.linalg.qr(J.T, mode="economic", pivoting=True)
+                bad = prow[-1]
+                r = len(mech._rows)
+                what = (f"loop '{mech._loops[bad // r][0]}'" if bad < mech.n_constraints
+                        else f"lock '{lock[bad - mech.n_constraints]}'")
+                raise RedundantConstraintError(
+                    f"{mech.name}: the constraint rows are linearly dependent (pivoted-QR diagonal "
+                    f"{d[-1]:.3g} vs {d[0]:.3g}); a row of {what} repeats the others: remove the redundant "
+                    "loop or lock, or declare the mechanism planar so only in-plane rows are kept")
+            dep = sorted(piv[:m].tolist())
+        else:
+            dep = []
+        ind = [i for i in range(nv) if i not in dep]
+    names = tuple(mech.joint_names[i] for i in ind)
+    return Partition(tuple(dep), tuple(ind), names, tuple(lock))
+
+
+def _R_matrix(J: np.ndarray, part: Partition) -> np.ndarray:
+    nv = J.shape[1]
+    dep, ind = list(part.dependent), list(part.independent)
+    R = np.zeros((nv, len(ind)))
+    R[ind, np.arange(len(ind))] = 1.0
+    if dep:
+        R[dep, :] = -np.linalg.solve(J[:, dep], J[:, ind])
+    return R
+
+
+def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = None,
+              partition: Partition | None = None, *, rtol_equilibrium: float = 1e-7,
+              atol_constraint: float = 1e-8, frozen_R: bool = False) -> LinearModel:
+    """Linearize the constrained dynamics at a static equilibrium.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        With the parameter values of ``op``.
+    op : OperatingPoint
+        From :func:`irod_mb.operating.find_operating_point`.
+    lock : sequence of str, optional
+        Joints held at their operating values (default ``[linearize] lock``).
+        Ignored when ``partition`` is given (the partition carries its locks).
+    partition : Partition, optional
+        Reuse a previous partition (same state definition).
+    rtol_equilibrium : float
+        Refuse the point if ``max |F + Phi_q^T lambda|`` exceeds this times the
+        force scale (N or N m).
+    atol_constraint : float
+        Refuse the point if ``max |Phi| > atol_constraint`` (m).
+    frozen_R : bool
+        For demonstration only: drop the ``dR/dq`` (constraint stiffness) term.
+        The result is WRONG for closed chains; a test shows it.
+
+    Returns
+    -------
+    LinearModel
+
+    Raises
+    ------
+    NotEquilibriumError
+        ``op`` violates the loops, moves, or is not in static equilibrium.
+    SingularMassError
+        ``R^T M R`` is not positive definite.
+    RedundantConstraintError
+        Dependent constraint rows.
+    """
+    if np.any(op.v != 0.0):
+        raise NotEquilibriumError(f"{mech.name}: linearization needs a static point (v = 0), found v = {op.v}")
+    u = op.u_vector(mech)
+    w = op.w_vector(mech)
+    st = mech.static_terms(op.q, u, w)
+    Phi = mech._Phi_current()
+    if Phi.size and np.max(np.abs(Phi)) > atol_constraint:
+        raise NotEquilibriumError(f"{mech.name}: the point violates the loop closures (max |Phi| = "
+                                  f"{np.max(np.abs(Phi)):.3g} m > {atol_constraint:g} m); solve it with "
+                                  "find_operating_point")
+    # multipliers from the equilibrium, checked
+    lam = np.linalg.lstsq(st.J.T, -st.F, rcond=None)[0] if st.J.size else np.zeros(0)
+    resid = st.F + st.J.T @ lam
+    g_only = mech.static_terms(op.q, np.zeros_like(u), w).F
+    scale = max(np.max(np.abs(g_only)), np.max(np.abs(st.F)), 1e-6)
+    if np.max(np.abs(resid)) > rtol_equilibrium * scale:
+        k = int(np.argmax(np.abs(resid)))
+        raise NotEquilibriumError(
+            f"{mech.name}: not a static equilibrium: unbalanced generalized force {resid[k]:.4g} on "
+            f"'{mech.joint_names[k]}' (tolerance {rtol_equilibrium:g} x {scale:.4g}); the parameters may "
+            "have changed since the operating point was solved: call find_operating_point again")
+    if partition is None:
+        lock = tuple(mech.spec.lock if lock is None else lock)
+        for n in lock:
+            mech.joint_index(n)
+        Jc = constraint_rows(mech, st.J, lock)
+        partition = choose_partition(mech, Jc, lock, mech.spec.independent if not lock else None)
+    else:
+        lock = partition.lock
+        Jc = constraint_rows(mech, st.J, lock)
+    R = _R_matrix(Jc, partition)
+    mech._kinematics(op.q)
+    K = st.K if frozen_R else st.K + st.constraint_stiffness(lam)
+    Mbar = R.T @ st.M @ R
+    try:
+        L = np.linalg.cholesky(Mbar)
+    except np.linalg.LinAlgError:
+        raise SingularMassError(
+            f"{mech.name}: the reduced mass matrix R^T M R is not positive definite at the operating "
+            f"point (eigenvalues {np.linalg.eigvalsh(Mbar)}); a moving link lacks mass or inertia") from None
+    if np.linalg.cond(Mbar) > 1e12:
+        raise SingularMassError(f"{mech.name}: the reduced mass matrix is singular (condition "
+                                f"{np.linalg.cond(Mbar):.3g}); a moving link lacks mass or inertia")
+
+    def msolve(X):
+        return scipy.linalg.cho_solve((L, True), X)
+
+    ni = R.shape[1]
+    rates = mech.rate_inputs
+    Bin = np.hstack([st.Bu, st.Bw, st.Bwd[:, rates]])
+    A = np.zeros((2 * ni, 2 * ni))
+    A[:ni, ni:] = np.eye(ni)
+    A[ni:, :ni] = msolve(R.T @ K @ R)
+    A[ni:, ni:] = msolve(R.T @ st.Dv @ R)
+    B = np.zeros((2 * ni, Bin.shape[1]))
+    B[ni:, :] = msolve(R.T @ Bin)
+    y0, G = mech._sensor_current(op.q)
+    C = np.hstack([G @ R, np.zeros((G.shape[0], ni))])
+    D = np.zeros((G.shape[0], Bin.shape[1]))
+    state_names = tuple(partition.names) + tuple(f"{n}_dot" for n in partition.names)
+    input_names = tuple(mech.actuators) + tuple(mech.exogenous) + tuple(f"{mech.exogenous[i]}_rate" for i in rates)
+    x0 = np.concatenate([op.q[list(partition.independent)], np.zeros(ni)])
+    u0 = np.concatenate([u, w, np.zeros(len(rates))])
+    return LinearModel(A, B, C, D, state_names, input_names, tuple(mech.sensors), partition, op, x0, u0, y0)

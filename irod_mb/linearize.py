@@ -16,7 +16,7 @@ on the manifold gives ``dR^T Phi_q^T = -R^T dPhi_q^T``). Hence, with
 
     A = [[0, I], [Mbar^-1 R^T K R, Mbar^-1 R^T Dv R]],
     B = [[0], [Mbar^-1 R^T dF/d(u, w, wdot)]],
-    C = [dy/dq R, 0],  D = 0,
+    C = [dy/dq R, 0],  D = dy/dw (-1 for sensors declared with ``subtract``),
 
 of order ``2 (nv - m)``. The matrices act on DEVIATIONS:
 ``d(x - x0)/dt = A (x - x0) + B (u - u0)``, ``y - y0 = C (x - x0) + D (u - u0)``.
@@ -288,6 +288,9 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
     y0, G = mech._sensor_current(op.q)
     C = np.hstack([G @ R, np.zeros((G.shape[0], ni))])
     D = np.zeros((G.shape[0], Bin.shape[1]))
+    nu = len(mech.actuators)
+    D[:, nu:nu + len(mech.exogenous)] = mech.sensor_w
+    y0 = y0 + mech.sensor_w @ w
     state_names = tuple(partition.names) + tuple(f"{n}_dot" for n in partition.names)
     input_names = tuple(mech.actuators) + tuple(mech.exogenous) + tuple(f"{mech.exogenous[i]}_rate" for i in rates)
     x0 = np.concatenate([op.q[list(partition.independent)], np.zeros(ni)])

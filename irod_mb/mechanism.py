@@ -215,6 +215,12 @@ class Mechanism:
                                       self._frame(s.frame_b, f"[[sensor]] '{s.name}' frame_b")))
             else:
                 self._sensors.append((s.type, self._frame(s.frame, f"[[sensor]] '{s.name}' frame"), AXES[s.axis]))
+        self._sensor_sign = np.array([s.sign for s in spec.sensors])
+        #: D matrix block of the sensors with respect to w (``subtract`` = -1).
+        self.sensor_w = np.zeros((len(spec.sensors), len(self.exogenous)))
+        for i, s in enumerate(spec.sensors):
+            if s.subtract is not None:
+                self.sensor_w[i, self.exogenous.index(s.subtract)] = -1.0
         # data (separate Data for derivative calls, see DESIGN.md)
         self._new_data()
         # parameters
@@ -280,7 +286,7 @@ class Mechanism:
             if fr.type != pin.FrameType.BODY or fr.parentJoint == 0 or fr.name in self._links:
                 continue
             own = m.inertias[fr.parentJoint].toDynamicParameters() - fixed_sum[fr.parentJoint]
-            own_in = pin.Inertia.FromDynamicParameters(own)
+            own_in = _inertia_from_parameters(own)
             self._links[fr.name] = {"jid": fr.parentJoint, "fixed": None, "frame": fid,
                                     "placement": fr.placement, "inertia": fr.placement.actInv(own_in)}
 
@@ -289,7 +295,7 @@ class Mechanism:
         for link in self._links.values():
             if link["jid"] == jid:
                 total += link["placement"].act(link["inertia"]).toDynamicParameters()
-        self.model.inertias[jid] = pin.Inertia.FromDynamicParameters(total)
+        self.model.inertias[jid] = _inertia_from_parameters(total)
 
     def _check_loops(self):
         """Loops between frames on one rigid body are refused (constant rows)."""
@@ -807,17 +813,20 @@ class Mechanism:
                 ys.append(L)
                 g = gd
             G.append(g)
-        return np.array(ys), (np.array(G) if G else np.zeros((0, self.nv)))
+        if not G:
+            return np.zeros(0), np.zeros((0, self.nv))
+        return np.array(ys) * self._sensor_sign, np.array(G) * self._sensor_sign[:, None]
 
     def sensor_values(self, q: np.ndarray, v: np.ndarray | None = None, w=None) -> dict[str, float]:
         """Sensor outputs ``name -> value`` (m or rad) at configuration ``q``.
 
-        ``v`` and ``w`` are accepted for a uniform signature; the sensor types
-        defined so far depend on ``q`` only.
+        ``w`` (exogenous inputs) enters sensors declared with ``subtract``;
+        ``v`` is accepted for a uniform signature (no sensor uses it yet).
         """
         q = self._check_q(q)
         self._kinematics(q)
         y, _ = self._sensor_current(q)
+        y = y + self.sensor_w @ self._as_vector(w, self.exogenous, "exogenous input w")
         return dict(zip(self.sensors, y.tolist()))
 
     def sensor_jacobian(self, q: np.ndarray) -> np.ndarray:
@@ -850,6 +859,15 @@ class Mechanism:
     def __repr__(self):
         return (f"Mechanism({self.name!r}: nv={self.nv}, constraints={self.n_constraints}, "
                 f"actuators={self.actuators}, exogenous={self.exogenous}, sensors={self.sensors})")
+
+
+def _inertia_from_parameters(pi: np.ndarray) -> pin.Inertia:
+    """``pin.Inertia`` from dynamic parameters; a massless body gives ``Inertia.Zero()``."""
+    if abs(pi[0]) <= 1e-12 * max(1.0, float(np.max(np.abs(pi)))):
+        if np.max(np.abs(pi)) > 1e-9:
+            raise SpecError(f"a link has zero mass but nonzero first/second moments {pi.tolist()}")
+        return pin.Inertia.Zero()
+    return pin.Inertia.FromDynamicParameters(pi)
 
 
 def _solve_checked(A, b, rcond=1e-13):

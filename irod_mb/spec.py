@@ -88,6 +88,8 @@ class SensorSpec:
     joint: str | None = None
     frame_a: str | None = None
     frame_b: str | None = None
+    sign: float = 1.0
+    subtract: str | None = None
 
 
 @dataclass(frozen=True)
@@ -359,6 +361,11 @@ def read_spec(path: str | pathlib.Path) -> MechanismSpec:
     for t in tables("sensor"):
         typ = t.get("type", str, required=True)
         nm = t.get("name", str, required=True)
+        raw_axis = t.data.get("axis")
+        sign = 1.0
+        if isinstance(raw_axis, str) and raw_axis.startswith("-"):
+            sign = -1.0
+            t.data = {**t.data, "axis": raw_axis[1:]}
         if typ == "position":
             s = SensorSpec(nm, typ, frame=t.get("frame", str, required=True), axis=_axis_letter(t, "axis"))
         elif typ == "angle":
@@ -369,6 +376,13 @@ def read_spec(path: str | pathlib.Path) -> MechanismSpec:
             s = SensorSpec(nm, typ, frame_a=t.get("frame_a", str, required=True), frame_b=t.get("frame_b", str, required=True))
         else:
             raise t._err(f"'type' must be position, angle, joint or distance, found {typ!r}")
+        if sign < 0 and typ not in ("position", "angle"):
+            raise t._err("a negative axis ('-x', '-y', '-z') applies to position and angle sensors only")
+        subtract = t.get("subtract", str)
+        if subtract is not None and subtract not in exo:
+            raise t._err(f"'subtract' names '{subtract}', which is not an [[exogenous]] input {exo}")
+        from dataclasses import replace as _replace
+        s = _replace(s, sign=sign, subtract=subtract)
         t.finish()
         sensors.append(s)
 

@@ -1,0 +1,129 @@
+"""``irod linearize SPEC.toml [--set NAME=VALUE]... [--derivative NAME]... [--lock JOINT]... [--json]``.
+
+Loads the mechanism, applies the ``--set`` parameter values, solves the
+spec's operating point, linearizes, and prints the minimal model (text or
+JSON). With ``--derivative NAME`` it adds ``d(A, B, C, D)/dNAME`` and the
+step study's error estimate. JSON keys: ``order, A, B, C, D, state_names,
+input_names, output_names, eigenvalues`` ([re, im] pairs), ``operating_point``
+(``q`` by joint name, ``u``, ``w``, ``residuals``), ``parameters`` and, with
+``--derivative``, ``derivative: {NAME: {A, B, C, D, error_estimate}}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from irod_mb.errors import InputError
+
+__all__ = ["add_parser", "run", "model_to_dict"]
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("linearize", help="minimal linear model of a mechanism at its operating point")
+    p.add_argument("spec", help="mechanism spec, e.g. urdf/harvester.toml")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="set a parameter before solving (repeatable)")
+    p.add_argument("--derivative", action="append", default=[], metavar="NAME",
+                   help="also print d(A,B,C,D)/dNAME (repeatable)")
+    p.add_argument("--lock", action="append", default=None, metavar="JOINT",
+                   help="lock a joint at its operating value (repeatable; default: the spec's [linearize] lock)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.set_defaults(func=run)
+
+
+def _parse_set(items):
+    out = {}
+    for it in items:
+        name, sep, val = it.partition("=")
+        if not sep or not name.strip():
+            raise InputError(f"--set expects NAME=VALUE, found {it!r}")
+        try:
+            out[name.strip()] = float(val)
+        except ValueError:
+            raise InputError(f"--set {name.strip()}: value {val!r} is not a number") from None
+    return out
+
+
+def _mat(X):
+    return np.asarray(X, dtype=float).tolist()
+
+
+def model_to_dict(lm, mech) -> dict:
+    """The JSON document of a :class:`~irod_mb.linearize.LinearModel`."""
+    ev = lm.eigenvalues()
+    op = lm.op
+    return {
+        "mechanism": mech.name,
+        "order": lm.order,
+        "A": _mat(lm.A), "B": _mat(lm.B), "C": _mat(lm.C), "D": _mat(lm.D),
+        "state_names": list(lm.state_names),
+        "input_names": list(lm.input_names),
+        "output_names": list(lm.output_names),
+        "eigenvalues": [[float(e.real), float(e.imag)] for e in ev],
+        "operating_point": {"q": dict(op.joint_values), "u": dict(op.u), "w": dict(op.w),
+                            "y": dict(zip(lm.output_names, np.asarray(lm.y0).tolist())),
+                            "residuals": dict(op.residuals)},
+        "parameters": mech.parameters,
+        "lock": list(lm.partition.lock),
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    from irod_mb.derivatives import parameter_derivative
+    from irod_mb.linearize import linearize
+    from irod_mb.mechanism import load_mechanism
+    from irod_mb.operating import find_operating_point
+
+    mech = load_mechanism(args.spec)
+    for name, value in _parse_set(args.set).items():
+        mech.set_parameter(name, value)
+    op = find_operating_point(mech)
+    lm = linearize(mech, op, lock=args.lock)
+    doc = model_to_dict(lm, mech)
+    if args.derivative:
+        doc["derivative"] = {}
+        for name in args.derivative:
+            pd = parameter_derivative(mech, name, op=op, partition=lm.partition)
+            doc["derivative"][name] = {"A": _mat(pd.dA), "B": _mat(pd.dB), "C": _mat(pd.dC), "D": _mat(pd.dD),
+                                       "error_estimate": pd.error_estimate, "h": pd.steps[0].h,
+                                       "scheme": pd.scheme}
+    if args.json:
+        json.dump(doc, sys.stdout, indent=1)
+        sys.stdout.write("\n")
+        return 0
+    _print_text(doc)
+    return 0
+
+
+def _fmt(X):
+    return np.array2string(np.asarray(X), precision=5, suppress_small=False, max_line_width=150)
+
+
+def _print_text(doc):
+    out = sys.stdout
+    op = doc["operating_point"]
+    print(f"mechanism {doc['mechanism']}: order {doc['order']}"
+          + (f" (locked: {', '.join(doc['lock'])})" if doc["lock"] else ""), file=out)
+    print("parameters: " + ", ".join(f"{k} = {v:.6g}" for k, v in doc["parameters"].items()), file=out)
+    print("operating point q: " + ", ".join(f"{k} = {v:.6g}" for k, v in op["q"].items()), file=out)
+    print("               u: " + ", ".join(f"{k} = {v:.6g}" for k, v in op["u"].items()), file=out)
+    print("       residuals: " + ", ".join(f"{k} = {v:.3g}" for k, v in op["residuals"].items()), file=out)
+    print("states:  " + ", ".join(doc["state_names"]), file=out)
+    print("inputs:  " + ", ".join(doc["input_names"]), file=out)
+    print("outputs: " + ", ".join(doc["output_names"]), file=out)
+    for key in "ABCD":
+        print(f"{key} =\n{_fmt(doc[key])}", file=out)
+    print("eigenvalues (1/s), frequency (Hz), damping ratio:", file=out)
+    for re, im in doc["eigenvalues"]:
+        wn = float(np.hypot(re, im))
+        zeta = -re / wn if wn > 0 else float("nan")
+        print(f"  {re:+.6g} {im:+.6g}j   {wn / (2 * np.pi):.4g} Hz   {zeta:.4g}", file=out)
+    for name, d in doc.get("derivative", {}).items():
+        print(f"d/d{name} (h = {d['h']:.3g}, {d['scheme']}; error estimates "
+              + ", ".join(f"{k} {v:.2g}" for k, v in d["error_estimate"].items()) + "):", file=out)
+        for key in "ABCD":
+            print(f"d{key} =\n{_fmt(d[key])}", file=out)

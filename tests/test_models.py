@@ -305,6 +305,20 @@ def test_excavator_linear_model(excavator, excavator_op):
     assert dc[lm.output_names.index("boom_angle")] == pytest.approx(1.0, abs=0.1)
 
 
+def test_excavator_frozen_R_is_wrong(excavator, excavator_op):
+    """Dropping dR/dq (the loop constraint-force stiffness) visibly changes the
+    excavator's stiffness block, so the FD agreement above is not trivial."""
+    lm = linearize(excavator, excavator_op)
+    bad = linearize(excavator, excavator_op, frozen_R=True)
+    A_fd, _ = linearize_fd(excavator, lm, h=1e-6)
+    n = lm.order // 2
+    err = np.max(np.abs(bad.A[n:, :n] - A_fd[n:, :n])) / np.max(np.abs(A_fd[n:, :n]))
+    assert err > 0.02
+    f_good = sorted(abs(np.linalg.eigvals(lm.A)))
+    f_bad = sorted(abs(np.linalg.eigvals(bad.A)))
+    assert abs(f_bad[0] - f_good[0]) > 0.05 * f_good[0]    # the bucket mode moves by > 5 %
+
+
 LBE_GRID = np.linspace(1.15, 2.16, 11)
 
 

@@ -920,7 +920,13 @@ def load_mechanism(path: str | pathlib.Path) -> Mechanism:
     _check_urdf_xml(spec.urdf)
     try:
         model = pin.buildModelFromUrdf(str(spec.urdf))
-        visual = pin.buildGeomFromUrdf(model, str(spec.urdf), pin.GeometryType.VISUAL)
     except (ValueError, RuntimeError) as exc:
         raise URDFError(f"{spec.urdf}: Pinocchio cannot build a model: {' '.join(str(exc).split())}") from None
+    # package:// meshes resolve against the URDF's ancestors; without them
+    # the mechanism still works (visual_model is then empty).
+    dirs = [str(p) for p in list(spec.urdf.resolve().parents)[:4]]
+    try:
+        visual = pin.buildGeomFromUrdf(model, str(spec.urdf), pin.GeometryType.VISUAL, package_dirs=dirs)
+    except (ValueError, RuntimeError):
+        visual = pin.GeometryModel()
     return Mechanism(spec, model, visual)

@@ -105,7 +105,7 @@ def _target_residual(mech, q, joints, sensors):
 
 
 def assemble(mech: Mechanism, q_guess: np.ndarray, targets: Mapping[str, float] | None = None, *,
-             tol: float = 1e-11, max_iter: int = 100) -> np.ndarray:
+             tol: float = 1e-13, accept: float = 1e-9, max_iter: int = 100) -> np.ndarray:
     """Solve the loop closures (and targets) by Gauss-Newton from ``q_guess``.
 
     Parameters
@@ -115,7 +115,10 @@ def assemble(mech: Mechanism, q_guess: np.ndarray, targets: Mapping[str, float] 
     targets : dict, optional
         ``joint or sensor name -> value`` held during assembly.
     tol : float
-        Convergence on max |residual| (m, rad).
+        Target on max |residual| (m, rad); iteration stops earlier only if the
+        residual stops decreasing, and then must be below ``accept``.
+    accept : float
+        Largest acceptable residual (m, rad) when the iteration stagnates.
     max_iter : int
 
     Returns
@@ -157,7 +160,7 @@ def assemble(mech: Mechanism, q_guess: np.ndarray, targets: Mapping[str, float] 
         if n_new >= norm:
             break
         q, r, G, norm = q_new, r_new, G_new, n_new
-    if norm > tol:
+    if not norm <= accept:                  # also catches NaN
         worst = _describe_loops(mech, q)
         raise AssemblyError(
             f"{mech.name}: cannot assemble the loops (max residual {norm:.3g} m after {it} Gauss-Newton "
@@ -178,7 +181,7 @@ def _describe_loops(mech, q):
 def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = None,
                          free_inputs: Sequence[str] | None = None, guess: Mapping[str, float] | None = None,
                          *, inputs: Mapping[str, float] | None = None, w: Mapping[str, float] | None = None,
-                         q_guess: np.ndarray | None = None, tol: float = 1e-10,
+                         q_guess: np.ndarray | None = None, tol: float = 1e-13, accept: float = 1e-9,
                          max_iter: int = 50) -> OperatingPoint:
     """Find an assembled static equilibrium with the given targets.
 
@@ -199,8 +202,10 @@ def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = 
         A full initial configuration (overrides ``guess``), e.g. a previous
         operating point's ``q`` when a parameter changed slightly.
     tol : float
-        Relative tolerance: constraints to ``tol`` m, equilibrium to
-        ``tol * force scale``.
+        Target: constraints to ``tol`` m, equilibrium to ``tol * force scale``.
+        Newton stops earlier only when the residual stops decreasing.
+    accept : float
+        Largest acceptable (scaled) residual when Newton stagnates.
     max_iter : int
         Newton iterations.
 
@@ -238,7 +243,7 @@ def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = 
     joints, sensors = _target_functions(mech, targets)
 
     q0 = mech.q_from_dict(guess) if q_guess is None else np.array(q_guess, dtype=float)
-    q = assemble(mech, q0, targets, tol=tol * 0.1)
+    q = assemble(mech, q0, targets, tol=tol, accept=accept)
     nv, m, nf = mech.nv, mech.n_constraints, len(free)
 
     st = mech.static_terms(q, u, wv)
@@ -293,7 +298,7 @@ def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = 
     res = {"constraint": float(np.max(np.abs(Phi))) if Phi.size else 0.0,
            "equilibrium": float(np.max(np.abs(eq))),
            "targets": float(np.max(np.abs(rt))) if rt.size else 0.0}
-    if norm > tol:
+    if not norm <= accept:                  # also catches NaN
         raise EquilibriumError(
             f"{mech.name}: no static equilibrium found for targets {targets} with free inputs "
             f"{list(free_inputs)} (after {it} Newton iterations: constraint {res['constraint']:.3g} m, "

@@ -18,7 +18,7 @@
   </link>
   <link name="coupler">
     <inertial><origin xyz="0.4 0 0"/><mass value="2.0"/>
-      <inertia ixx="0.0008" iyy="0.106667" izz="0.106667" ixy="0" ixz="0" iyz="0"/></inertial>
+      <inertia ixx="0.0008" iyy="0.10666666666666667" izz="0.10666666666666667" ixy="0" ixz="0" iyz="0"/></inertial>
     <visual><origin xyz="0.4 0 0"/><geometry><box size="0.8 0.03 0.03"/></geometry></visual>
   </link>
   <link name="rocker">

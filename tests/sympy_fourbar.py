@@ -26,9 +26,14 @@ A_LEN, B_LEN, C_LEN = 0.3, 0.8, 0.5
 M_A, M_B, M_C = 1.0, 2.0, 1.5
 
 
-def _rod(frame, point, mass, length, name):
-    """A slender link of the URDFs: iyy = izz = m L^2 / 12, ixx = 4e-4 m, about the COM."""
-    I = me.inertia(frame, 4e-4 * mass, mass * length ** 2 / 12, mass * length ** 2 / 12)
+def _rod(frame, point, mass, length, name, inertia_mass=None):
+    """A slender link of the URDFs: iyy = izz = m0 L^2 / 12, ixx = 4e-4 m0, about the COM.
+
+    ``m0 = inertia_mass`` (default ``mass``): a ``mass`` parameter effect changes the
+    mass but keeps the inertia about the COM, as the URDF convention does.
+    """
+    m0 = mass if inertia_mass is None else inertia_mass
+    I = me.inertia(frame, 4e-4 * m0, m0 * length ** 2 / 12, m0 * length ** 2 / 12)
     return me.RigidBody(name, point, frame, mass, (I, point))
 
 
@@ -59,7 +64,7 @@ def fourbar_ground(independent: str, d: float = 0.8, k: float = 20.0, c: float =
     Gc = P2.locatenew("Gc", C_LEN / 2 * Cf.x)
     for pt, fr, base in ((Ga, Af, O), (P1, Af, O), (Gb, Bf, P1), (P2, Bf, P1), (Gc, Cf, P2), (P3, Cf, P2)):
         pt.v2pt_theory(base, N, fr)
-    bodies = [_rod(Af, Ga, M_A, A_LEN, "crank"), _rod(Bf, Gb, m_coupler, B_LEN, "coupler"),
+    bodies = [_rod(Af, Ga, M_A, A_LEN, "crank"), _rod(Bf, Gb, m_coupler, B_LEN, "coupler", inertia_mass=M_B),
               _rod(Cf, Gc, M_C, C_LEN, "rocker")]
     loads = [(Ga, -M_A * G * N.z), (Gb, -m_coupler * G * N.z), (Gc, -M_C * G * N.z),
              (Af, (tau - k * (q[0] - rest) - c * u[0]) * N.y)]

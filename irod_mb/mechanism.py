@@ -260,8 +260,10 @@ class Mechanism:
 
     def _add_anchor(self, name: str, base: int, anchor) -> int:
         fr = self.model.frames[base]
-        placement = fr.placement * pin.SE3(np.eye(3), np.array(anchor, dtype=float))
-        fid = self.model.addFrame(pin.Frame(name, fr.parentJoint, base, placement, pin.FrameType.OP_FRAME), False)
+        placement = fr.placement.copy() * pin.SE3(np.eye(3), np.array(anchor, dtype=float))
+        parent_joint = int(fr.parentJoint)
+        # addFrame may reallocate model.frames: never keep references into it
+        fid = self.model.addFrame(pin.Frame(name, parent_joint, base, placement, pin.FrameType.OP_FRAME), False)
         self._rel[fid] = pin.SE3(np.eye(3), np.array(anchor, dtype=float))
         return fid
 
@@ -280,7 +282,7 @@ class Mechanism:
             parent = m.frames[fr.parentFrame]
             if parent.type == pin.FrameType.FIXED_JOINT:
                 self._links[fr.name] = {"jid": fr.parentJoint, "fixed": fr.parentFrame, "frame": fid,
-                                        "placement": parent.placement, "inertia": parent.inertia.copy()}
+                                        "placement": parent.placement.copy(), "inertia": parent.inertia.copy()}
         for fid in range(m.nframes):
             fr = m.frames[fid]
             if fr.type != pin.FrameType.BODY or fr.parentJoint == 0 or fr.name in self._links:
@@ -288,7 +290,7 @@ class Mechanism:
             own = m.inertias[fr.parentJoint].toDynamicParameters() - fixed_sum[fr.parentJoint]
             own_in = _inertia_from_parameters(own)
             self._links[fr.name] = {"jid": fr.parentJoint, "fixed": None, "frame": fid,
-                                    "placement": fr.placement, "inertia": fr.placement.actInv(own_in)}
+                                    "placement": fr.placement.copy(), "inertia": fr.placement.actInv(own_in)}
 
     def _rebuild_joint_inertia(self, jid: int):
         total = np.zeros(10)
@@ -422,8 +424,8 @@ class Mechanism:
 
     def _set_frame_translation(self, fid: int, tr):
         fr = self.model.frames[fid]
-        old = fr.placement
-        new = pin.SE3(old.rotation, np.array(tr))
+        old = fr.placement.copy()
+        new = pin.SE3(old.rotation.copy(), np.array(tr))
         if fid in self._rel:
             parent = self.model.frames[fr.parentFrame].placement
             self._rel[fid] = parent.inverse() * new
@@ -442,7 +444,7 @@ class Mechanism:
             m.frames[fid] = fr
         for name, link in self._links.items():
             src = link["fixed"] if link["fixed"] is not None else link["frame"]
-            link["placement"] = m.frames[src].placement
+            link["placement"] = m.frames[src].placement.copy()
         for jid in {l["jid"] for l in self._links.values()}:
             self._rebuild_joint_inertia(jid)
 
@@ -504,11 +506,15 @@ class Mechanism:
     def _p(self, fid):
         return self.data.oMf[fid].translation
 
+    def _J6(self):
+        # Pinocchio returns data.J as a 6-vector when nv == 1
+        return np.asarray(self.data.J).reshape(6, self.nv)
+
     def _Jp(self, fid):
-        return point_jacobian(self.data.J, self.data.oMf[fid].translation, self._support[fid], self.nv)
+        return point_jacobian(self._J6(), self.data.oMf[fid].translation, self._support[fid], self.nv)
 
     def _Hf(self, fid, f):
-        return force_hessian(self.data.J, self.data.oMf[fid].translation, self._support[fid], self.nv, f)
+        return force_hessian(self._J6(), self.data.oMf[fid].translation, self._support[fid], self.nv, f)
 
     def _as_vector(self, x, names, what):
         n = len(names)
@@ -807,7 +813,7 @@ class Mechanism:
                 else:
                     ys.append(math.atan2(R[1, 0], R[0, 0]))
                 cols = self._support[s[1]]
-                g[cols] = self.data.J[3 + ax, cols]
+                g[cols] = self._J6()[3 + ax, cols]
             else:
                 L, gd, _ = self._distance(s[1], s[2], need_hess=False)
                 ys.append(L)

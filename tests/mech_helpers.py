@@ -72,7 +72,7 @@ unit = "kg"
 [[parameter]]
 name = "k"
 nominal = {k}
-bounds = [100.0, 1.0e5]
+bounds = [0.0, 1.0e5]
 unit = "N/m"
   [[parameter.effect]]
   kind = "force"

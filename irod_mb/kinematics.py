@@ -19,6 +19,15 @@ import numpy as np
 __all__ = ["point_jacobian", "force_hessian"]
 
 
+def _cross_cols(W: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``w_j x p`` for every column ``w_j`` of ``W`` (3, n); faster than ``np.cross`` here."""
+    out = np.empty_like(W)
+    out[0] = W[1] * p[2] - W[2] * p[1]
+    out[1] = W[2] * p[0] - W[0] * p[2]
+    out[2] = W[0] * p[1] - W[1] * p[0]
+    return out
+
+
 def point_jacobian(J6: np.ndarray, p: np.ndarray, cols: np.ndarray, nv: int) -> np.ndarray:
     """Linear velocity Jacobian of the world point ``p`` carried by a frame.
 
@@ -42,7 +51,7 @@ def point_jacobian(J6: np.ndarray, p: np.ndarray, cols: np.ndarray, nv: int) -> 
     if cols.size:
         V = J6[:3, cols]
         W = J6[3:, cols]
-        out[:, cols] = V + np.cross(W, p, axis=0)
+        out[:, cols] = V + _cross_cols(W, p)
     return out
 
 
@@ -65,9 +74,9 @@ def force_hessian(J6: np.ndarray, p: np.ndarray, cols: np.ndarray, nv: int, f: n
     if cols.size:
         V = J6[:3, cols]
         W = J6[3:, cols]
-        P = V + np.cross(W, p, axis=0)
-        # G[a, b] = f . (w_a x P_b) = (P_b) . (f x w_a)
-        G = np.cross(f, W, axis=0).T @ P
+        P = V + _cross_cols(W, p)
+        # G[a, b] = f . (w_a x P_b) = (P_b) . (f x w_a) = -(w_a x f) . P_b
+        G = -(_cross_cols(W, f).T @ P)
         Hs = np.triu(G) + np.triu(G, 1).T
         H[np.ix_(cols, cols)] = Hs
     return H

@@ -242,8 +242,7 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
     # multipliers from the equilibrium, checked
     lam = np.linalg.lstsq(st.J.T, -st.F, rcond=None)[0] if st.J.size else np.zeros(0)
     resid = st.F + st.J.T @ lam
-    g_only = mech.static_terms(op.q, np.zeros_like(u), w).F
-    scale = max(np.max(np.abs(g_only)), np.max(np.abs(st.F)), 1e-6)
+    scale = max(np.max(np.abs(st.g)), np.max(np.abs(st.F)), np.max(np.abs(st.Bu @ u)) if u.size else 0.0, 1e-6)
     if np.max(np.abs(resid)) > rtol_equilibrium * scale:
         k = int(np.argmax(np.abs(resid)))
         raise NotEquilibriumError(
@@ -260,7 +259,6 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
         lock = partition.lock
         Jc = constraint_rows(mech, st.J, lock)
     R = _R_matrix(Jc, partition)
-    mech._kinematics(op.q)
     K = st.K if frozen_R else st.K + st.constraint_stiffness(lam)
     Mbar = R.T @ st.M @ R
     try:
@@ -269,7 +267,8 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
         raise SingularMassError(
             f"{mech.name}: the reduced mass matrix R^T M R is not positive definite at the operating "
             f"point (eigenvalues {np.linalg.eigvalsh(Mbar)}); a moving link lacks mass or inertia") from None
-    if np.linalg.cond(Mbar) > 1e12:
+    dL = np.abs(np.diag(L))
+    if dL.min() <= 1e-6 * dL.max():       # condition number above ~1e12
         raise SingularMassError(f"{mech.name}: the reduced mass matrix is singular (condition "
                                 f"{np.linalg.cond(Mbar):.3g}); a moving link lacks mass or inertia")
 

@@ -90,6 +90,8 @@ class StaticTerms:
         ``dF/dv`` at ``v = 0`` (dampers).
     Bu, Bw, Bwd : ndarray, shape (nv, n_u), (nv, n_w), (nv, n_w)
         ``dF/du``, ``dF/dw``, ``dF/dwdot``.
+    g : ndarray, shape (nv,)
+        Generalized gravity ``g(q)`` (a force scale for tolerances).
     constraint_stiffness : callable
         ``lambda_ -> d(Phi_q^T lambda_)/dq`` with ``lambda_`` held fixed, (nv, nv).
     """
@@ -104,6 +106,7 @@ class StaticTerms:
     Bw: np.ndarray
     Bwd: np.ndarray
     constraint_stiffness: object
+    g: np.ndarray = None
 
 
 class Mechanism:
@@ -688,7 +691,7 @@ class Mechanism:
                 Bw[:, el["w"]] += el["k"] * g
                 Bwd[:, el["w"]] += el["c"] * g
         J = self._J_current()
-        return StaticTerms(q, M, J, F, K, Dv, Bu, Bw, Bwd, self._constraint_stiffness)
+        return StaticTerms(q, M, J, F, K, Dv, Bu, Bw, Bwd, self._constraint_stiffness, gq)
 
     # ----------------------------------------------------------------- dynamics
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:

@@ -21,7 +21,6 @@ import numpy as np
 from irod_mb.linearize import LinearModel, Partition, linearize
 from irod_mb.mechanism import Mechanism
 from irod_mb.operating import OperatingPoint, find_operating_point
-from irod_mb.parallel import SerialExecutor
 
 __all__ = ["ParameterDerivative", "StepResult", "parameter_derivative", "default_step"]
 
@@ -85,10 +84,14 @@ def default_step(mech: Mechanism, name: str) -> float:
     return 1e-3 * max(abs(p), rng / 100.0, 1e-6)
 
 
-def _evaluate(task):
-    """Worker: linear model matrices at one parameter value."""
+def _evaluate(task, work=None):
+    """Worker: linear model matrices at one parameter value.
+
+    ``work`` is a private mechanism copy to reuse (serial path); otherwise
+    the task's mechanism is copied, so the caller's is never changed.
+    """
     mech, name, value, op_args, partition = task
-    m = mech.copy()
+    m = mech.copy() if work is None else work
     m.set_parameter(name, value)
     op = find_operating_point(m, **op_args)
     lm = linearize(m, op, partition=partition)
@@ -154,8 +157,11 @@ def parameter_derivative(mech: Mechanism, name: str, h: float | None = None,
         raise ParameterError(f"parameter '{name}' = {p0:g}: a step h = {h:g} does not fit in its bounds "
                              f"[{lo:g}, {hi:g}]; give a smaller h")
     tasks = [(mech, name, p0 + o * h, op_args, model.partition) for o in offsets]
-    ex = SerialExecutor() if executor is None else executor
-    results = [f.result() for f in [ex.submit(_evaluate, t) for t in tasks]]
+    if executor is None:
+        work = mech.copy()                      # one private copy for the four points
+        results = [_evaluate(t, work) for t in tasks]
+    else:
+        results = [f.result() for f in [executor.submit(_evaluate, t) for t in tasks]]
     base = (model.A, model.B, model.C, model.D)
     steps = []
     if scheme == "central":

@@ -239,11 +239,12 @@ class Mechanism:
     def _new_data(self):
         self.data = self.model.createData()
         self._dd = self.model.createData()
-        self._support = []
-        for fid in range(self.model.nframes):
-            jid = self.model.frames[fid].parentJoint
-            cols = sorted(self.model.idx_vs[j] for j in self.model.supports[jid] if j > 0)
-            self._support.append(np.array(cols, dtype=int))
+        if getattr(self, "_support", None) is None or len(self._support) != self.model.nframes:
+            self._support = []
+            for fid in range(self.model.nframes):
+                jid = self.model.frames[fid].parentJoint
+                cols = sorted(self.model.idx_vs[j] for j in self.model.supports[jid] if j > 0)
+                self._support.append(np.array(cols, dtype=int))
 
     def _frame(self, name: str, where: str) -> int:
         for ftype in (pin.FrameType.BODY, pin.FrameType.OP_FRAME, pin.FrameType.FIXED_JOINT, pin.FrameType.JOINT):
@@ -464,7 +465,8 @@ class Mechanism:
 
     def copy(self) -> "Mechanism":
         """An independent deep copy (own model, data and parameters)."""
-        new = _copy.copy(self)
+        new = object.__new__(Mechanism)
+        new.__dict__.update(self.__dict__)
         new.model = self.model.copy()
         new.visual_model = self.visual_model.copy()
         new._links = {k: {**v, "inertia": v["inertia"].copy()} for k, v in self._links.items()}

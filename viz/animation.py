@@ -1,0 +1,694 @@
+"""Self-contained browser animation of Pinocchio trajectories (meshcat, no server).
+
+:func:`write_animation` turns a Pinocchio model, its visual
+:class:`pinocchio.GeometryModel` and one or more joint trajectories into one
+HTML file that plays the motion in any WebGL browser, opened straight from
+disk (``file://``): no meshcat/zmq server runs, at write time or at view time.
+
+How it works (read off meshcat 0.3 and pinocchio 4.1 sources):
+
+* ``meshcat.Visualizer(window=...)`` accepts any object with a ``send(command)``
+  method; here a recorder keeps each lowered command as msgpack bytes instead
+  of sending it over zmq.
+* The geometry objects are converted by pinocchio's own
+  ``pinocchio.visualize.MeshcatVisualizer.loadViewerModel`` (boxes, cylinders
+  rotated from three.js's y axis to coal's z axis, spheres, capsules, meshes),
+  one copy per trajectory under ``/meshcat/designs/<label>``.
+* The motion is a ``meshcat.animation.Animation``: one clip per geometry
+  node with ``position`` (vector3) and ``quaternion`` ([x, y, z, w]) tracks.
+  Key times are frame numbers; three.js's ``AnimationClip.parse`` scales them
+  by ``1/fps``, so a key at frame ``k`` plays at ``k/fps`` seconds after the
+  first frame. All trajectories are resampled (Lie-group interpolation,
+  ``pinocchio.interpolate``) on one common grid, so every clip has the same
+  duration and the designs stay in step while the animation loops.
+* The page inlines meshcat's ``main.min.js`` and replays the recorded commands
+  synchronously through ``viewer.handle_command_bytearray`` (meshcat's own
+  ``static_html`` uses asynchronous ``fetch`` of data URLs, whose completion
+  order is not guaranteed).
+
+The page also shows a clock and a legend, floating labels above each design,
+and can be driven from its URL or from JavaScript (used by the browser tests):
+
+* ``animation.html#t=2.5`` -- pause at simulation time 2.5 s;
+* ``#paused`` -- start paused at the first frame; ``#speed=0.5`` -- slow motion;
+* ``#nodesigns`` -- hide the machines (an empty reference scene);
+* ``window.irodAnimation.seek(t)``, ``.play()``, ``.pause()``, ``.time()``.
+
+meshcat is imported lazily (only when an animation is written).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+import os
+import re
+import tempfile
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from viz.errors import VizInputError
+
+__all__ = ["AnimationInfo", "build_animation_html", "write_animation"]
+
+#: Vertical field of view of meshcat's default perspective camera [deg].
+_CAMERA_VFOV_DEG = 75.0
+#: Direction from the scene centre to the camera (world frame, z up): in
+#: front of the x-z plane of the planar machines, a little to the right and
+#: above, so that designs offset along x appear side by side.
+_VIEW_DIRECTION = np.array([0.30, -1.0, 0.40])
+
+
+@dataclass(frozen=True)
+class AnimationInfo:
+    """What :func:`write_animation` wrote.
+
+    Attributes
+    ----------
+    path : pathlib.Path or None
+        The HTML file (None for :func:`build_animation_html`).
+    labels : tuple of str
+        Trajectory labels, in display order.
+    offsets : numpy.ndarray, shape (n_traj, 3)
+        World translation of each design's copy [m].
+    t0 : float
+        Simulation time of the first frame [s].
+    duration : float
+        Time span of the animation [s] (0 for a single pose).
+    fps : float
+        Key frames per second of simulation time.
+    n_frames : int
+        Number of key frames per trajectory.
+    n_bytes : int
+        Size of the HTML document [bytes].
+    """
+
+    path: Path | None
+    labels: tuple[str, ...]
+    offsets: np.ndarray
+    t0: float
+    duration: float
+    fps: float
+    n_frames: int
+    n_bytes: int
+
+
+class _RecordingWindow:
+    """Stands in for meshcat's ``ViewerWindow``: keeps commands, sends nothing."""
+
+    def __init__(self) -> None:
+        self.commands: list[bytes] = []
+
+    def send(self, command) -> None:
+        import umsgpack  # a dependency of meshcat
+
+        self.commands.append(umsgpack.packb(command.lower()))
+
+
+# --------------------------------------------------------------------------
+# input checking
+# --------------------------------------------------------------------------
+
+
+def _check_models(model, visual_model) -> None:
+    import pinocchio as pin
+
+    if not isinstance(model, pin.Model):
+        raise VizInputError(
+            f"model must be a pinocchio.Model, got {type(model).__name__}; "
+            "pass mech.model"
+        )
+    if not isinstance(visual_model, pin.GeometryModel):
+        raise VizInputError(
+            f"visual_model must be a pinocchio.GeometryModel, got "
+            f"{type(visual_model).__name__}; pass mech.visual_model"
+        )
+    if visual_model.ngeoms == 0:
+        raise VizInputError(
+            "visual_model has no geometry objects: nothing to draw; "
+            "give the URDF links <visual> elements"
+        )
+
+
+def _check_trajectories(model, trajectories) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    if not isinstance(trajectories, Mapping) or len(trajectories) == 0:
+        raise VizInputError(
+            "trajectories must be a non-empty mapping {label: (times [s], Q (N, nq))}"
+        )
+    out = []
+    for label, value in trajectories.items():
+        if not isinstance(label, str) or not label.strip():
+            raise VizInputError(f"trajectory label {label!r} must be a non-empty string")
+        try:
+            t, Q = value
+        except (TypeError, ValueError):
+            raise VizInputError(
+                f"trajectory {label!r} must be a pair (times, Q), got {type(value).__name__}"
+            ) from None
+        t = np.asarray(t, dtype=float)
+        Q = np.asarray(Q, dtype=float)
+        if Q.ndim == 1 and model.nq != 1 and Q.shape[0] == model.nq:
+            Q = Q[None, :]  # a single configuration
+        if Q.ndim == 1 and model.nq == 1:
+            Q = Q[:, None]
+        t = np.atleast_1d(t)
+        if t.ndim != 1:
+            raise VizInputError(f"trajectory {label!r}: times must be 1-D, got shape {t.shape}")
+        if Q.ndim != 2 or Q.shape != (t.shape[0], model.nq):
+            raise VizInputError(
+                f"trajectory {label!r}: Q has shape {Q.shape}, expected "
+                f"({t.shape[0]}, {model.nq}) = (len(times), model.nq)"
+            )
+        if t.shape[0] == 0:
+            raise VizInputError(f"trajectory {label!r} is empty")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(Q))):
+            bad = int(np.argmax(~np.isfinite(Q).all(axis=1) | ~np.isfinite(t)))
+            raise VizInputError(
+                f"trajectory {label!r} has a non-finite time or configuration at "
+                f"sample {bad}; a diverged simulation cannot be animated"
+            )
+        if t.shape[0] > 1 and np.any(np.diff(t) <= 0.0):
+            i = int(np.argmax(np.diff(t) <= 0.0))
+            raise VizInputError(
+                f"trajectory {label!r}: times must increase strictly "
+                f"(t[{i}] = {t[i]:g} s, t[{i + 1}] = {t[i + 1]:g} s)"
+            )
+        out.append((label, t, Q))
+    return out
+
+
+def _slug(label: str, used: set[str]) -> str:
+    base = re.sub(r"[^A-Za-z0-9_-]+", "_", label).strip("_") or "design"
+    slug, k = base, 2
+    while slug in used:
+        slug, k = f"{base}_{k}", k + 1
+    used.add(slug)
+    return slug
+
+
+# --------------------------------------------------------------------------
+# kinematics on the common time grid
+# --------------------------------------------------------------------------
+
+
+def _time_grid(trajs, fps: float, max_frames: int) -> np.ndarray:
+    t0 = min(float(t[0]) for _, t, _ in trajs)
+    t1 = max(float(t[-1]) for _, t, _ in trajs)
+    duration = t1 - t0
+    if duration <= 0.0:
+        return np.array([t0])
+    n_int = max(1, int(math.ceil(duration * fps - 1e-9)))
+    n_int = min(n_int, max_frames - 1)
+    return t0 + duration * np.arange(n_int + 1) / n_int
+
+
+def _sample(model, t: np.ndarray, Q: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Configurations at the grid times (held constant outside [t[0], t[-1]])."""
+    import pinocchio as pin
+
+    out = np.empty((grid.shape[0], model.nq))
+    for k, tau in enumerate(grid):
+        if tau <= t[0]:
+            out[k] = Q[0]
+        elif tau >= t[-1]:
+            out[k] = Q[-1]
+        else:
+            i = int(np.searchsorted(t, tau, side="right")) - 1
+            alpha = (tau - t[i]) / (t[i + 1] - t[i])
+            out[k] = pin.interpolate(model, Q[i], Q[i + 1], float(alpha))
+    return out
+
+
+def _local_corners(geometry_object) -> np.ndarray:
+    """Corners (8, 3) of the object's bounding box in its own frame [m]."""
+    scale = np.asarray(geometry_object.meshScale, dtype=float).reshape(3)
+    try:
+        g = geometry_object.geometry
+        g.computeLocalAABB()
+        lo = np.asarray(g.aabb_local.min_, dtype=float)
+        hi = np.asarray(g.aabb_local.max_, dtype=float)
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))) or np.any(hi - lo > 1e3):
+            raise ValueError("unbounded geometry")
+    except Exception:  # a geometry without a usable box: a 0.1 m cube
+        lo, hi = -0.05 * np.ones(3), 0.05 * np.ones(3)
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                        for z in (lo[2], hi[2])])
+    return corners * scale
+
+
+def _placements(model, visual_model, Qs: np.ndarray):
+    """Geometry placements per frame and the trajectory's bounding box.
+
+    Returns
+    -------
+    positions : ndarray (n_frames, n_geoms, 3) [m]
+    quaternions : ndarray (n_frames, n_geoms, 4), [x, y, z, w]
+    lo, hi : ndarray (3,) [m]
+    """
+    import pinocchio as pin
+
+    data = model.createData()
+    gdata = visual_model.createData()
+    n_g = visual_model.ngeoms
+    corners = [_local_corners(g) for g in visual_model.geometryObjects]
+    pos = np.empty((Qs.shape[0], n_g, 3))
+    quat = np.empty((Qs.shape[0], n_g, 4))
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for k, q in enumerate(Qs):
+        pin.forwardKinematics(model, data, q)
+        pin.updateGeometryPlacements(model, data, visual_model, gdata)
+        for j in range(n_g):
+            M = gdata.oMg[j]
+            R = np.asarray(M.rotation)
+            p = np.asarray(M.translation)
+            pos[k, j] = p
+            quat[k, j] = pin.Quaternion(R).coeffs()  # x, y, z, w
+            world = corners[j] @ R.T + p
+            lo = np.minimum(lo, world.min(axis=0))
+            hi = np.maximum(hi, world.max(axis=0))
+    return pos, quat, lo, hi
+
+
+def _auto_offsets(boxes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """Side-by-side offsets along world x, centred on x = 0 [m]."""
+    n = len(boxes)
+    widths = np.array([hi[0] - lo[0] for lo, hi in boxes])
+    sizes = np.array([np.max(hi - lo) for lo, hi in boxes])
+    spacing = float(np.max(widths) + max(0.5, 0.3 * np.max(sizes)))
+    centres_x = np.array([0.5 * (lo[0] + hi[0]) for lo, hi in boxes])
+    offsets = np.zeros((n, 3))
+    for i in range(n):
+        offsets[i, 0] = (i - 0.5 * (n - 1)) * spacing - centres_x[i]
+    return offsets
+
+
+def _camera(lo: np.ndarray, hi: np.ndarray):
+    """Camera target, camera offset from the target (world) and far plane."""
+    target = 0.5 * (lo + hi)
+    e = np.maximum(hi - lo, 1e-3)
+    tan_v = math.tan(math.radians(_CAMERA_VFOV_DEG) / 2.0)
+    tan_h = tan_v * 4.0 / 3.0  # fit a 4:3 window or wider
+    d = 1.1 * max(e[0] / 2.0 / tan_h, e[2] / 2.0 / tan_v) + e[1] / 2.0
+    d = max(d, 0.5)
+    direction = _VIEW_DIRECTION / np.linalg.norm(_VIEW_DIRECTION)
+    return target, d * direction, max(100.0, 4.0 * d + float(np.max(e)))
+
+
+# --------------------------------------------------------------------------
+# HTML
+# --------------------------------------------------------------------------
+
+_CSS = """
+body { margin: 0; font-family: "DejaVu Sans", Arial, sans-serif; }
+#meshcat-pane { width: 100vw; height: 100vh; overflow: hidden; }
+#irod-overlay { position: absolute; left: 8px; bottom: 8px; z-index: 10;
+  background: rgba(255,255,255,0.85); color: #111; padding: 6px 10px;
+  border-radius: 4px; font-size: 13px; line-height: 1.35; max-width: 45vw; }
+#irod-title { font-weight: bold; }
+#irod-clock { font-family: "DejaVu Sans Mono", monospace; }
+.irod-label { position: absolute; z-index: 9; transform: translate(-50%, -100%);
+  background: rgba(0,0,0,0.7); color: #fff; padding: 2px 7px; border-radius: 3px;
+  font-size: 13px; white-space: nowrap; pointer-events: none; }
+"""
+
+_BOOTSTRAP = r"""
+(function () {
+  "use strict";
+  var payload = JSON.parse(document.getElementById("irod-scene").textContent);
+  var meta = payload.meta;
+  var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+  window.viewer = viewer;
+  function bytes(b64) {
+    var bin = atob(b64), out = new Uint8Array(bin.length);
+    for (var i = 0; i < bin.length; i++) out[i] = bin.charCodeAt(i);
+    return out;
+  }
+  // Replay the recorded meshcat commands in order, synchronously.
+  payload.commands.forEach(function (c) { viewer.handle_command_bytearray(bytes(c)); });
+  var animator = viewer.animator;
+  if (animator.actions.length > 0) animator.mixer.timeScale = meta.speed;
+
+  function clipTime() {
+    return animator.actions.reduce(function (a, x) { return Math.max(a, x.time); }, 0);
+  }
+  var clock = document.getElementById("irod-clock");
+  function updateClock() {
+    var t = meta.t0 + clipTime();
+    clock.textContent = "t = " + t.toFixed(2) + " s  [" + meta.t0.toFixed(2) + ", " +
+      (meta.t0 + meta.duration).toFixed(2) + "]" + (animator.playing ? "" : "  (paused)");
+    clock.setAttribute("data-t", String(t));
+  }
+  var api = {
+    t0: meta.t0, duration: meta.duration, labels: meta.labels,
+    time: function () { return meta.t0 + clipTime(); },
+    play: function () { animator.play(); },
+    pause: function () { animator.pause(); updateClock(); },
+    seek: function (t) {
+      animator.pause();
+      if (animator.actions.length > 0) animator.seek(Math.max(0, Math.min(meta.duration, t - meta.t0)));
+      updateClock();
+    },
+    setDesignsVisible: function (v) { viewer.set_property(["meshcat", "designs"], "visible", !!v); }
+  };
+  window.irodAnimation = api;
+
+  function applyUrl() {
+    var s = (window.location.hash || "").replace(/^#/, "") + "&" +
+            (window.location.search || "").replace(/^\?/, "");
+    var opts = {};
+    s.split("&").forEach(function (kv) {
+      if (!kv) return;
+      var i = kv.indexOf("=");
+      if (i < 0) opts[decodeURIComponent(kv)] = true;
+      else opts[decodeURIComponent(kv.slice(0, i))] = decodeURIComponent(kv.slice(i + 1));
+    });
+    if (opts.speed !== undefined && isFinite(parseFloat(opts.speed)) && animator.actions.length > 0)
+      animator.mixer.timeScale = parseFloat(opts.speed);
+    api.setDesignsVisible(!opts.nodesigns);
+    if (opts.t !== undefined && isFinite(parseFloat(opts.t))) api.seek(parseFloat(opts.t));
+    else if (opts.paused) api.seek(meta.t0);
+    if (opts.probe) probe();
+  }
+  // Poses of every drawn geometry as three.js evaluates them, in meshcat's
+  // world frame (z up): written as JSON into a hidden PRE element, id irod-probe.
+  function probe() {
+    var root = viewer.scene_tree.find(["meshcat"]).object, out = {t: api.time(), poses: {}};
+    var qRootInv = root.getWorldQuaternion(new MeshCat.THREE.Quaternion()).invert();
+    meta.labels.forEach(function (label, i) {
+      out.poses[label] = {};
+      meta.geoms.forEach(function (g) {
+        var obj = viewer.scene_tree.find(["meshcat", "designs", meta.slugs[i], "visuals", g]).object;
+        var p = root.worldToLocal(obj.getWorldPosition(new MeshCat.THREE.Vector3()));
+        var q = qRootInv.clone().multiply(obj.getWorldQuaternion(new MeshCat.THREE.Quaternion()));
+        out.poses[label][g] = [p.x, p.y, p.z, q.x, q.y, q.z, q.w];
+      });
+    });
+    var el = document.getElementById("irod-probe");
+    if (!el) { el = document.createElement("pre"); el.id = "irod-probe"; el.style.display = "none"; document.body.appendChild(el); }
+    el.textContent = JSON.stringify(out);
+  }
+  api.probe = probe;
+  applyUrl();
+  window.addEventListener("hashchange", applyUrl);
+
+  // Legend and floating labels.
+  var legend = document.getElementById("irod-legend");
+  var V3 = MeshCat.THREE.Vector3;
+  var labels = meta.labels.map(function (name, i) {
+    var row = document.createElement("div");
+    row.textContent = (i + 1) + ". " + name;
+    legend.appendChild(row);
+    var el = document.createElement("div");
+    el.className = "irod-label";
+    el.textContent = name;
+    document.body.appendChild(el);
+    return {el: el, node: viewer.scene_tree.find(["meshcat", "designs", meta.slugs[i], "label_anchor"])};
+  });
+  function overlay() {
+    requestAnimationFrame(overlay);
+    updateClock();
+    var canvas = viewer.renderer.domElement, w = canvas.clientWidth, h = canvas.clientHeight;
+    var visible = viewer.scene_tree.find(["meshcat", "designs"]).object.visible;
+    labels.forEach(function (lb) {
+      var p = lb.node.object.getWorldPosition(new V3()).project(viewer.camera);
+      var show = visible && p.z < 1 && p.z > -1 && Math.abs(p.x) <= 1 && Math.abs(p.y) <= 1;
+      lb.el.style.display = show ? "block" : "none";
+      lb.el.style.left = ((p.x + 1) / 2 * w) + "px";
+      lb.el.style.top = ((1 - p.y) / 2 * h) + "px";
+    });
+  }
+  overlay();
+  document.body.setAttribute("data-irod-ready", "1");
+})();
+"""
+
+
+def _meshcat_js() -> str:
+    meshcat, _ = _import_meshcat()
+
+    path = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+    if not path.is_file():
+        raise VizInputError(f"meshcat's viewer bundle is missing: {path}; reinstall meshcat")
+    return path.read_text(encoding="utf-8").replace("</script", "<\\/script")
+
+
+def _import_meshcat():
+    with warnings.catch_warnings():
+        # meshcat 0.3 imports zmq.eventloop.ioloop (deprecated in pyzmq) at import
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
+        import meshcat.animation
+        import meshcat.transformations
+        from pinocchio.visualize import MeshcatVisualizer
+    return meshcat, MeshcatVisualizer
+
+
+def _record(model, visual_model, trajs, offsets, fps, max_frames, colors, loop):
+    import pinocchio as pin
+
+    meshcat, MeshcatVisualizer = _import_meshcat()
+    manim = meshcat.animation
+    mtf = meshcat.transformations
+
+    grid = _time_grid(trajs, fps, max_frames)
+    t0 = float(grid[0])
+    duration = float(grid[-1] - grid[0])
+    fps_eff = (grid.shape[0] - 1) / duration if duration > 0 else float(fps)
+
+    placements = []
+    for _, t, Q in trajs:
+        placements.append(_placements(model, visual_model, _sample(model, t, Q, grid)))
+    boxes = [(lo, hi) for _, _, lo, hi in placements]
+    if offsets is None:
+        offsets = _auto_offsets(boxes)
+    else:
+        offsets = np.asarray(offsets, dtype=float)
+        if offsets.shape != (len(trajs), 3) or not np.all(np.isfinite(offsets)):
+            raise VizInputError(
+                f"offsets has shape {offsets.shape}, expected ({len(trajs)}, 3) finite "
+                "values [m]: one world translation per trajectory"
+            )
+
+    window = _RecordingWindow()
+    vis = meshcat.Visualizer(window=window)
+    used: set[str] = set()
+    slugs = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for i, (label, _, _) in enumerate(trajs):
+            slug = _slug(label, used)
+            slugs.append(slug)
+            color = None
+            if colors is not None and label in colors:
+                color = list(np.asarray(colors[label], dtype=float).reshape(4))
+            pviz = MeshcatVisualizer(model, None, visual_model)
+            pviz.initViewer(viewer=vis)
+            pviz.loadViewerModel(rootNodeName=f"designs/{slug}", visual_color=color)
+    skipped = [str(w.message) for w in caught if "not supported" in str(w.message)
+               or "Unsupported" in str(w.message) or "Error while loading" in str(w.message)]
+    if skipped:
+        warnings.warn("animation: some geometry objects are not drawn: " + "; ".join(skipped),
+                      UserWarning, stacklevel=3)
+
+    names = [g.name for g in visual_model.geometryObjects]
+    scales = [np.asarray(g.meshScale, dtype=float).reshape(3) for g in visual_model.geometryObjects]
+    lo_all = np.full(3, np.inf)
+    hi_all = np.full(3, -np.inf)
+    anim = manim.Animation(default_framerate=fps_eff)
+    for i, slug in enumerate(slugs):
+        pos, quat, lo, hi = placements[i]
+        root = f"designs/{slug}"
+        vis[root].set_transform(mtf.translation_matrix(offsets[i]))
+        lo_all = np.minimum(lo_all, lo + offsets[i])
+        hi_all = np.maximum(hi_all, hi + offsets[i])
+        top = np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), hi[2]])
+        top[2] += 0.05 * max(float(np.max(hi - lo)), 0.2)
+        vis[f"{root}/label_anchor"].set_transform(mtf.translation_matrix(top))
+        for j, name in enumerate(names):
+            node = f"{root}/visuals/{name}"
+            T = pin.SE3(pin.Quaternion(*np.roll(quat[0, j], 1)).matrix(), pos[0, j]).homogeneous
+            T = T @ np.diag(np.concatenate((scales[j], [1.0])))
+            vis[node].set_transform(T)
+            if pos.shape[0] > 1:
+                for k in range(pos.shape[0]):
+                    frame = anim.at_frame(vis, k)[node]
+                    frame.set_property("position", "vector3", [float(x) for x in pos[k, j]])
+                    frame.set_property("quaternion", "quaternion", [float(x) for x in quat[k, j]])
+    if len(grid) > 1:
+        vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
+
+    target, cam_offset, far = _camera(lo_all, hi_all)
+    vis["/Cameras/default"].set_transform(mtf.translation_matrix(target))
+    cam = vis["/Cameras/default/rotated/<object>"]
+    # The camera lives in meshcat's y-up "rotated" frame: world (X, Y, Z) -> (X, Z, -Y).
+    cam.set_property("position", [float(cam_offset[0]), float(cam_offset[2]), float(-cam_offset[1])])
+    cam.set_property("far", float(far))
+    meta = {
+        "labels": [label for label, _, _ in trajs],
+        "slugs": slugs,
+        "t0": t0,
+        "duration": duration,
+        "fps": fps_eff,
+        "n_frames": int(grid.shape[0]),
+        "speed": 1.0,
+        "offsets": offsets.tolist(),
+        "geoms": names,
+    }
+    return window.commands, meta, offsets
+
+
+def build_animation_html(
+    model,
+    visual_model,
+    trajectories: Mapping[str, tuple[Sequence[float], np.ndarray]],
+    *,
+    offsets: np.ndarray | Sequence[Sequence[float]] | None = None,
+    fps: float = 30.0,
+    speed: float = 1.0,
+    loop: bool = True,
+    colors: Mapping[str, Sequence[float]] | None = None,
+    title: str = "irod_mb animation",
+    caption: str = "",
+    max_frames: int = 1500,
+) -> tuple[str, AnimationInfo]:
+    """Build the animation page as a string; see :func:`write_animation`.
+
+    Returns
+    -------
+    html : str
+        The complete, self-contained HTML document.
+    info : AnimationInfo
+        Summary (``path`` is None).
+    """
+    _check_models(model, visual_model)
+    trajs = _check_trajectories(model, trajectories)
+    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+        raise VizInputError(f"fps must be a positive number of frames per second, got {fps!r}")
+    if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0):
+        raise VizInputError(f"speed must be a positive playback rate, got {speed!r}")
+    if not (isinstance(max_frames, int) and max_frames >= 2):
+        raise VizInputError(f"max_frames must be an integer >= 2, got {max_frames!r}")
+    if colors is not None:
+        for label, c in colors.items():
+            c = np.asarray(c, dtype=float)
+            if c.shape != (4,) or np.any(c < 0) or np.any(c > 1):
+                raise VizInputError(
+                    f"colors[{label!r}] must be RGBA with 4 values in [0, 1], got {c.tolist()}"
+                )
+
+    commands, meta, offsets = _record(model, visual_model, trajs, offsets, float(fps),
+                                      max_frames, colors, loop)
+    meta["speed"] = float(speed)
+    payload = {"commands": [base64.b64encode(c).decode("ascii") for c in commands], "meta": meta}
+    payload_json = json.dumps(payload, separators=(",", ":")).replace("</", "<\\/")
+    doc = (
+        "<!DOCTYPE html>\n<html>\n<head>\n<meta charset=\"utf-8\">\n"
+        f"<title>{html.escape(title)}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n"
+        "<div id=\"meshcat-pane\"></div>\n"
+        "<div id=\"irod-overlay\">"
+        f"<div id=\"irod-title\">{html.escape(title)}</div>"
+        + (f"<div id=\"irod-caption\">{html.escape(caption)}</div>" if caption else "")
+        + "<div id=\"irod-clock\">t = 0.00 s</div><div id=\"irod-legend\"></div></div>\n"
+        f"<script>\n{_meshcat_js()}\n</script>\n"
+        f"<script id=\"irod-scene\" type=\"application/json\">{payload_json}</script>\n"
+        f"<script>{_BOOTSTRAP}</script>\n</body>\n</html>\n"
+    )
+    info = AnimationInfo(
+        path=None,
+        labels=tuple(meta["labels"]),
+        offsets=offsets,
+        t0=meta["t0"],
+        duration=meta["duration"],
+        fps=meta["fps"],
+        n_frames=meta["n_frames"],
+        n_bytes=len(doc.encode("utf-8")),
+    )
+    return doc, info
+
+
+def write_animation(
+    path: str | os.PathLike,
+    model,
+    visual_model,
+    trajectories: Mapping[str, tuple[Sequence[float], np.ndarray]],
+    *,
+    offsets: np.ndarray | Sequence[Sequence[float]] | None = None,
+    fps: float = 30.0,
+    speed: float = 1.0,
+    loop: bool = True,
+    colors: Mapping[str, Sequence[float]] | None = None,
+    title: str = "irod_mb animation",
+    caption: str = "",
+    max_frames: int = 1500,
+) -> AnimationInfo:
+    """Write a self-contained HTML animation of one or more trajectories.
+
+    Each trajectory is drawn with its own copy of the visual model, offset in
+    space (side by side along world x by default) and labelled; all play on
+    one clock. The file opens from disk in a WebGL browser with no server.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output HTML file (written atomically; parent directories created).
+    model : pinocchio.Model
+        Kinematic model (``mech.model``).
+    visual_model : pinocchio.GeometryModel
+        Visual geometry of ``model`` (``mech.visual_model``).
+    trajectories : mapping of str to (times, Q)
+        ``{label: (t, Q)}`` with ``t`` of shape (N,) [s], strictly increasing,
+        and ``Q`` of shape (N, model.nq) (Pinocchio configurations). Order is
+        display order (left to right). Trajectories may cover different time
+        spans; each holds its first/last pose outside its own span.
+    offsets : array_like, shape (n_traj, 3), optional
+        World translation of each copy [m]. Default: side by side along x
+        with a gap, centred on the origin.
+    fps : float, default 30
+        Key frames per second of simulation time (three.js interpolates
+        between keys while playing).
+    speed : float, default 1
+        Playback rate (simulation seconds per wall-clock second).
+    loop : bool, default True
+        Repeat forever (True) or play once and hold the last pose.
+    colors : mapping of str to RGBA, optional
+        Override the URDF colours of a trajectory's copy, values in [0, 1].
+    title, caption : str
+        Text shown in the page's overlay (escaped).
+    max_frames : int, default 1500
+        Upper bound on key frames per trajectory (fps is lowered if needed).
+
+    Returns
+    -------
+    AnimationInfo
+        Labels, offsets [m], t0 [s], duration [s], fps, frames, file size.
+
+    Raises
+    ------
+    VizInputError
+        Wrong model types, shapes, non-finite or non-increasing samples,
+        bad offsets, fps, speed or colours.
+    """
+    doc, info = build_animation_html(
+        model, visual_model, trajectories, offsets=offsets, fps=fps, speed=speed, loop=loop,
+        colors=colors, title=title, caption=caption, max_frames=max_frames,
+    )
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".animation-", suffix=".html", dir=out.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(doc)
+        os.replace(tmp, out)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return AnimationInfo(out, info.labels, info.offsets, info.t0, info.duration, info.fps,
+                         info.n_frames, info.n_bytes)

@@ -250,6 +250,9 @@ def _placements(model, visual_model, Qs: np.ndarray):
     positions : ndarray (n_frames, n_geoms, 3) [m]
     quaternions : ndarray (n_frames, n_geoms, 4), [x, y, z, w]
     lo, hi : ndarray (3,) [m]
+        Bounding box over all frames.
+    first : (ndarray (3,), ndarray (3,))
+        Bounding box of the first frame [m].
     """
     import pinocchio as pin
 
@@ -261,6 +264,7 @@ def _placements(model, visual_model, Qs: np.ndarray):
     quat = np.empty((Qs.shape[0], n_g, 4))
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
+    first = None
     for k, q in enumerate(Qs):
         pin.forwardKinematics(model, data, q)
         pin.updateGeometryPlacements(model, data, visual_model, gdata)
@@ -273,7 +277,9 @@ def _placements(model, visual_model, Qs: np.ndarray):
             world = corners[j] @ R.T + p
             lo = np.minimum(lo, world.min(axis=0))
             hi = np.maximum(hi, world.max(axis=0))
-    return pos, quat, lo, hi
+        if k == 0:
+            first = (lo.copy(), hi.copy())
+    return pos, quat, lo, hi, first
 
 
 def _auto_offsets(boxes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
@@ -289,16 +295,34 @@ def _auto_offsets(boxes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     return offsets
 
 
-def _camera(lo: np.ndarray, hi: np.ndarray):
-    """Camera target, camera offset from the target (world) and far plane."""
+def _camera(points: np.ndarray):
+    """Camera target, camera offset from the target (world) and far plane.
+
+    The camera looks along ``-_VIEW_DIRECTION`` at the centre of the points'
+    bounding box, from the smallest distance at which every point (bounding
+    box corners, label anchors) lies inside 90 % of meshcat's 75 deg vertical
+    field of view in a 4:3 (or wider) window.
+    """
+    lo, hi = points.min(axis=0), points.max(axis=0)
     target = 0.5 * (lo + hi)
-    e = np.maximum(hi - lo, 1e-3)
-    tan_v = math.tan(math.radians(_CAMERA_VFOV_DEG) / 2.0)
-    tan_h = tan_v * 4.0 / 3.0  # fit a 4:3 window or wider
-    d = 1.1 * max(e[0] / 2.0 / tan_h, e[2] / 2.0 / tan_v) + e[1] / 2.0
-    d = max(d, 0.5)
     direction = _VIEW_DIRECTION / np.linalg.norm(_VIEW_DIRECTION)
-    return target, d * direction, max(100.0, 4.0 * d + float(np.max(e)))
+    forward = -direction
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    tan_v = 0.9 * math.tan(math.radians(_CAMERA_VFOV_DEG) / 2.0)
+    tan_h = tan_v * 4.0 / 3.0
+    rel = points - target
+    x, y, z = rel @ right, rel @ up, rel @ forward  # depth = d + z
+    d = float(np.max(np.concatenate([np.abs(x) / tan_h - z, np.abs(y) / tan_v - z, [0.5]])))
+    d = max(d, float(np.max(-z)) + 0.2)  # everything in front of the camera
+    extent = float(np.max(hi - lo))
+    return target, d * direction, max(100.0, 4.0 * d + 2.0 * extent)
+
+
+def _box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                     for z in (lo[2], hi[2])])
 
 
 # --------------------------------------------------------------------------
@@ -465,7 +489,7 @@ def _record(model, visual_model, trajs, offsets, fps, max_frames, colors, loop):
     placements = []
     for _, t, Q in trajs:
         placements.append(_placements(model, visual_model, _sample(model, t, Q, grid)))
-    boxes = [(lo, hi) for _, _, lo, hi in placements]
+    boxes = [(lo, hi) for _, _, lo, hi, _ in placements]
     if offsets is None:
         offsets = _auto_offsets(boxes)
     else:
@@ -499,18 +523,18 @@ def _record(model, visual_model, trajs, offsets, fps, max_frames, colors, loop):
 
     names = [g.name for g in visual_model.geometryObjects]
     scales = [np.asarray(g.meshScale, dtype=float).reshape(3) for g in visual_model.geometryObjects]
-    lo_all = np.full(3, np.inf)
-    hi_all = np.full(3, -np.inf)
+    view_points = []
     anim = manim.Animation(default_framerate=fps_eff)
     for i, slug in enumerate(slugs):
-        pos, quat, lo, hi = placements[i]
+        pos, quat, lo, hi, (lo0, hi0) = placements[i]
         root = f"designs/{slug}"
         vis[root].set_transform(mtf.translation_matrix(offsets[i]))
-        lo_all = np.minimum(lo_all, lo + offsets[i])
-        hi_all = np.maximum(hi_all, hi + offsets[i])
-        top = np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), hi[2]])
-        top[2] += 0.05 * max(float(np.max(hi - lo)), 0.2)
+        # label above the machine in its first pose
+        top = np.array([0.5 * (lo0[0] + hi0[0]), 0.5 * (lo0[1] + hi0[1]), hi0[2]])
+        top[2] += 0.08 * max(float(np.max(hi - lo)), 0.2)
         vis[f"{root}/label_anchor"].set_transform(mtf.translation_matrix(top))
+        view_points.append(_box_corners(lo, hi) + offsets[i])
+        view_points.append((top + offsets[i])[None, :])
         for j, name in enumerate(names):
             node = f"{root}/visuals/{name}"
             T = pin.SE3(pin.Quaternion(*np.roll(quat[0, j], 1)).matrix(), pos[0, j]).homogeneous
@@ -524,7 +548,7 @@ def _record(model, visual_model, trajs, offsets, fps, max_frames, colors, loop):
     if len(grid) > 1:
         vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
 
-    target, cam_offset, far = _camera(lo_all, hi_all)
+    target, cam_offset, far = _camera(np.vstack(view_points))
     vis["/Cameras/default"].set_transform(mtf.translation_matrix(target))
     cam = vis["/Cameras/default/rotated/<object>"]
     # The camera lives in meshcat's y-up "rotated" frame: world (X, Y, Z) -> (X, Z, -Y).

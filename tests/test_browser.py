@@ -170,3 +170,45 @@ def test_report_renders_with_images(tmp_path):
     coloured = np.ptp(img.astype(int), axis=-1) > 60
     print(f"coloured pixel fraction in report screenshot: {coloured.mean():.4f}")
     assert coloured.mean() > 0.002
+
+
+# ------------------------------------------------------ install_browser.sh
+
+
+def _stub(path, body):
+    path.write_text("#!/bin/sh\n" + body)
+    path.chmod(0o755)
+
+
+@pytest.mark.parametrize("uid, with_sudo", [(0, False), (1000, True), (1000, False)])
+def test_install_browser_script(root, tmp_path, uid, with_sudo):
+    """The script is idempotent, calls apt-get (via sudo only when not root)."""
+    import subprocess
+
+    stubs = tmp_path / "bin"
+    stubs.mkdir()
+    log = tmp_path / "log"
+    browser = tmp_path / "chromium"
+    _stub(stubs / "id", f"echo {uid}\n")
+    _stub(stubs / "apt-get", f'echo "apt-get $*" >> {log}\n'
+          f'if [ "$1" = install ]; then printf \'#!/bin/sh\\necho Chromium 1.0\\n\' > {browser}; '
+          f"/bin/chmod +x {browser}; fi\n")
+    if with_sudo:
+        _stub(stubs / "sudo", f'echo "sudo $*" >> {log}\n"$@"\n')
+    env = {"PATH": str(stubs), "CHROMIUM_BIN": str(browser)}
+    script = str(root / "viz" / "install_browser.sh")
+    r = subprocess.run(["/bin/sh", script], env=env, capture_output=True, text=True)
+    if uid != 0 and not with_sudo:
+        assert r.returncode == 1 and "sudo is not available" in r.stderr
+        assert not log.exists()
+        return
+    assert r.returncode == 0, r.stderr
+    assert "installed Chromium 1.0" in r.stdout
+    lines = log.read_text().splitlines()
+    apt = [ln for ln in lines if ln.startswith("apt-get")]
+    assert apt == ["apt-get update", "apt-get install -y chromium chromium-driver"]
+    assert any(ln.startswith("sudo ") for ln in lines) == with_sudo
+    # second run: nothing to do, apt-get not called again
+    r2 = subprocess.run(["/bin/sh", script], env=env, capture_output=True, text=True)
+    assert r2.returncode == 0 and "nothing to do" in r2.stdout
+    assert log.read_text().splitlines() == lines

@@ -43,6 +43,15 @@ def _payload(doc: str):
     return payload["meta"], cmds
 
 
+def _track(clip, name):
+    """(times [frames], values (n_keys, k)) of a track, decoded from float32."""
+    tr = next(t for t in clip["tracks"] if t["name"] == name)
+    assert tr["times"].type == 0x17 and tr["values"].type == 0x17  # Float32Array
+    times = np.frombuffer(tr["times"].data, dtype="<f4").astype(float)
+    values = np.frombuffer(tr["values"].data, dtype="<f4").astype(float)
+    return times, values.reshape(times.shape[0], -1)
+
+
 def _tip(a, b):
     return np.array([1.2 * math.cos(a) + 0.8 * math.cos(a + b), 0.0,
                      0.5 - 1.2 * math.sin(a) - 0.8 * math.sin(a + b)])
@@ -64,24 +73,22 @@ def test_tracks_match_closed_form_kinematics(arm):
     clips = {a["path"]: a["clip"] for a in anim["animations"]}
     clip = clips["/meshcat/designs/nominal/visuals/arm_1"]
     assert math.isclose(clip["fps"], 25.0)
-    tracks = {tr["name"]: tr for tr in clip["tracks"]}
-    pos = tracks[".position"]["keys"]
-    assert [k["time"] for k in pos] == list(range(51))
+    times, pos = _track(clip, ".position")
+    assert times.tolist() == list(range(51)) and pos.shape == (51, 3)
     for k in (0, 7, 30, 50):
         tk = k / 25.0
         a, b = 0.7 * math.sin(math.pi * tk), 0.9 * math.cos(math.pi * tk)
         # Q is sampled every 0.01 s, frames every 0.04 s: grid points are samples.
-        np.testing.assert_allclose(pos[k]["value"], _tip(a, b), atol=1e-12)
+        np.testing.assert_allclose(pos[k], _tip(a, b), atol=3e-7)  # float32
     # the arm cylinder's orientation: rotation about y by (a + b) composed with
     # the URDF's rpy (0, pi/2, 0): a quaternion about y of angle a + b + pi/2
-    quat = {tr["name"]: tr for tr in clips["/meshcat/designs/nominal/visuals/arm_0"]["tracks"]}
+    _, quat = _track(clips["/meshcat/designs/nominal/visuals/arm_0"], ".quaternion")
     for k in (0, 13, 50):
         tk = k / 25.0
         ang = 0.7 * math.sin(math.pi * tk) + 0.9 * math.cos(math.pi * tk) + math.pi / 2
-        x, y, z, w = quat[".quaternion"]["keys"][k]["value"]
         expected = np.array([0.0, math.sin(ang / 2), 0.0, math.cos(ang / 2)])
-        got = np.array([x, y, z, w])
-        assert min(np.abs(got - expected).max(), np.abs(got + expected).max()) < 1e-12
+        got = quat[k]
+        assert min(np.abs(got - expected).max(), np.abs(got + expected).max()) < 1e-7
     # looping, playing animation; camera and labels present
     assert anim["options"] == {"play": True, "repetitions": math.inf}
     paths = [c.get("path") for c in cmds]
@@ -117,8 +124,7 @@ def test_side_by_side_offsets_do_not_overlap(arm):
     xs = {}
     for a in anim["animations"]:
         design = a["path"].split("/")[3]
-        keys = next(tr for tr in a["clip"]["tracks"] if tr["name"] == ".position")["keys"]
-        x = np.array([k["value"][0] for k in keys]) + roots[f"/meshcat/designs/{design}"][0]
+        x = _track(a["clip"], ".position")[1][:, 0] + roots[f"/meshcat/designs/{design}"][0]
         lo, hi = xs.get(design, (np.inf, -np.inf))
         xs[design] = (min(lo, x.min()), max(hi, x.max()))
     # geometry origins of neighbours stay apart by more than the largest
@@ -159,16 +165,15 @@ def test_different_spans_share_one_clock_and_hold_end_pose(arm):
     clips = {a["path"]: a["clip"] for a in anim["animations"]}
 
     def tip_keys(d):
-        tr = clips[f"/meshcat/designs/{d}/visuals/arm_1"]["tracks"]
-        return np.array([k["value"] for k in next(x for x in tr if x["name"] == ".position")["keys"]])
+        return _track(clips[f"/meshcat/designs/{d}/visuals/arm_1"], ".position")[1]
 
     s, l8 = tip_keys("short"), tip_keys("late")
     assert s.shape == l8.shape == (21, 3)
-    np.testing.assert_allclose(s[15], _tip(1.0, 0.0), atol=1e-12)  # held after t = 1 s
-    np.testing.assert_allclose(l8[2], _tip(-0.5, 0.0), atol=1e-12)  # held before t = 0.5 s
-    np.testing.assert_allclose(s[5], _tip(0.5, 0.0), atol=1e-12)
-    # linear q(t) sampled off-grid is interpolated exactly
-    np.testing.assert_allclose(l8[13], _tip(-1.3, 0.0), atol=1e-12)
+    np.testing.assert_allclose(s[15], _tip(1.0, 0.0), atol=3e-7)  # held after t = 1 s
+    np.testing.assert_allclose(l8[2], _tip(-0.5, 0.0), atol=3e-7)  # held before t = 0.5 s
+    np.testing.assert_allclose(s[5], _tip(0.5, 0.0), atol=3e-7)
+    # linear q(t) sampled off-grid is interpolated exactly (up to float32)
+    np.testing.assert_allclose(l8[13], _tip(-1.3, 0.0), atol=3e-7)
 
 
 def test_max_frames_caps_the_key_count(arm):
@@ -242,6 +247,7 @@ class _no_warning:
         ({"a": (np.arange(3.0), np.zeros((3, 2)))}, {"offsets": [[0, 0]]}, "offsets has shape"),
         ({"a": (np.arange(3.0), np.zeros((3, 2)))}, {"fps": 0}, "fps must be"),
         ({"a": (np.arange(3.0), np.zeros((3, 2)))}, {"colors": {"a": (1, 0, 0)}}, "RGBA"),
+        ({"a": (np.arange(3.0), np.zeros((3, 2)))}, {"colors": {"b": (1, 0, 0, 1)}}, "unknown"),
         ({"a": np.zeros((3, 2))}, {}, "pair"),
         ({"": (np.arange(3.0), np.zeros((3, 2)))}, {}, "non-empty string"),
     ],

@@ -45,6 +45,17 @@ def test_list_and_flat_tables_and_special_values():
     assert '<td class="num">1.50</td>' in R.Table({"gamma": 1.5}, float_format="{:.2f}").to_html()
 
 
+def test_comparison_table_interleaves_ours_and_thesis():
+    t = R.comparison_table({"nominal": {"gamma": 1.1, "RMS [m]": 0.02}, "IROD": {"gamma": 0.9}},
+                           {"nominal": {"gamma": 1.3}, "robust": {"gamma": 1.2}},
+                           caption="Table 4.1")
+    cols, rows = t.rows()
+    assert cols == ["design", "gamma (ours)", "gamma (thesis)", "RMS [m] (ours)",
+                    "RMS [m] (thesis)"]
+    assert rows == [["nominal", 1.1, 1.3, 0.02, None], ["IROD", 0.9, None, None, None],
+                    ["robust", None, 1.2, None, None]]
+
+
 @pytest.mark.parametrize("data, match", [
     ({"a": {"x": 1}, "b": 2}, "mixes nested"),
     ([{"a": 1}, 3], "list must hold dicts"),

@@ -14,11 +14,14 @@ How it works (read off meshcat 0.3 and pinocchio 4.1 sources):
   ``pinocchio.visualize.MeshcatVisualizer.loadViewerModel`` (boxes, cylinders
   rotated from three.js's y axis to coal's z axis, spheres, capsules, meshes),
   one copy per trajectory under ``/meshcat/designs/<label>``.
-* The motion is a ``meshcat.animation.Animation``: one clip per geometry
-  node with ``position`` (vector3) and ``quaternion`` ([x, y, z, w]) tracks.
-  Key times are frame numbers; three.js's ``AnimationClip.parse`` scales them
-  by ``1/fps``, so a key at frame ``k`` plays at ``k/fps`` seconds after the
-  first frame. All trajectories are resampled (Lie-group interpolation,
+* The motion is meshcat's ``set_animation`` command (as lowered by
+  ``meshcat.animation.Animation``): one clip per geometry node with
+  ``position`` (vector3) and ``quaternion`` ([x, y, z, w]) tracks. Key times
+  are frame numbers; three.js's ``AnimationClip.parse`` scales them by
+  ``1/fps``, so a key at frame ``k`` plays at ``k/fps`` seconds after the
+  first frame. Tracks are stored as float32 ``times``/``values`` arrays (the
+  form ``THREE.KeyframeTrack`` also parses; three.js keeps float32 anyway),
+  about 4x smaller than meshcat's per-key maps. All trajectories are resampled (Lie-group interpolation,
   ``pinocchio.interpolate``) on one common grid, so every clip has the same
   duration and the designs stay in step while the animation loops.
 * The page inlines meshcat's ``main.min.js`` and replays the recorded commands
@@ -463,12 +466,40 @@ def _meshcat_js() -> str:
     return path.read_text(encoding="utf-8").replace("</script", "<\\/script")
 
 
+def _float32_ext(x: np.ndarray):
+    """A Float32Array for meshcat's msgpack decoder (extension type 0x17)."""
+    import umsgpack
+
+    return umsgpack.Ext(0x17, np.ascontiguousarray(x, dtype="<f4").tobytes())
+
+
+def _track(name: str, jstype: str, frames: np.ndarray, values: np.ndarray) -> dict:
+    """A three.js keyframe track: key times in frames, values flattened per key.
+
+    Equivalent to meshcat's ``AnimationTrack.lower()`` (``keys`` of
+    ``{time, value}``), in the compact ``times``/``values`` form that
+    ``THREE.KeyframeTrack`` parsing also accepts, as float32 typed arrays.
+    """
+    return {"name": name, "type": jstype, "times": _float32_ext(frames),
+            "values": _float32_ext(values.reshape(-1))}
+
+
+class _SetAnimation:
+    """The ``set_animation`` command of ``meshcat.commands.SetAnimation``."""
+
+    def __init__(self, clips: list[dict], *, play: bool = True, repetitions: float = 1):
+        self.clips, self.play, self.repetitions = clips, play, repetitions
+
+    def lower(self) -> dict:
+        return {"type": "set_animation", "animations": self.clips,
+                "options": {"play": self.play, "repetitions": self.repetitions}, "path": ""}
+
+
 def _import_meshcat():
     with warnings.catch_warnings():
         # meshcat 0.3 imports zmq.eventloop.ioloop (deprecated in pyzmq) at import
         warnings.simplefilter("ignore", DeprecationWarning)
         import meshcat
-        import meshcat.animation
         import meshcat.transformations
         from pinocchio.visualize import MeshcatVisualizer
     return meshcat, MeshcatVisualizer
@@ -478,7 +509,6 @@ def _record(model, visual_model, trajs, offsets, fps, max_frames, colors, loop):
     import pinocchio as pin
 
     meshcat, MeshcatVisualizer = _import_meshcat()
-    manim = meshcat.animation
     mtf = meshcat.transformations
 
     grid = _time_grid(trajs, fps, max_frames)
@@ -524,7 +554,8 @@ def _record(model, visual_model, trajs, offsets, fps, max_frames, colors, loop):
     names = [g.name for g in visual_model.geometryObjects]
     scales = [np.asarray(g.meshScale, dtype=float).reshape(3) for g in visual_model.geometryObjects]
     view_points = []
-    anim = manim.Animation(default_framerate=fps_eff)
+    clips = []
+    frames = np.arange(grid.shape[0], dtype=np.float32)
     for i, slug in enumerate(slugs):
         pos, quat, lo, hi, (lo0, hi0) = placements[i]
         root = f"designs/{slug}"
@@ -541,12 +572,15 @@ def _record(model, visual_model, trajs, offsets, fps, max_frames, colors, loop):
             T = T @ np.diag(np.concatenate((scales[j], [1.0])))
             vis[node].set_transform(T)
             if pos.shape[0] > 1:
-                for k in range(pos.shape[0]):
-                    frame = anim.at_frame(vis, k)[node]
-                    frame.set_property("position", "vector3", [float(x) for x in pos[k, j]])
-                    frame.set_property("quaternion", "quaternion", [float(x) for x in quat[k, j]])
+                clips.append({
+                    "path": vis[node].path.lower(),
+                    "clip": {"fps": fps_eff, "name": "default", "tracks": [
+                        _track(".position", "vector3", frames, pos[:, j]),
+                        _track(".quaternion", "quaternion", frames, quat[:, j]),
+                    ]},
+                })
     if len(grid) > 1:
-        vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
+        window.send(_SetAnimation(clips, repetitions=math.inf if loop else 1))
 
     target, cam_offset, far = _camera(np.vstack(view_points))
     vis["/Cameras/default"].set_transform(mtf.translation_matrix(target))
@@ -600,6 +634,11 @@ def build_animation_html(
     if not (isinstance(max_frames, int) and max_frames >= 2):
         raise VizInputError(f"max_frames must be an integer >= 2, got {max_frames!r}")
     if colors is not None:
+        unknown = [k for k in colors if k not in trajectories]
+        if unknown:
+            raise VizInputError(
+                f"colors names unknown trajectories {unknown}; labels are {list(trajectories)}"
+            )
         for label, c in colors.items():
             c = np.asarray(c, dtype=float)
             if c.shape != (4,) or np.any(c < 0) or np.any(c > 1):

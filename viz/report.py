@@ -48,6 +48,7 @@ __all__ = [
     "Figure",
     "write_report",
     "render_report",
+    "comparison_table",
     "frequency_response",
     "time_plot",
     "sensitivity_plot",
@@ -133,6 +134,41 @@ class Table:
             out.append("<tr>" + "".join(cells) + "</tr>")
         out.append("</tbody></table>")
         return "\n".join(out)
+
+
+def comparison_table(
+    ours: Mapping[str, Mapping[str, object]],
+    reference: Mapping[str, Mapping[str, object]],
+    *,
+    ours_name: str = "ours",
+    reference_name: str = "thesis",
+    caption: str = "",
+    index_name: str = "design",
+    float_format: str = "{:.4g}",
+) -> Table:
+    """Our figures beside a reference table (e.g. the thesis's Table 4.1).
+
+    Parameters
+    ----------
+    ours, reference : dict design -> {metric: value}
+        Rows are the designs of ``ours`` (then any only in ``reference``);
+        each metric of either gets two columns, ``"<metric> (ours)"`` and
+        ``"<metric> (thesis)"``; a value missing on one side shows as a dash.
+    """
+    if not (isinstance(ours, Mapping) and isinstance(reference, Mapping)):
+        raise VizInputError("comparison_table takes two dicts design -> {metric: value}")
+    designs = list(ours) + [d for d in reference if d not in ours]
+    metrics = _union_keys([*(ours.get(d, {}) for d in designs),
+                           *(reference.get(d, {}) for d in designs)])
+    rows = {}
+    for d in designs:
+        a, b = ours.get(d, {}), reference.get(d, {})
+        row = {}
+        for m in metrics:
+            row[f"{m} ({ours_name})"] = a.get(m)
+            row[f"{m} ({reference_name})"] = b.get(m)
+        rows[d] = row
+    return Table(rows, caption=caption, float_format=float_format, index_name=index_name)
 
 
 @dataclass

@@ -61,6 +61,13 @@ _CANDIDATES = ("/usr/bin/chromium", "chromium", "chromium-browser", "google-chro
                "google-chrome-stable")
 
 
+
+
+# --------------------------------------------------------------------------
+# public functions
+# --------------------------------------------------------------------------
+
+
 def find_chromium(explicit: str | os.PathLike | None = None) -> str | None:
     """Path of a Chromium executable, or None.
 
@@ -91,40 +98,6 @@ def file_url(path: str | os.PathLike, fragment: str = "") -> str:
     if fragment:
         url += "#" + fragment.lstrip("#")
     return url
-
-
-def _run(args: list[str], *, chromium, timeout_s: float, expect: Path | None):
-    exe = find_chromium(chromium)
-    if exe is None:
-        raise BrowserNotFoundError(
-            "Chromium not found (looked at $IROD_CHROMIUM, /usr/bin/chromium, chromium on "
-            "PATH); install it with `sh viz/install_browser.sh`"
-        )
-    with tempfile.TemporaryDirectory(prefix="irod-chromium-") as profile:
-        cmd = [exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *args]
-        try:
-            proc = subprocess.run(cmd, capture_output=True, timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            raise BrowserError(
-                f"Chromium did not finish within {timeout_s:g} s: {' '.join(args[-2:])}"
-            ) from None
-    if expect is not None and (not expect.is_file() or expect.stat().st_size == 0):
-        tail = proc.stderr.decode("utf-8", "replace").strip().splitlines()[-3:]
-        raise BrowserError(
-            f"Chromium wrote no screenshot {expect} (exit status {proc.returncode}); "
-            f"stderr ends: {' | '.join(tail)}"
-        )
-    return proc
-
-
-def _check_size(size) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in size)
-    except (TypeError, ValueError):
-        raise VizInputError(f"size must be (width, height) in pixels, got {size!r}") from None
-    if not (16 <= w <= 8192 and 16 <= h <= 16384):
-        raise VizInputError(f"size {w}x{h} px is out of range (16..8192 x 16..16384)")
-    return w, h
 
 
 def screenshot(
@@ -260,11 +233,6 @@ def dump_dom(
     return dom
 
 
-# --------------------------------------------------------------------------
-# image checks
-# --------------------------------------------------------------------------
-
-
 def load_image(png_path: str | os.PathLike) -> np.ndarray:
     """RGB pixels of an image file, shape (H, W, 3), dtype uint8."""
     from PIL import Image
@@ -306,3 +274,42 @@ def changed_fraction(a: np.ndarray, b: np.ndarray, *, tol: int = 24) -> float:
         raise VizInputError(f"images differ in shape: {a.shape} vs {b.shape}")
     d = np.abs(a.astype(np.int16) - b.astype(np.int16))
     return float(np.any(d > tol, axis=-1).mean())
+
+
+# --------------------------------------------------------------------------
+# private helpers
+# --------------------------------------------------------------------------
+
+
+def _run(args: list[str], *, chromium, timeout_s: float, expect: Path | None):
+    exe = find_chromium(chromium)
+    if exe is None:
+        raise BrowserNotFoundError(
+            "Chromium not found (looked at $IROD_CHROMIUM, /usr/bin/chromium, chromium on "
+            "PATH); install it with `sh viz/install_browser.sh`"
+        )
+    with tempfile.TemporaryDirectory(prefix="irod-chromium-") as profile:
+        cmd = [exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *args]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            raise BrowserError(
+                f"Chromium did not finish within {timeout_s:g} s: {' '.join(args[-2:])}"
+            ) from None
+    if expect is not None and (not expect.is_file() or expect.stat().st_size == 0):
+        tail = proc.stderr.decode("utf-8", "replace").strip().splitlines()[-3:]
+        raise BrowserError(
+            f"Chromium wrote no screenshot {expect} (exit status {proc.returncode}); "
+            f"stderr ends: {' | '.join(tail)}"
+        )
+    return proc
+
+
+def _check_size(size) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in size)
+    except (TypeError, ValueError):
+        raise VizInputError(f"size must be (width, height) in pixels, got {size!r}") from None
+    if not (16 <= w <= 8192 and 16 <= h <= 16384):
+        raise VizInputError(f"size {w}x{h} px is out of range (16..8192 x 16..16384)")
+    return w, h

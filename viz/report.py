@@ -60,10 +60,39 @@ __all__ = [
 FIGSIZE = (7.0, 3.6)
 DPI = 110
 
+#: Style of the report page.
+_CSS = """
+body { font-family: "DejaVu Sans", Arial, sans-serif; margin: 24px auto; max-width: 1000px;
+       padding: 0 16px; color: #1b1b1b; line-height: 1.45; }
+h1 { font-size: 1.7em; margin-bottom: 0.2em; }
+h2 { font-size: 1.3em; border-bottom: 1px solid #ccc; padding-bottom: 3px; margin-top: 1.6em; }
+nav ol { margin-top: 0.3em; }
+table { border-collapse: collapse; margin: 0.8em 0; font-size: 0.92em; }
+caption { text-align: left; font-weight: bold; padding-bottom: 4px; }
+th, td { border: 1px solid #c8c8c8; padding: 3px 8px; }
+thead th { background: #eef1f5; }
+tbody th { text-align: left; background: #f7f8fa; }
+td.num { text-align: right; font-family: "DejaVu Sans Mono", monospace; }
+figure { margin: 1em 0; }
+figure img { max-width: 100%; height: auto; border: 1px solid #e2e2e2; }
+figcaption { font-size: 0.9em; color: #444; }
+footer { margin-top: 3em; font-size: 0.8em; color: #777; }
+"""
 
-# --------------------------------------------------------------------------
-# items
-# --------------------------------------------------------------------------
+#: Marks <body data-images-ok="k/n"> once the page has loaded: k of n images decoded.
+_IMAGE_CHECK = """
+<script>
+(function () {
+  function check() {
+    var imgs = document.images, ok = 0;
+    for (var i = 0; i < imgs.length; i++)
+      if (imgs[i].complete && imgs[i].naturalWidth > 0) ok++;
+    document.body.setAttribute("data-images-ok", ok + "/" + imgs.length);
+  }
+  window.addEventListener("load", check);
+})();
+</script>
+"""
 
 
 @dataclass
@@ -116,6 +145,7 @@ class Table:
         )
 
     def to_html(self) -> str:
+        """The table as an HTML ``<table>`` (cells escaped, numbers right-aligned)."""
         cols, rows = self.rows()
         out = ["<table>"]
         if self.caption:
@@ -134,6 +164,62 @@ class Table:
             out.append("<tr>" + "".join(cells) + "</tr>")
         out.append("</tbody></table>")
         return "\n".join(out)
+
+
+@dataclass
+class Figure:
+    """A figure embedded as PNG.
+
+    Parameters
+    ----------
+    figure : matplotlib.figure.Figure or bytes
+        A matplotlib figure (rendered at :data:`DPI`) or PNG bytes.
+    caption : str
+        Shown under the figure.
+    """
+
+    figure: object
+    caption: str = ""
+
+    def png(self) -> bytes:
+        """PNG bytes of the figure (Agg canvas, :data:`DPI`, tight bounding box)."""
+        fig = self.figure
+        if isinstance(fig, (bytes, bytearray)):
+            if not bytes(fig[:8]) == b"\x89PNG\r\n\x1a\n":
+                raise VizInputError("Figure bytes are not a PNG image")
+            return bytes(fig)
+        if not hasattr(fig, "savefig"):
+            raise VizInputError(
+                f"Figure needs a matplotlib Figure or PNG bytes, got {type(fig).__name__}"
+            )
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
+            FigureCanvasAgg(fig)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight",
+                    metadata={"Software": None})
+        return buf.getvalue()
+
+    def to_html(self) -> str:
+        """An HTML ``<figure>`` with the PNG inlined as a data URL."""
+        b64 = base64.b64encode(self.png()).decode("ascii")
+        alt = html.escape(self.caption or "figure", quote=True)
+        cap = f"<figcaption>{html.escape(self.caption)}</figcaption>" if self.caption else ""
+        return f'<figure><img alt="{alt}" src="data:image/png;base64,{b64}">{cap}</figure>'
+
+
+@dataclass
+class Section:
+    """A heading and its items (paragraph strings, tables, figures)."""
+
+    heading: str
+    items: Sequence[object] = field(default_factory=list)
+
+
+# --------------------------------------------------------------------------
+# public functions
+# --------------------------------------------------------------------------
 
 
 def comparison_table(
@@ -169,156 +255,6 @@ def comparison_table(
             row[f"{m} ({reference_name})"] = b.get(m)
         rows[d] = row
     return Table(rows, caption=caption, float_format=float_format, index_name=index_name)
-
-
-@dataclass
-class Figure:
-    """A figure embedded as PNG.
-
-    Parameters
-    ----------
-    figure : matplotlib.figure.Figure or bytes
-        A matplotlib figure (rendered at :data:`DPI`) or PNG bytes.
-    caption : str
-        Shown under the figure.
-    """
-
-    figure: object
-    caption: str = ""
-
-    def png(self) -> bytes:
-        fig = self.figure
-        if isinstance(fig, (bytes, bytearray)):
-            if not bytes(fig[:8]) == b"\x89PNG\r\n\x1a\n":
-                raise VizInputError("Figure bytes are not a PNG image")
-            return bytes(fig)
-        if not hasattr(fig, "savefig"):
-            raise VizInputError(
-                f"Figure needs a matplotlib Figure or PNG bytes, got {type(fig).__name__}"
-            )
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-        if fig.canvas is None or not isinstance(fig.canvas, FigureCanvasAgg):
-            FigureCanvasAgg(fig)
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight",
-                    metadata={"Software": None})
-        return buf.getvalue()
-
-    def to_html(self) -> str:
-        b64 = base64.b64encode(self.png()).decode("ascii")
-        alt = html.escape(self.caption or "figure", quote=True)
-        cap = f"<figcaption>{html.escape(self.caption)}</figcaption>" if self.caption else ""
-        return f'<figure><img alt="{alt}" src="data:image/png;base64,{b64}">{cap}</figure>'
-
-
-@dataclass
-class Section:
-    """A heading and its items (paragraph strings, tables, figures)."""
-
-    heading: str
-    items: Sequence[object] = field(default_factory=list)
-
-
-# --------------------------------------------------------------------------
-# HTML
-# --------------------------------------------------------------------------
-
-_CSS = """
-body { font-family: "DejaVu Sans", Arial, sans-serif; margin: 24px auto; max-width: 1000px;
-       padding: 0 16px; color: #1b1b1b; line-height: 1.45; }
-h1 { font-size: 1.7em; margin-bottom: 0.2em; }
-h2 { font-size: 1.3em; border-bottom: 1px solid #ccc; padding-bottom: 3px; margin-top: 1.6em; }
-nav ol { margin-top: 0.3em; }
-table { border-collapse: collapse; margin: 0.8em 0; font-size: 0.92em; }
-caption { text-align: left; font-weight: bold; padding-bottom: 4px; }
-th, td { border: 1px solid #c8c8c8; padding: 3px 8px; }
-thead th { background: #eef1f5; }
-tbody th { text-align: left; background: #f7f8fa; }
-td.num { text-align: right; font-family: "DejaVu Sans Mono", monospace; }
-figure { margin: 1em 0; }
-figure img { max-width: 100%; height: auto; border: 1px solid #e2e2e2; }
-figcaption { font-size: 0.9em; color: #444; }
-footer { margin-top: 3em; font-size: 0.8em; color: #777; }
-"""
-
-_IMAGE_CHECK = """
-<script>
-(function () {
-  function check() {
-    var imgs = document.images, ok = 0;
-    for (var i = 0; i < imgs.length; i++)
-      if (imgs[i].complete && imgs[i].naturalWidth > 0) ok++;
-    document.body.setAttribute("data-images-ok", ok + "/" + imgs.length);
-  }
-  window.addEventListener("load", check);
-})();
-</script>
-"""
-
-
-def _union_keys(maps) -> list:
-    cols: list = []
-    seen = set()
-    for m in maps:
-        for k in m:
-            if k not in seen:
-                seen.add(k)
-                cols.append(k)
-    return cols
-
-
-def _format_cell(v, float_format: str) -> str:
-    if v is None:
-        return "\u2014"
-    if isinstance(v, (bool, np.bool_)):
-        return "yes" if v else "no"
-    if isinstance(v, numbers.Integral):
-        return str(int(v))
-    if isinstance(v, numbers.Real):
-        x = float(v)
-        if math.isnan(x):
-            return "NaN"
-        if math.isinf(x):
-            return "inf" if x > 0 else "-inf"
-        return float_format.format(x)
-    if isinstance(v, numbers.Complex):
-        return float_format.format(complex(v))
-    if isinstance(v, np.ndarray):
-        return np.array2string(v, precision=4, separator=", ")
-    return str(v)
-
-
-def _item_html(item) -> str:
-    if isinstance(item, str):
-        return "".join(f"<p>{html.escape(p.strip())}</p>" for p in item.split("\n\n") if p.strip())
-    if isinstance(item, (Table, Figure)):
-        return item.to_html()
-    if hasattr(item, "savefig"):
-        return Figure(item).to_html()
-    raise VizInputError(
-        f"report item of type {type(item).__name__} is not a str, Table, Figure or "
-        "matplotlib Figure"
-    )
-
-
-def _normalize_sections(sections) -> list[Section]:
-    if isinstance(sections, Mapping):
-        sections = [Section(k, v) for k, v in sections.items()]
-    if isinstance(sections, Section):
-        sections = [sections]
-    out = []
-    for s in sections:
-        if not isinstance(s, Section):
-            raise VizInputError(
-                f"sections must be Section objects (or a dict heading -> items), got "
-                f"{type(s).__name__}"
-            )
-        items = s.items
-        if isinstance(items, (str, Table, Figure)) or hasattr(items, "savefig"):
-            items = [items]
-        out.append(Section(str(s.heading), list(items)))
-    return out
 
 
 def render_report(title: str, sections, *, intro: str = "", footer: str = "") -> str:
@@ -389,38 +325,6 @@ def write_report(
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-    return out
-
-
-# --------------------------------------------------------------------------
-# figures
-# --------------------------------------------------------------------------
-
-
-def _new_figure(nrows: int = 1, figsize=FIGSIZE, sharex: bool = False):
-    from matplotlib.figure import Figure as MplFigure
-
-    fig = MplFigure(figsize=figsize, layout="constrained")
-    axes = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
-    return fig, axes
-
-
-def _series(t, series: Mapping, what: str):
-    if not isinstance(series, Mapping) or not series:
-        raise VizInputError(f"{what}: series must be a non-empty dict label -> values")
-    out = []
-    for label, v in series.items():
-        if isinstance(v, tuple) and len(v) == 2:
-            ti, yi = np.asarray(v[0], dtype=float), np.asarray(v[1], dtype=float)
-        else:
-            if t is None:
-                raise VizInputError(f"{what}: series {label!r} has no times; pass t or (t, y)")
-            ti, yi = np.asarray(t, dtype=float), np.asarray(v, dtype=float)
-        if ti.ndim != 1 or yi.shape[:1] != ti.shape:
-            raise VizInputError(
-                f"{what}: series {label!r} has {yi.shape} values for {ti.shape} times"
-            )
-        out.append((str(label), ti, yi))
     return out
 
 
@@ -528,34 +432,6 @@ def gamma_plot(
     return Figure(fig, caption)
 
 
-def _abcd(sys):
-    if isinstance(sys, tuple) and len(sys) == 4:
-        A, B, C, D = (np.atleast_2d(np.asarray(x, dtype=float)) for x in sys)
-    else:
-        if not hasattr(sys, "A"):
-            try:
-                import control
-
-                sys = control.ss(sys)
-            except Exception as exc:
-                raise VizInputError(
-                    f"bode_plot: cannot read a state-space model from {type(sys).__name__} ({exc})"
-                ) from None
-        A, B, C, D = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (sys.A, sys.B, sys.C, sys.D))
-        if getattr(sys, "dt", 0) not in (0, None):
-            raise VizInputError("bode_plot handles continuous-time systems only (dt = 0)")
-    n = A.shape[0] if A.size else 0
-    if A.size == 0:
-        A = np.zeros((0, 0))
-        B = np.zeros((0, D.shape[1]))
-        C = np.zeros((D.shape[0], 0))
-    if A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n or D.shape != (C.shape[0], B.shape[1]):
-        raise VizInputError(
-            f"bode_plot: inconsistent shapes A {A.shape}, B {B.shape}, C {C.shape}, D {D.shape}"
-        )
-    return A, B, C, D
-
-
 def frequency_response(sys, omega) -> np.ndarray:
     """Frequency response ``G(j w) = C (j w I - A)^{-1} B + D``.
 
@@ -581,20 +457,6 @@ def frequency_response(sys, omega) -> np.ndarray:
         else:
             out[k] = D
     return out
-
-
-def _auto_omega(systems) -> np.ndarray:
-    poles = []
-    for A, _, _, _ in systems:
-        if A.size:
-            ev = np.abs(np.linalg.eigvals(A))
-            poles.extend(ev[ev > 0])
-    if poles:
-        lo = math.floor(math.log10(min(poles))) - 2
-        hi = math.ceil(math.log10(max(poles))) + 2
-    else:
-        lo, hi = -2, 3
-    return np.logspace(lo, hi, 60 * (hi - lo) + 1)
 
 
 def bode_plot(
@@ -648,3 +510,141 @@ def bode_plot(
     if title:
         axes[0].set_title(title)
     return Figure(fig, caption)
+
+
+# --------------------------------------------------------------------------
+# private helpers
+# --------------------------------------------------------------------------
+
+
+def _union_keys(maps) -> list:
+    cols: list = []
+    seen = set()
+    for m in maps:
+        for k in m:
+            if k not in seen:
+                seen.add(k)
+                cols.append(k)
+    return cols
+
+
+def _format_cell(v, float_format: str) -> str:
+    if v is None:
+        return "\u2014"
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, numbers.Integral):
+        return str(int(v))
+    if isinstance(v, numbers.Real):
+        x = float(v)
+        if math.isnan(x):
+            return "NaN"
+        if math.isinf(x):
+            return "inf" if x > 0 else "-inf"
+        return float_format.format(x)
+    if isinstance(v, numbers.Complex):
+        return float_format.format(complex(v))
+    if isinstance(v, np.ndarray):
+        return np.array2string(v, precision=4, separator=", ")
+    return str(v)
+
+
+def _item_html(item) -> str:
+    if isinstance(item, str):
+        return "".join(f"<p>{html.escape(p.strip())}</p>" for p in item.split("\n\n") if p.strip())
+    if isinstance(item, (Table, Figure)):
+        return item.to_html()
+    if hasattr(item, "savefig"):
+        return Figure(item).to_html()
+    raise VizInputError(
+        f"report item of type {type(item).__name__} is not a str, Table, Figure or "
+        "matplotlib Figure"
+    )
+
+
+def _normalize_sections(sections) -> list[Section]:
+    if isinstance(sections, Mapping):
+        sections = [Section(k, v) for k, v in sections.items()]
+    if isinstance(sections, Section):
+        sections = [sections]
+    out = []
+    for s in sections:
+        if not isinstance(s, Section):
+            raise VizInputError(
+                f"sections must be Section objects (or a dict heading -> items), got "
+                f"{type(s).__name__}"
+            )
+        items = s.items
+        if isinstance(items, (str, Table, Figure)) or hasattr(items, "savefig"):
+            items = [items]
+        out.append(Section(str(s.heading), list(items)))
+    return out
+
+
+def _new_figure(nrows: int = 1, figsize=FIGSIZE, sharex: bool = False):
+    from matplotlib.figure import Figure as MplFigure
+
+    fig = MplFigure(figsize=figsize, layout="constrained")
+    axes = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
+    return fig, axes
+
+
+def _series(t, series: Mapping, what: str):
+    if not isinstance(series, Mapping) or not series:
+        raise VizInputError(f"{what}: series must be a non-empty dict label -> values")
+    out = []
+    for label, v in series.items():
+        if isinstance(v, tuple) and len(v) == 2:
+            ti, yi = np.asarray(v[0], dtype=float), np.asarray(v[1], dtype=float)
+        else:
+            if t is None:
+                raise VizInputError(f"{what}: series {label!r} has no times; pass t or (t, y)")
+            ti, yi = np.asarray(t, dtype=float), np.asarray(v, dtype=float)
+        if ti.ndim != 1 or yi.shape[:1] != ti.shape:
+            raise VizInputError(
+                f"{what}: series {label!r} has {yi.shape} values for {ti.shape} times"
+            )
+        out.append((str(label), ti, yi))
+    return out
+
+
+def _abcd(sys):
+    if isinstance(sys, tuple) and len(sys) == 4:
+        A, B, C, D = (np.atleast_2d(np.asarray(x, dtype=float)) for x in sys)
+    else:
+        if not hasattr(sys, "A"):
+            try:
+                import control
+
+                sys = control.ss(sys)
+            except Exception as exc:
+                raise VizInputError(
+                    f"bode_plot: cannot read a state-space model from {type(sys).__name__} ({exc})"
+                ) from None
+        A, B, C, D = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (sys.A, sys.B, sys.C, sys.D))
+        if getattr(sys, "dt", 0) not in (0, None):
+            raise VizInputError("bode_plot handles continuous-time systems only (dt = 0)")
+    n = A.shape[0] if A.size else 0
+    if A.size == 0:
+        A = np.zeros((0, 0))
+        B = np.zeros((0, D.shape[1]))
+        C = np.zeros((D.shape[0], 0))
+    if A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n or D.shape != (C.shape[0], B.shape[1]):
+        raise VizInputError(
+            f"bode_plot: inconsistent shapes A {A.shape}, B {B.shape}, C {C.shape}, D {D.shape}"
+        )
+    return A, B, C, D
+
+
+def _auto_omega(systems) -> np.ndarray:
+    poles = []
+    for A, _, _, _ in systems:
+        if A.size:
+            ev = np.abs(np.linalg.eigvals(A))
+            poles.extend(ev[ev > 0])
+    if poles:
+        lo = math.floor(math.log10(min(poles))) - 2
+        hi = math.ceil(math.log10(max(poles))) + 2
+    else:
+        lo, hi = -2, 3
+    return np.logspace(lo, hi, 60 * (hi - lo) + 1)

@@ -94,7 +94,7 @@ def test_tracks_match_closed_form_kinematics(arm):
     paths = [c.get("path") for c in cmds]
     assert "/meshcat/designs/nominal/label_anchor" in paths
     assert "/Cameras/default/rotated/<object>" in paths
-    assert meta["labels"] == ["nominal"] and meta["geoms"] == [g.name for g in visual.geometryObjects]
+    assert meta["labels"] == ["nominal"] and meta["geoms"] == [[g.name for g in visual.geometryObjects]]
 
 
 def test_every_geometry_drawn_once_per_design(arm):
@@ -174,6 +174,40 @@ def test_different_spans_share_one_clock_and_hold_end_pose(arm):
     np.testing.assert_allclose(s[5], _tip(0.5, 0.0), atol=3e-7)
     # linear q(t) sampled off-grid is interpolated exactly (up to float32)
     np.testing.assert_allclose(l8[13], _tip(-1.3, 0.0), atol=3e-7)
+
+
+def test_per_trajectory_models(arm, root, tmp_path):
+    """A design with another mechanism parameter (boom 1.5 m, extra visual)."""
+    model, visual = arm
+    urdf = (root / URDF).read_text()
+    urdf = urdf.replace('<origin xyz="1.2 0 0" rpy="0 0 0"/>\n    <axis', '<origin xyz="1.5 0 0" rpy="0 0 0"/>\n    <axis')
+    urdf = urdf.replace("</robot>", '<link name="tag"><visual><geometry><sphere radius="0.05"/>'
+                        '</geometry></visual></link><joint name="tag_j" type="fixed">'
+                        '<parent link="arm"/><child link="tag"/><origin xyz="0.4 0 0.1"/></joint>'
+                        "</robot>")
+    path = tmp_path / "long.urdf"
+    path.write_text(urdf)
+    m2, _, v2 = pin.buildModelsFromUrdf(str(path))
+    assert v2.ngeoms == visual.ngeoms + 1
+    t, Q = _traj(11)
+    doc, _ = build_animation_html(model, visual, {"nominal": (t, Q), "IROD": (t, Q)},
+                                  models={"IROD": (m2, v2)}, fps=5)
+    meta, cmds = _payload(doc)
+    assert [len(g) for g in meta["geoms"]] == [5, 6]
+    (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    clips = {a["path"]: a["clip"] for a in anim["animations"]}
+    nom = _track(clips["/meshcat/designs/nominal/visuals/arm_1"], ".position")[1]
+    lng = _track(clips["/meshcat/designs/IROD/visuals/arm_1"], ".position")[1]
+    for k in (0, 4, 10):
+        a, b = Q[k]
+        np.testing.assert_allclose(nom[k], _tip(a, b), atol=3e-7)
+        c = math.cos(a)
+        np.testing.assert_allclose(lng[k], _tip(a, b) + [0.3 * c, 0, -0.3 * math.sin(a)], atol=3e-7)
+    assert "/meshcat/designs/IROD/visuals/tag_0" in clips
+    with pytest.raises(VizInputError, match="models names unknown"):
+        build_animation_html(model, visual, {"a": (t, Q)}, models={"b": (m2, v2)})
+    with pytest.raises(VizInputError, match="pair"):
+        build_animation_html(model, visual, {"a": (t, Q)}, models={"a": m2})
 
 
 def test_max_frames_caps_the_key_count(arm):
@@ -261,7 +295,7 @@ def test_bad_input_raises_clear_error(arm, traj, kw, match):
 def test_bad_models(arm):
     model, visual = arm
     t, Q = _traj(5)
-    with pytest.raises(VizInputError, match="pinocchio.Model"):
+    with pytest.raises(VizInputError, match="trajectory 'a': model must be a pinocchio.Model"):
         build_animation_html(visual, visual, {"a": (t, Q)})
     with pytest.raises(VizInputError, match="GeometryModel"):
         build_animation_html(model, model, {"a": (t, Q)})

@@ -63,9 +63,9 @@ __all__ = ["AnimationInfo", "build_animation_html", "write_animation"]
 #: Vertical field of view of meshcat's default perspective camera [deg].
 _CAMERA_VFOV_DEG = 75.0
 #: Direction from the scene centre to the camera (world frame, z up): in
-#: front of the x-z plane of the planar machines, a little to the right and
-#: above, so that designs offset along x appear side by side.
-_VIEW_DIRECTION = np.array([0.30, -1.0, 0.40])
+#: front of the x-z plane of the planar machines and above it, square to the
+#: x axis, so that designs offset along x appear side by side at one scale.
+_VIEW_DIRECTION = np.array([0.0, -1.0, 0.40])
 
 #: Style of the page (meshcat pane full-window, overlay box, floating labels).
 _CSS = """
@@ -148,7 +148,7 @@ _BOOTSTRAP = r"""
     var qRootInv = root.getWorldQuaternion(new MeshCat.THREE.Quaternion()).invert();
     meta.labels.forEach(function (label, i) {
       out.poses[label] = {};
-      meta.geoms.forEach(function (g) {
+      meta.geoms[i].forEach(function (g) {
         var obj = viewer.scene_tree.find(["meshcat", "designs", meta.slugs[i], "visuals", g]).object;
         var p = root.worldToLocal(obj.getWorldPosition(new MeshCat.THREE.Vector3()));
         var q = qRootInv.clone().multiply(obj.getWorldQuaternion(new MeshCat.THREE.Quaternion()));
@@ -244,6 +244,7 @@ def build_animation_html(
     speed: float = 1.0,
     loop: bool = True,
     colors: Mapping[str, Sequence[float]] | None = None,
+    models: Mapping[str, tuple[object, object]] | None = None,
     title: str = "irod_mb animation",
     caption: str = "",
     max_frames: int = 1500,
@@ -257,8 +258,7 @@ def build_animation_html(
     info : AnimationInfo
         Summary (``path`` is None).
     """
-    _check_models(model, visual_model)
-    trajs = _check_trajectories(model, trajectories)
+    trajs = _check_trajectories(model, visual_model, trajectories, models)
     if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
         raise VizInputError(f"fps must be a positive number of frames per second, got {fps!r}")
     if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0):
@@ -278,8 +278,7 @@ def build_animation_html(
                     f"colors[{label!r}] must be RGBA with 4 values in [0, 1], got {c.tolist()}"
                 )
 
-    commands, meta, offsets = _record(model, visual_model, trajs, offsets, float(fps),
-                                      max_frames, colors, loop)
+    commands, meta, offsets = _record(trajs, offsets, float(fps), max_frames, colors, loop)
     meta["speed"] = float(speed)
     payload = {"commands": [base64.b64encode(c).decode("ascii") for c in commands], "meta": meta}
     payload_json = json.dumps(payload, separators=(",", ":")).replace("</", "<\\/")
@@ -319,6 +318,7 @@ def write_animation(
     speed: float = 1.0,
     loop: bool = True,
     colors: Mapping[str, Sequence[float]] | None = None,
+    models: Mapping[str, tuple[object, object]] | None = None,
     title: str = "irod_mb animation",
     caption: str = "",
     max_frames: int = 1500,
@@ -333,9 +333,10 @@ def write_animation(
     ----------
     path : str or os.PathLike
         Output HTML file (written atomically; parent directories created).
-    model : pinocchio.Model
-        Kinematic model (``mech.model``).
-    visual_model : pinocchio.GeometryModel
+    model : pinocchio.Model or None
+        Kinematic model (``mech.model``) of every trajectory without an entry
+        in ``models``.
+    visual_model : pinocchio.GeometryModel or None
         Visual geometry of ``model`` (``mech.visual_model``).
     trajectories : mapping of str to (times, Q)
         ``{label: (t, Q)}`` with ``t`` of shape (N,) [s], strictly increasing,
@@ -354,6 +355,10 @@ def write_animation(
         Repeat forever (True) or play once and hold the last pose.
     colors : mapping of str to RGBA, optional
         Override the URDF colours of a trajectory's copy, values in [0, 1].
+    models : mapping of str to (pinocchio.Model, pinocchio.GeometryModel), optional
+        Per-trajectory models, for designs whose mechanism parameters differ
+        (e.g. ``{"IROD": (mech_irod.model, mech_irod.visual_model)}``); ``Q``
+        of that trajectory has shape (N, that model's nq).
     title, caption : str
         Text shown in the page's overlay (escaped).
     max_frames : int, default 1500
@@ -372,7 +377,7 @@ def write_animation(
     """
     doc, info = build_animation_html(
         model, visual_model, trajectories, offsets=offsets, fps=fps, speed=speed, loop=loop,
-        colors=colors, title=title, caption=caption, max_frames=max_frames,
+        colors=colors, models=models, title=title, caption=caption, max_frames=max_frames,
     )
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -394,6 +399,17 @@ def write_animation(
 # --------------------------------------------------------------------------
 
 
+@dataclass
+class _Entry:
+    """One checked trajectory and the models it is drawn with."""
+
+    label: str
+    t: np.ndarray
+    Q: np.ndarray
+    model: object
+    visual_model: object
+
+
 class _RecordingWindow:
     """Stands in for meshcat's ``ViewerWindow``: keeps commands, sends nothing."""
 
@@ -406,35 +422,53 @@ class _RecordingWindow:
         self.commands.append(umsgpack.packb(command.lower()))
 
 
-def _check_models(model, visual_model) -> None:
+def _check_models(model, visual_model, where: str) -> None:
     import pinocchio as pin
 
     if not isinstance(model, pin.Model):
         raise VizInputError(
-            f"model must be a pinocchio.Model, got {type(model).__name__}; "
+            f"{where}: model must be a pinocchio.Model, got {type(model).__name__}; "
             "pass mech.model"
         )
     if not isinstance(visual_model, pin.GeometryModel):
         raise VizInputError(
-            f"visual_model must be a pinocchio.GeometryModel, got "
+            f"{where}: visual_model must be a pinocchio.GeometryModel, got "
             f"{type(visual_model).__name__}; pass mech.visual_model"
         )
     if visual_model.ngeoms == 0:
         raise VizInputError(
-            "visual_model has no geometry objects: nothing to draw; "
+            f"{where}: visual_model has no geometry objects: nothing to draw; "
             "give the URDF links <visual> elements"
         )
 
 
-def _check_trajectories(model, trajectories) -> list[tuple[str, np.ndarray, np.ndarray]]:
+def _check_trajectories(model0, visual0, trajectories, models) -> list[_Entry]:
     if not isinstance(trajectories, Mapping) or len(trajectories) == 0:
         raise VizInputError(
             "trajectories must be a non-empty mapping {label: (times [s], Q (N, nq))}"
+        )
+    models = {} if models is None else models
+    if not isinstance(models, Mapping):
+        raise VizInputError("models must be a mapping label -> (model, visual_model)")
+    unknown = [k for k in models if k not in trajectories]
+    if unknown:
+        raise VizInputError(
+            f"models names unknown trajectories {unknown}; labels are {list(trajectories)}"
         )
     out = []
     for label, value in trajectories.items():
         if not isinstance(label, str) or not label.strip():
             raise VizInputError(f"trajectory label {label!r} must be a non-empty string")
+        if label in models:
+            try:
+                model, visual_model = models[label]
+            except (TypeError, ValueError):
+                raise VizInputError(
+                    f"models[{label!r}] must be a pair (model, visual_model)"
+                ) from None
+        else:
+            model, visual_model = model0, visual0
+        _check_models(model, visual_model, f"trajectory {label!r}")
         try:
             t, Q = value
         except (TypeError, ValueError):
@@ -469,7 +503,7 @@ def _check_trajectories(model, trajectories) -> list[tuple[str, np.ndarray, np.n
                 f"trajectory {label!r}: times must increase strictly "
                 f"(t[{i}] = {t[i]:g} s, t[{i + 1}] = {t[i + 1]:g} s)"
             )
-        out.append((label, t, Q))
+        out.append(_Entry(label, t, Q, model, visual_model))
     return out
 
 
@@ -483,8 +517,8 @@ def _slug(label: str, used: set[str]) -> str:
 
 
 def _time_grid(trajs, fps: float, max_frames: int) -> np.ndarray:
-    t0 = min(float(t[0]) for _, t, _ in trajs)
-    t1 = max(float(t[-1]) for _, t, _ in trajs)
+    t0 = min(float(e.t[0]) for e in trajs)
+    t1 = max(float(e.t[-1]) for e in trajs)
     duration = t1 - t0
     if duration <= 0.0:
         return np.array([t0])
@@ -658,7 +692,7 @@ def _import_meshcat():
     return meshcat, MeshcatVisualizer
 
 
-def _record(model, visual_model, trajs, offsets, fps, max_frames, colors, loop):
+def _record(trajs: list[_Entry], offsets, fps, max_frames, colors, loop):
     import pinocchio as pin
 
     meshcat, MeshcatVisualizer = _import_meshcat()
@@ -669,9 +703,8 @@ def _record(model, visual_model, trajs, offsets, fps, max_frames, colors, loop):
     duration = float(grid[-1] - grid[0])
     fps_eff = (grid.shape[0] - 1) / duration if duration > 0 else float(fps)
 
-    placements = []
-    for _, t, Q in trajs:
-        placements.append(_placements(model, visual_model, _sample(model, t, Q, grid)))
+    placements = [_placements(e.model, e.visual_model, _sample(e.model, e.t, e.Q, grid))
+                  for e in trajs]
     boxes = [(lo, hi) for _, _, lo, hi, _ in placements]
     if offsets is None:
         offsets = _auto_offsets(boxes)
@@ -689,13 +722,13 @@ def _record(model, visual_model, trajs, offsets, fps, max_frames, colors, loop):
     slugs = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        for i, (label, _, _) in enumerate(trajs):
-            slug = _slug(label, used)
+        for e in trajs:
+            slug = _slug(e.label, used)
             slugs.append(slug)
             color = None
-            if colors is not None and label in colors:
-                color = list(np.asarray(colors[label], dtype=float).reshape(4))
-            pviz = MeshcatVisualizer(model, None, visual_model)
+            if colors is not None and e.label in colors:
+                color = list(np.asarray(colors[e.label], dtype=float).reshape(4))
+            pviz = MeshcatVisualizer(e.model, None, e.visual_model)
             pviz.initViewer(viewer=vis)
             pviz.loadViewerModel(rootNodeName=f"designs/{slug}", visual_color=color)
     skipped = [str(w.message) for w in caught if "not supported" in str(w.message)
@@ -704,12 +737,15 @@ def _record(model, visual_model, trajs, offsets, fps, max_frames, colors, loop):
         warnings.warn("animation: some geometry objects are not drawn: " + "; ".join(skipped),
                       UserWarning, stacklevel=3)
 
-    names = [g.name for g in visual_model.geometryObjects]
-    scales = [np.asarray(g.meshScale, dtype=float).reshape(3) for g in visual_model.geometryObjects]
     view_points = []
     clips = []
+    names_all = []
     frames = np.arange(grid.shape[0], dtype=np.float32)
-    for i, slug in enumerate(slugs):
+    for i, (e, slug) in enumerate(zip(trajs, slugs)):
+        names = [g.name for g in e.visual_model.geometryObjects]
+        scales = [np.asarray(g.meshScale, dtype=float).reshape(3)
+                  for g in e.visual_model.geometryObjects]
+        names_all.append(names)
         pos, quat, lo, hi, (lo0, hi0) = placements[i]
         root = f"designs/{slug}"
         vis[root].set_transform(mtf.translation_matrix(offsets[i]))
@@ -742,7 +778,7 @@ def _record(model, visual_model, trajs, offsets, fps, max_frames, colors, loop):
     cam.set_property("position", [float(cam_offset[0]), float(cam_offset[2]), float(-cam_offset[1])])
     cam.set_property("far", float(far))
     meta = {
-        "labels": [label for label, _, _ in trajs],
+        "labels": [e.label for e in trajs],
         "slugs": slugs,
         "t0": t0,
         "duration": duration,
@@ -750,6 +786,6 @@ def _record(model, visual_model, trajs, offsets, fps, max_frames, colors, loop):
         "n_frames": int(grid.shape[0]),
         "speed": 1.0,
         "offsets": offsets.tolist(),
-        "geoms": names,
+        "geoms": names_all,
     }
     return window.commands, meta, offsets

@@ -170,6 +170,11 @@ def test_report_renders_with_images(tmp_path):
     coloured = np.ptp(img.astype(int), axis=-1) > 60
     print(f"coloured pixel fraction in report screenshot: {coloured.mean():.4f}")
     assert coloured.mean() > 0.002
+    # the blank check does fail on an empty page
+    empty = tmp_path / "empty.html"
+    empty.write_text("<!DOCTYPE html><html><body></body></html>")
+    assert B.is_blank(B.load_image(B.screenshot(empty, tmp_path / "empty.png", wait_ms=100,
+                                                size=(400, 300))))
 
 
 # ------------------------------------------------------ install_browser.sh

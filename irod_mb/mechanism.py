@@ -24,15 +24,16 @@ Units: SI throughout (m, rad, kg, N, N m, s).
 
 from __future__ import annotations
 
-import copy as _copy
 import math
 import pathlib
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
+import scipy.linalg
 
 from irod_mb.errors import DimensionError, NumericalError
 from irod_mb.kinematics import force_hessian, point_jacobian
@@ -516,7 +517,8 @@ class Mechanism:
         return np.asarray(self.data.J).reshape(6, self.nv)
 
     def _Jp(self, fid):
-        return point_jacobian(self._J6(), self.data.oMf[fid].translation, self._support[fid], self.nv)
+        # same as point_jacobian(self._J6(), p, support, nv); Pinocchio's C++ is faster
+        return pin.getFrameJacobian(self.model, self.data, fid, _LWA)[:3].reshape(3, self.nv)
 
     def _Hf(self, fid, f):
         return force_hessian(self._J6(), self.data.oMf[fid].translation, self._support[fid], self.nv, f)
@@ -790,7 +792,7 @@ class Mechanism:
         sol, cond = _solve_checked(KKT, np.concatenate([rhs_f, rhs_c]))
         if sol is None:
             raise SingularMassError(f"{self.name}: the constrained dynamics (KKT) matrix is singular "
-                                    f"(condition {cond:.3g}) at q = {np.round(q, 6).tolist()}: a massless "
+                                    f"(LU pivot ratio {cond:.3g}) at q = {np.round(q, 6).tolist()}: a massless "
                                     "chain, or loop closures that are dependent at this pose")
         qdd = sol[:nv]
         return (qdd, -sol[nv:]) if return_multipliers else qdd
@@ -881,15 +883,22 @@ def _inertia_from_parameters(pi: np.ndarray) -> pin.Inertia:
     return pin.Inertia.FromDynamicParameters(pi)
 
 
-def _solve_checked(A, b, rcond=1e-13):
-    """Solve ``A x = b``; ``(None, cond)`` when A is numerically singular."""
-    try:
-        lu_cond = np.linalg.cond(A)
-    except np.linalg.LinAlgError:
+def _solve_checked(A, b, rtol=1e-13):
+    """Solve ``A x = b`` by LU; ``(None, ratio)`` when A is numerically singular.
+
+    Singularity test: the smallest |U_ii| of the pivoted LU below ``rtol``
+    times the largest (cheap; the KKT matrices here are small).
+    """
+    if not np.all(np.isfinite(A)):
         return None, math.inf
-    if not math.isfinite(lu_cond) or lu_cond > 1.0 / rcond:
-        return None, lu_cond
-    return np.linalg.solve(A, b), lu_cond
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+        lu, piv = scipy.linalg.lu_factor(A, check_finite=False)
+    d = np.abs(np.diag(lu))
+    ratio = d.max() / d.min() if d.min() > 0 else math.inf
+    if not ratio < 1.0 / rtol:
+        return None, ratio
+    return scipy.linalg.lu_solve((lu, piv), b, check_finite=False), ratio
 
 
 def _check_urdf_xml(path: pathlib.Path):

@@ -72,6 +72,10 @@ def test_force_hessian_matches_finite_differences(floating):
 
         pin.computeJointJacobians(m.model, m.data, q)
         pin.updateFramePlacements(m.model, m.data)
+        # our point Jacobian (used by the Hessian) equals Pinocchio's frame Jacobian
+        Jp = point_jacobian(m.data.J, m.data.oMf[fid].translation, m._support[fid], m.nv)
+        ref = pin.getFrameJacobian(m.model, m.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+        assert np.allclose(Jp, ref, atol=1e-14)
         H = force_hessian(m.data.J, m.data.oMf[fid].translation, m._support[fid], m.nv, f)
         h = 1e-6
         Hfd = np.column_stack([(grad(q + h * e) - grad(q - h * e)) / (2 * h) for e in np.eye(m.nv)])

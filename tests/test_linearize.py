@@ -215,3 +215,23 @@ def test_tree_robot_matches_pinocchio_aba_derivatives(tmp_path, urdf, q):
     assert np.allclose(lm.A[n:, :n], d.ddq_dq, rtol=0, atol=1e-9 * scale)
     assert np.allclose(lm.A[n:, n:], d.ddq_dv, rtol=0, atol=1e-9 * max(1.0, scale))
     assert np.allclose(lm.B[n:, :], Minv, rtol=0, atol=1e-9 * np.max(np.abs(Minv)))
+
+
+def test_inverse_derivative_identity_and_the_thesis_misprint():
+    """d(M^-1)/dx = -M^-1 (dM/dx) M^-1 (used here); thesis eq. (2.28) prints -M_x M^-1 M_x, which is wrong."""
+    mech = load_mechanism(FOURBAR_FLOATING)
+    q0 = find_operating_point(mech).q
+    h = 1e-6
+    for j in range(mech.nv):
+        e = np.zeros(mech.nv)
+        e[j] = h
+        Mp, Mm, M = mech.mass_matrix(q0 + e), mech.mass_matrix(q0 - e), mech.mass_matrix(q0)
+        dM = (Mp - Mm) / (2 * h)
+        dMinv = (np.linalg.inv(Mp) - np.linalg.inv(Mm)) / (2 * h)
+        Minv = np.linalg.inv(M)
+        correct = -Minv @ dM @ Minv
+        misprint = -dM @ Minv @ dM
+        scale = max(1.0, np.max(np.abs(dMinv)))
+        assert np.max(np.abs(dMinv - correct)) <= 1e-7 * scale
+        if np.max(np.abs(dM)) > 1e-3:
+            assert np.max(np.abs(dMinv - misprint)) > 1e-2 * scale

@@ -23,7 +23,7 @@ import numpy as np
 from irod_mb.mechanism import Mechanism
 from irod_mb.mechanism_errors import AssemblyError, EquilibriumError, RedundantConstraintError, SpecError
 
-__all__ = ["OperatingPoint", "find_operating_point", "assemble"]
+__all__ = ["OperatingPoint", "find_operating_point", "assemble", "AssemblyError", "EquilibriumError"]
 
 
 @dataclass(frozen=True)
@@ -89,7 +89,7 @@ def _target_functions(mech: Mechanism, targets: Mapping[str, float]):
     return joints, sensors
 
 
-def _target_residual(mech, q, joints, sensors):
+def _target_residual(mech, q, joints, sensors, w=None):
     r = [q[i] - t for i, t in joints]
     G = []
     for i, _ in joints:
@@ -98,6 +98,8 @@ def _target_residual(mech, q, joints, sensors):
         G.append(g)
     if sensors:
         y, Gy = mech._sensor_current(q)
+        if w is not None:
+            y = y + mech.sensor_w @ w          # sensors declared with subtract = "<w>"
         for i, t in sensors:
             r.append(y[i] - t)
             G.append(Gy[i])
@@ -105,7 +107,8 @@ def _target_residual(mech, q, joints, sensors):
 
 
 def assemble(mech: Mechanism, q_guess: np.ndarray, targets: Mapping[str, float] | None = None, *,
-             tol: float = 1e-13, accept: float = 1e-9, max_iter: int = 100) -> np.ndarray:
+             tol: float = 1e-13, accept: float = 1e-9, max_iter: int = 100,
+             w: np.ndarray | None = None) -> np.ndarray:
     """Solve the loop closures (and targets) by Gauss-Newton from ``q_guess``.
 
     Parameters
@@ -120,6 +123,8 @@ def assemble(mech: Mechanism, q_guess: np.ndarray, targets: Mapping[str, float] 
     accept : float
         Largest acceptable residual (m, rad) when the iteration stagnates.
     max_iter : int
+    w : ndarray, optional
+        Exogenous inputs (for sensor targets declared with ``subtract``).
 
     Returns
     -------
@@ -137,7 +142,7 @@ def assemble(mech: Mechanism, q_guess: np.ndarray, targets: Mapping[str, float] 
 
     def resid(qq):
         mech._kinematics(qq)
-        rt, Gt = _target_residual(mech, qq, joints, sensors)
+        rt, Gt = _target_residual(mech, qq, joints, sensors, w)
         return np.concatenate([mech._Phi_current(), rt]), np.vstack([mech._J_current(), Gt])
 
     r, G = resid(q)
@@ -243,7 +248,7 @@ def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = 
     joints, sensors = _target_functions(mech, targets)
 
     q0 = mech.q_from_dict(guess) if q_guess is None else np.array(q_guess, dtype=float)
-    q = assemble(mech, q0, targets, tol=tol, accept=accept)
+    q = assemble(mech, q0, targets, tol=tol, accept=accept, w=wv)
     nv, m, nf = mech.nv, mech.n_constraints, len(free)
 
     st = mech.static_terms(q, u, wv)
@@ -252,7 +257,7 @@ def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = 
     fscale = _force_scale(mech, q, u, wv)
 
     def residual(st, lam):
-        rt, Gt = _target_residual(mech, st.q, joints, sensors)
+        rt, Gt = _target_residual(mech, st.q, joints, sensors, wv)
         mech._kinematics(st.q)
         r = np.concatenate([mech._Phi_current(), rt, (st.F + st.J.T @ lam) / fscale])
         return r, Gt
@@ -293,7 +298,7 @@ def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = 
         q, u, lam, st, r, Gt, norm = q_n, u_n, lam_n, st_n, r_n, Gt_n, n_n
     mech._kinematics(q)
     Phi = mech._Phi_current()
-    rt, _ = _target_residual(mech, q, joints, sensors)
+    rt, _ = _target_residual(mech, q, joints, sensors, wv)
     eq = st.F + st.J.T @ lam
     res = {"constraint": float(np.max(np.abs(Phi))) if Phi.size else 0.0,
            "equilibrium": float(np.max(np.abs(eq))),

@@ -97,3 +97,13 @@ def test_bad_parameter_and_step():
         parameter_derivative(mech, "d", h=1.0)
     with pytest.raises(ParameterError, match="positive"):
         parameter_derivative(mech, "d", h=-1e-3)
+
+
+@pytest.mark.slow
+def test_process_pool_executor():
+    """Mechanisms pickle; a process pool gives the same derivative."""
+    mech = load_mechanism(FOURBAR_FLOATING)
+    d1 = parameter_derivative(mech, "x_rocker")
+    with cf.ProcessPoolExecutor(max_workers=2) as ex:
+        d2 = parameter_derivative(mech, "x_rocker", executor=ex)
+    assert np.array_equal(d1.dA, d2.dA)

@@ -11,6 +11,8 @@ harvester, excavator) this prints, measured in the same run:
 * ``fd``: the reference linearization by central finite differences of the
   KKT constrained forward dynamics on the manifold, its time ratio to ``lin``
   and the largest relative difference in A,
+* ``fwd us``: one KKT forward-dynamics call (microseconds), the cost unit
+  of the nonlinear simulations,
 * four-bar only: sympy.physics.mechanics (Kane + ``Linearizer``, evaluated
   at 60 digits) and its time ratio to ``lin``.
 
@@ -59,6 +61,8 @@ def bench_model(name: str, quick: bool) -> dict:
     if pname:
         res["param"] = pname
         res["deriv"] = best(lambda: parameter_derivative(mech, pname, op=op, partition=lm.partition), 3, rep)
+    u0, v1 = op.u_vector(mech), np.full(mech.nv, 0.1)
+    res["fwd"] = best(lambda: mech.forward_dynamics(op.q, v1, u0, baumgarte=(10.0, 10.0)), 100, rep)
     res["fd"] = best(lambda: linearize_fd(mech, lm, h=1e-5), 3, rep)
     Afd, _ = linearize_fd(mech, lm, h=1e-5)
     res["fd_err"] = float(np.max(np.abs(lm.A - Afd)) / np.max(np.abs(lm.A)))
@@ -82,7 +86,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     print(f"# bench/linearize.py  (times: min over repeats, ms unless noted; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())})")
     print(f"{'model':18s} {'nv':>3s} {'m':>3s} {'n':>3s} {'op':>8s} {'lin':>8s} {'lin+QR':>8s} "
-          f"{'deriv':>8s} {'fd':>8s} {'fd/lin':>7s} {'|dA| fd':>9s}")
+          f"{'deriv':>8s} {'fd':>8s} {'fd/lin':>7s} {'|dA| fd':>9s} {'fwd us':>7s}")
     rows = []
     for name in MODELS:
         if not (ROOT / "urdf" / f"{name}.toml").is_file():
@@ -92,7 +96,7 @@ def main(argv=None) -> int:
         rows.append(r)
         print(f"{r['name']:18s} {r['nv']:3d} {r['m']:3d} {r['order']:3d} {r['op'] * 1e3:8.3f} {r['lin'] * 1e3:8.3f} "
               f"{r['lin_qr'] * 1e3:8.3f} {r.get('deriv', float('nan')) * 1e3:8.2f} {r['fd'] * 1e3:8.3f} "
-              f"{r['fd'] / r['lin']:7.1f} {r['fd_err']:9.1e}   (deriv w.r.t. {r.get('param', '-')})")
+              f"{r['fd'] / r['lin']:7.1f} {r['fd_err']:9.1e} {r['fwd'] * 1e6:7.1f}   (deriv w.r.t. {r.get('param', '-')})")
     for r in rows:
         if "sympy_lin" in r:
             tot = r["sympy_kane"] + r["sympy_lin"]

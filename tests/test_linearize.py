@@ -235,3 +235,67 @@ def test_inverse_derivative_identity_and_the_thesis_misprint():
         assert np.max(np.abs(dMinv - correct)) <= 1e-7 * scale
         if np.max(np.abs(dM)) > 1e-3:
             assert np.max(np.abs(dMinv - misprint)) > 1e-2 * scale
+
+
+EXTRAS = '''[[actuator]]
+name = "F_strut"
+type = "point_force"
+frame_a = "world"
+frame_b = "coupler_mid"
+
+[[force]]
+name = "strut_spring"
+type = "spring_damper"
+frame_a = "world"
+frame_b = "coupler_mid"
+stiffness = 150.0
+damping = 3.0
+rest_length = 0.5
+
+[[force]]
+name = "vertical_spring"
+type = "spring_damper"
+frame_a = "world"
+frame_b = "coupler_mid"
+axis = "z"
+stiffness = 80.0
+damping = 1.0
+preload = 5.0
+
+[[sensor]]
+name = "strut_length"
+type = "distance"
+frame_a = "world"
+frame_b = "coupler_mid"
+
+[[sensor]]
+name = "rocker_angle_ccw"
+type = "angle"
+frame = "rocker"
+axis = "-y"
+
+[[actuator]]'''
+
+
+def test_point_force_and_two_frame_springs_match_fd(tmp_path):
+    """Paths the shipped models do not use: point_force actuator (u times the length Hessian),
+    distance and axis springs between two frames, distance and '-y' angle sensors."""
+    from mech_helpers import fourbar_variant
+
+    p = fourbar_variant(tmp_path, toml_edit=[("[[actuator]]", EXTRAS)])
+    text = p.read_text().replace('free_inputs = ["tau_crank"]', 'free_inputs = ["tau_crank"]\ninputs = { F_strut = 30.0 }')
+    p.write_text(text)
+    mech = load_mechanism(p)
+    op = find_operating_point(mech)
+    assert op.u["F_strut"] == 30.0
+    lm = linearize(mech, op)
+    Afd, Bfd, tolA, tolB = fd_reference(mech, lm, h=1e-5)
+    assert np.max(np.abs(lm.A - Afd)) <= tolA
+    assert np.max(np.abs(lm.B - Bfd)) <= tolB
+    y = mech.sensor_values(op.q)
+    assert y["strut_length"] == pytest.approx(np.linalg.norm(mech.data.oMf[mech._frame("coupler_mid", "")].translation))
+    assert y["rocker_angle_ccw"] == pytest.approx(-y["rocker_angle"])
+    # the strut force does work at the strut's extension rate
+    v = np.array([0.1, -0.2, 0.3])
+    G = mech.sensor_jacobian(op.q)
+    assert mech.actuator_power(op.q, v, op.u)["F_strut"] == pytest.approx(30.0 * G[mech.sensors.index("strut_length")] @ v)

@@ -14,9 +14,21 @@ orders agree). Hence ``H[a, b] = f . (w_a x P_b)`` for ``a <= b``.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
-__all__ = ["point_jacobian", "force_hessian"]
+__all__ = ["point_jacobian", "force_hessian", "symmetrize_upper"]
+
+
+@lru_cache(maxsize=64)
+def _lower_mask(n: int) -> np.ndarray:
+    return np.tri(n, k=-1, dtype=bool)
+
+
+def symmetrize_upper(G: np.ndarray) -> np.ndarray:
+    """The symmetric matrix whose upper triangle (with diagonal) is that of ``G``."""
+    return np.where(_lower_mask(G.shape[0]), G.T, G)
 
 
 def _cross_cols(W: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -55,7 +67,8 @@ def point_jacobian(J6: np.ndarray, p: np.ndarray, cols: np.ndarray, nv: int) -> 
     return out
 
 
-def force_hessian(J6: np.ndarray, p: np.ndarray, cols: np.ndarray, nv: int, f: np.ndarray) -> np.ndarray:
+def force_hessian(J6: np.ndarray, p: np.ndarray, cols: np.ndarray, nv: int, f: np.ndarray,
+                  full: bool = False) -> np.ndarray:
     """Hessian of ``f . p(q)`` for a constant world force ``f`` at point ``p``.
 
     Parameters
@@ -64,6 +77,8 @@ def force_hessian(J6: np.ndarray, p: np.ndarray, cols: np.ndarray, nv: int, f: n
         As in :func:`point_jacobian`.
     f : ndarray, shape (3,)
         World force (N), held constant.
+    full : bool
+        ``cols`` is every coordinate (skips the scatter).
 
     Returns
     -------
@@ -77,6 +92,8 @@ def force_hessian(J6: np.ndarray, p: np.ndarray, cols: np.ndarray, nv: int, f: n
         P = V + _cross_cols(W, p)
         # G[a, b] = f . (w_a x P_b) = (P_b) . (f x w_a) = -(w_a x f) . P_b
         G = -(_cross_cols(W, f).T @ P)
-        Hs = np.triu(G) + np.triu(G, 1).T
+        Hs = symmetrize_upper(G)
+        if full:
+            return Hs
         H[np.ix_(cols, cols)] = Hs
     return H

@@ -235,15 +235,21 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
     w = op.w_vector(mech)
     st = mech.static_terms(op.q, u, w)
     Phi = mech._Phi_current()
-    if Phi.size and np.max(np.abs(Phi)) > atol_constraint:
+    if Phi.size and np.abs(Phi).max() > atol_constraint:
         raise NotEquilibriumError(f"{mech.name}: the point violates the loop closures (max |Phi| = "
                                   f"{np.max(np.abs(Phi)):.3g} m > {atol_constraint:g} m); solve it with "
                                   "find_operating_point")
-    # multipliers from the equilibrium, checked
-    lam = np.linalg.lstsq(st.J.T, -st.F, rcond=None)[0] if st.J.size else np.zeros(0)
+    # multipliers from the equilibrium (least squares), checked
+    if st.J.size:
+        try:
+            lam = np.linalg.solve(st.J @ st.J.T, -(st.J @ st.F))
+        except np.linalg.LinAlgError:
+            lam = np.linalg.lstsq(st.J.T, -st.F, rcond=None)[0]
+    else:
+        lam = np.zeros(0)
     resid = st.F + st.J.T @ lam
-    scale = max(np.max(np.abs(st.g)), np.max(np.abs(st.F)), np.max(np.abs(st.Bu @ u)) if u.size else 0.0, 1e-6)
-    if np.max(np.abs(resid)) > rtol_equilibrium * scale:
+    scale = max(np.abs(st.g).max(), np.abs(st.F).max(), np.abs(st.Bu @ u).max() if u.size else 0.0, 1e-6)
+    if np.abs(resid).max() > rtol_equilibrium * scale:
         k = int(np.argmax(np.abs(resid)))
         raise NotEquilibriumError(
             f"{mech.name}: not a static equilibrium: unbalanced generalized force {resid[k]:.4g} on "
@@ -272,18 +278,16 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
         raise SingularMassError(f"{mech.name}: the reduced mass matrix is singular (condition "
                                 f"{np.linalg.cond(Mbar):.3g}); a moving link lacks mass or inertia")
 
-    def msolve(X):
-        return scipy.linalg.cho_solve((L, True), X)
-
     ni = R.shape[1]
     rates = mech.rate_inputs
     Bin = np.hstack([st.Bu, st.Bw, st.Bwd[:, rates]])
+    # one solve for every block: Mbar^-1 R^T [K R, Dv R, dF/d(u, w, wdot)]
+    X = np.linalg.solve(Mbar, R.T @ np.hstack([K @ R, st.Dv @ R, Bin]))
     A = np.zeros((2 * ni, 2 * ni))
     A[:ni, ni:] = np.eye(ni)
-    A[ni:, :ni] = msolve(R.T @ K @ R)
-    A[ni:, ni:] = msolve(R.T @ st.Dv @ R)
+    A[ni:, :] = X[:, :2 * ni]
     B = np.zeros((2 * ni, Bin.shape[1]))
-    B[ni:, :] = msolve(R.T @ Bin)
+    B[ni:, :] = X[:, 2 * ni:]
     y0, G = mech._sensor_current(op.q)
     C = np.hstack([G @ R, np.zeros((G.shape[0], ni))])
     D = np.zeros((G.shape[0], Bin.shape[1]))

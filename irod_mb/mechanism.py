@@ -36,7 +36,7 @@ import pinocchio as pin
 import scipy.linalg
 
 from irod_mb.errors import DimensionError, NumericalError
-from irod_mb.kinematics import force_hessian, point_jacobian
+from irod_mb.kinematics import force_hessian, point_jacobian, symmetrize_upper
 from irod_mb.mechanism_errors import (
     AssemblyError,
     EquilibriumError,
@@ -521,7 +521,9 @@ class Mechanism:
         return pin.getFrameJacobian(self.model, self.data, fid, _LWA)[:3].reshape(3, self.nv)
 
     def _Hf(self, fid, f):
-        return force_hessian(self._J6(), self.data.oMf[fid].translation, self._support[fid], self.nv, f)
+        cols = self._support[fid]
+        return force_hessian(self._J6(), self.data.oMf[fid].translation, cols, self.nv, f,
+                             full=cols.size == self.nv)
 
     def _as_vector(self, x, names, what):
         n = len(names)
@@ -665,8 +667,7 @@ class Mechanism:
         m = self.model
         self._kinematics(q)
         nv = self.nv
-        M = pin.crba(m, self._dd, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = symmetrize_upper(np.asarray(pin.crba(m, self._dd, q)))
         g_dd = self._dd
         gq = pin.computeGeneralizedGravity(m, g_dd, q).copy()
         dg = pin.computeGeneralizedGravityDerivatives(m, g_dd, q).copy()
@@ -701,8 +702,7 @@ class Mechanism:
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space mass matrix ``M(q)``, shape (nv, nv), symmetric."""
         q = self._check_q(q)
-        M = pin.crba(self.model, self._dd, q)
-        return np.triu(M) + np.triu(M, 1).T
+        return symmetrize_upper(np.asarray(pin.crba(self.model, self._dd, q)))
 
     def generalized_forces(self, q, v, u=None, w=None, wdot=None) -> np.ndarray:
         """Applied minus bias forces ``tau(q, v, u, w, wdot) - h(q, v)``, shape (nv,)."""
@@ -756,8 +756,7 @@ class Mechanism:
         m, d = self.model, self.data
         self._kinematics(q, v)
         h = pin.nonLinearEffects(m, self._dd, q, v)
-        M = pin.crba(m, self._dd, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = symmetrize_upper(np.asarray(pin.crba(m, self._dd, q)))
         rhs_f = self._applied(q, v, u, w, wdot) - h
         nc = self.n_constraints + len(lock)
         if nc == 0:

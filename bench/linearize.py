@@ -72,8 +72,10 @@ def bench_model(name: str, quick: bool) -> dict:
         t0 = time.perf_counter()
         km, q, u, r = sf.fourbar_ground(lm.partition.names[0])
         t1 = time.perf_counter()
-        A, B, _, _ = sf.linearize_sympy(km, q, u, r, op.q, [op.u["tau_crank"]])
+        tim = {}
+        A, B, _, _ = sf.linearize_sympy(km, q, u, r, op.q, [op.u["tau_crank"]], timings=tim)
         t2 = time.perf_counter()
+        res["sympy_symbolic"], res["sympy_eval"] = tim["linearize"], tim["evaluate"]
         res["sympy_kane"] = t1 - t0
         res["sympy_lin"] = t2 - t1
         res["sympy_err"] = float(np.max(np.abs(lm.A - A)) / np.max(np.abs(A)))
@@ -101,7 +103,9 @@ def main(argv=None) -> int:
         if "sympy_lin" in r:
             tot = r["sympy_kane"] + r["sympy_lin"]
             print(f"\nfour-bar vs sympy.physics.mechanics: Kane derivation {r['sympy_kane']:.2f} s, "
-                  f"linearize + 60-digit evaluation {r['sympy_lin']:.2f} s; "
+                  f"linearize + 60-digit evaluation {r['sympy_lin']:.2f} s (symbolic Linearizer "
+                  f"{r['sympy_symbolic']:.2f} s = {r['sympy_symbolic'] / r['lin']:.3g}x ours, evaluation "
+                  f"{r['sympy_eval']:.2f} s); "
                   f"ratio sympy linearize / ours = {r['sympy_lin'] / r['lin']:.3g}x "
                   f"(incl. derivation {tot / r['lin']:.3g}x); max rel |A - A_sympy| = {r['sympy_err']:.1e}")
     target = [r for r in rows if r["name"] == "fourbar"]

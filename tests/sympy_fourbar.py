@@ -138,7 +138,7 @@ def _kane(N, q, u, names, independent, config, vel, bodies, loads):
     return km
 
 
-def linearize_sympy(km, q, u, inputs, q_values, input_values):
+def linearize_sympy(km, q, u, inputs, q_values, input_values, timings=None):
     """Numeric ``(A, B)`` of the minimal model from sympy's implicit form.
 
     Parameters
@@ -150,6 +150,9 @@ def linearize_sympy(km, q, u, inputs, q_values, input_values):
         Operating configuration (same order as ``q``).
     input_values : sequence of float
         Operating inputs.
+    timings : dict, optional
+        Filled with ``linearize`` (symbolic Linearizer call, s) and
+        ``evaluate`` (60-digit numeric evaluation and solve, s).
 
     Returns
     -------
@@ -161,6 +164,9 @@ def linearize_sympy(km, q, u, inputs, q_values, input_values):
     phi_residual : float
         max |configuration constraint| at the point.
     """
+    import time
+
+    t0 = time.perf_counter()
     t = me.dynamicsymbols._t
     lin = km.to_linearizer()
     lin.r = sm.Matrix(inputs)
@@ -168,6 +174,7 @@ def linearize_sympy(km, q, u, inputs, q_values, input_values):
     zero_qd = {x.diff(t): 0 for x in q}
     zero_ud = {x.diff(t): 0 for x in u}
     M, A, B = lin.linearize(op_point=[zero_u, zero_qd, zero_ud], A_and_B=False)
+    t1 = time.perf_counter()
     # Evaluate at 60 digits: in double precision these long expressions cancel
     # catastrophically (1e-3 errors in the equilibrium force, a wrong A).
     hp = {**{x: sm.Float(float(v), 80) for x, v in zip(q, q_values)},
@@ -184,6 +191,9 @@ def linearize_sympy(km, q, u, inputs, q_values, input_values):
     P = lin.perm_mat
     A_min = np.array((P.T * Mh.LUsolve(hp_eval(A))).evalf(60), dtype=float)
     B_min = np.array((P.T * Mh.LUsolve(hp_eval(B))).evalf(60), dtype=float)
+    if timings is not None:
+        timings["linearize"] = t1 - t0
+        timings["evaluate"] = time.perf_counter() - t1
     fr = num(km._fr_value)
     phi = num(sm.Matrix(km._f_h))
     return A_min, B_min, float(np.max(np.abs(fr))), float(np.max(np.abs(phi))) if phi.size else 0.0

@@ -302,3 +302,59 @@ def test_spec_errors(tmp_path, edit, match):
         load_mechanism(p)
     assert isinstance(info.value, (SpecError, UnknownFrameError))
     assert "variant.toml" in str(info.value)
+
+
+EFFECTS = '''[[parameter]]
+name = "mid_x"
+nominal = 0.4
+bounds = [0.1, 0.7]
+  [[parameter.effect]]
+  kind = "frame_origin"
+  frame = "coupler_mid"
+  axis = "x"
+
+[[parameter]]
+name = "rocker_com"
+nominal = 0.25
+bounds = [0.0, 0.5]
+  [[parameter.effect]]
+  kind = "com"
+  link = "rocker"
+  axis = "x"
+
+[[parameter]]
+name = "crank_iyy"
+nominal = 0.0075
+bounds = [0.001, 0.1]
+  [[parameter.effect]]
+  kind = "inertia"
+  link = "crank"
+  component = "iyy"
+
+[operating_point]'''
+
+
+def test_frame_com_and_inertia_effects_match_reparsed_urdf(tmp_path):
+    p = fourbar_variant(tmp_path, toml_edit=[("[operating_point]", EFFECTS)])
+    m = load_mechanism(p)
+    m.set_parameter("mid_x", 0.3)
+    m.set_parameter("rocker_com", 0.2)
+    m.set_parameter("crank_iyy", 0.02)
+    urdf = (tmp_path / "variant.urdf").read_text()
+    edits = [('<child link="coupler_mid"/><origin xyz="0.4 0 0"/>', '<child link="coupler_mid"/><origin xyz="0.3 0 0"/>'),
+             ('<inertial><origin xyz="0.25 0 0"/><mass value="1.5"/>', '<inertial><origin xyz="0.2 0 0"/><mass value="1.5"/>'),
+             ('iyy="0.0075"', 'iyy="0.02"')]
+    for old, new in edits:
+        assert old in urdf, old
+        urdf = urdf.replace(old, new)
+    (tmp_path / "ref.urdf").write_text(urdf)
+    ref = pin.buildModelFromUrdf(str(tmp_path / "ref.urdf"))
+    for name in m.joint_names:
+        jid = m.model.getJointId(name)
+        assert np.allclose(m.model.inertias[jid].toDynamicParameters(), ref.inertias[jid].toDynamicParameters(),
+                           atol=1e-14), name
+    q = RNG.normal(size=3)
+    d = ref.createData()
+    pin.framesForwardKinematics(ref, d, q)
+    z_ref = d.oMf[ref.getFrameId("coupler_mid", pin.FrameType.BODY)].translation[2]
+    assert m.sensor_values(q)["coupler_mid_z"] == pytest.approx(z_ref, abs=1e-14)

@@ -24,18 +24,19 @@ Units: SI throughout (m, rad, kg, N, N m, s).
 
 from __future__ import annotations
 
-import copy as _copy
 import math
 import pathlib
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
+import scipy.linalg
 
 from irod_mb.errors import DimensionError, NumericalError
-from irod_mb.kinematics import force_hessian, point_jacobian
+from irod_mb.kinematics import force_hessian, point_jacobian, symmetrize_upper
 from irod_mb.mechanism_errors import (
     AssemblyError,
     EquilibriumError,
@@ -516,10 +517,13 @@ class Mechanism:
         return np.asarray(self.data.J).reshape(6, self.nv)
 
     def _Jp(self, fid):
-        return point_jacobian(self._J6(), self.data.oMf[fid].translation, self._support[fid], self.nv)
+        # same as point_jacobian(self._J6(), p, support, nv); Pinocchio's C++ is faster
+        return pin.getFrameJacobian(self.model, self.data, fid, _LWA)[:3].reshape(3, self.nv)
 
     def _Hf(self, fid, f):
-        return force_hessian(self._J6(), self.data.oMf[fid].translation, self._support[fid], self.nv, f)
+        cols = self._support[fid]
+        return force_hessian(self._J6(), self.data.oMf[fid].translation, cols, self.nv, f,
+                             full=cols.size == self.nv)
 
     def _as_vector(self, x, names, what):
         n = len(names)
@@ -663,8 +667,7 @@ class Mechanism:
         m = self.model
         self._kinematics(q)
         nv = self.nv
-        M = pin.crba(m, self._dd, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = symmetrize_upper(np.asarray(pin.crba(m, self._dd, q)))
         g_dd = self._dd
         gq = pin.computeGeneralizedGravity(m, g_dd, q).copy()
         dg = pin.computeGeneralizedGravityDerivatives(m, g_dd, q).copy()
@@ -699,8 +702,7 @@ class Mechanism:
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space mass matrix ``M(q)``, shape (nv, nv), symmetric."""
         q = self._check_q(q)
-        M = pin.crba(self.model, self._dd, q)
-        return np.triu(M) + np.triu(M, 1).T
+        return symmetrize_upper(np.asarray(pin.crba(self.model, self._dd, q)))
 
     def generalized_forces(self, q, v, u=None, w=None, wdot=None) -> np.ndarray:
         """Applied minus bias forces ``tau(q, v, u, w, wdot) - h(q, v)``, shape (nv,)."""
@@ -754,8 +756,7 @@ class Mechanism:
         m, d = self.model, self.data
         self._kinematics(q, v)
         h = pin.nonLinearEffects(m, self._dd, q, v)
-        M = pin.crba(m, self._dd, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = symmetrize_upper(np.asarray(pin.crba(m, self._dd, q)))
         rhs_f = self._applied(q, v, u, w, wdot) - h
         nc = self.n_constraints + len(lock)
         if nc == 0:
@@ -790,7 +791,7 @@ class Mechanism:
         sol, cond = _solve_checked(KKT, np.concatenate([rhs_f, rhs_c]))
         if sol is None:
             raise SingularMassError(f"{self.name}: the constrained dynamics (KKT) matrix is singular "
-                                    f"(condition {cond:.3g}) at q = {np.round(q, 6).tolist()}: a massless "
+                                    f"(LU pivot ratio {cond:.3g}) at q = {np.round(q, 6).tolist()}: a massless "
                                     "chain, or loop closures that are dependent at this pose")
         qdd = sol[:nv]
         return (qdd, -sol[nv:]) if return_multipliers else qdd
@@ -881,15 +882,22 @@ def _inertia_from_parameters(pi: np.ndarray) -> pin.Inertia:
     return pin.Inertia.FromDynamicParameters(pi)
 
 
-def _solve_checked(A, b, rcond=1e-13):
-    """Solve ``A x = b``; ``(None, cond)`` when A is numerically singular."""
-    try:
-        lu_cond = np.linalg.cond(A)
-    except np.linalg.LinAlgError:
+def _solve_checked(A, b, rtol=1e-13):
+    """Solve ``A x = b`` by LU; ``(None, ratio)`` when A is numerically singular.
+
+    Singularity test: the smallest |U_ii| of the pivoted LU below ``rtol``
+    times the largest (cheap; the KKT matrices here are small).
+    """
+    if not np.all(np.isfinite(A)):
         return None, math.inf
-    if not math.isfinite(lu_cond) or lu_cond > 1.0 / rcond:
-        return None, lu_cond
-    return np.linalg.solve(A, b), lu_cond
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+        lu, piv = scipy.linalg.lu_factor(A, check_finite=False)
+    d = np.abs(np.diag(lu))
+    ratio = d.max() / d.min() if d.min() > 0 else math.inf
+    if not ratio < 1.0 / rtol:
+        return None, ratio
+    return scipy.linalg.lu_solve((lu, piv), b, check_finite=False), ratio
 
 
 def _check_urdf_xml(path: pathlib.Path):

@@ -69,10 +69,11 @@ class ClosedLoop:
         for s, F in self.F.items():
             J = F.jacobian(list(self.X))
             Fb = F.diff(self.b)
-            fns[s] = (sp.lambdify(args, F, "numpy", cse=True),
-                      sp.lambdify(args, J, "numpy", cse=True),
-                      sp.lambdify(args, Fb, "numpy", cse=True),
-                      sp.lambdify(args, self.u[s], "numpy", cse=True))
+            u = self.u[s]
+            # each function returns (u, value) so that one call also decides the branch
+            fns[s] = (sp.lambdify(args, (u, F), "numpy", cse=True),
+                      sp.lambdify(args, (u, J), "numpy", cse=True),
+                      sp.lambdify(args, (u, Fb), "numpy", cse=True))
         outs = {}
         for name, e in self.outputs.items():
             grad = sp.Matrix([e]).jacobian(list(self.X))
@@ -94,29 +95,41 @@ class CompiledClosedLoop:
     _fns: dict = field(repr=False)
     _outs: dict = field(repr=False)
 
+    def _eval(self, which: int, t: float, X: np.ndarray, b: float):
+        """(branch, u, value) of function ``which`` (0 = F, 1 = dF/dX, 2 = dF/db)."""
+        fns = self._fns
+        if 0 in fns:
+            u, val = fns[0][which](t, X, b)
+            return 0, u, val
+        u, val = fns[1][which](t, X, b)
+        if u > 0.0:
+            return 1, u, val
+        u, val = fns[-1][which](t, X, b)
+        return -1, u, val
+
     def branch(self, t: float, X: np.ndarray, b: float) -> int:
-        """The branch whose applied input has the branch's sign (0 if unbranched)."""
-        if 0 in self._fns:
-            return 0
-        if float(self._fns[1][3](t, X, b)) > 0.0:
-            return 1
-        return -1
+        """The branch whose applied input has the branch's sign (0 if unbranched).
+
+        The + branch is used when its input is positive, else the - branch
+        (with u = 0 both give the same vector field).
+        """
+        return self._eval(0, t, X, b)[0]
 
     def rhs(self, t: float, X: np.ndarray, b: float) -> np.ndarray:
         """F(t, X, b), shape (n,)."""
-        return np.asarray(self._fns[self.branch(t, X, b)][0](t, X, b), float).reshape(-1)
+        return np.asarray(self._eval(0, t, X, b)[2], float).reshape(-1)
 
     def jac(self, t: float, X: np.ndarray, b: float) -> np.ndarray:
         """dF/dX, shape (n, n)."""
-        return np.asarray(self._fns[self.branch(t, X, b)][1](t, X, b), float)
+        return np.asarray(self._eval(1, t, X, b)[2], float)
 
     def rhs_b(self, t: float, X: np.ndarray, b: float) -> np.ndarray:
         """dF/db (explicit), shape (n,)."""
-        return np.asarray(self._fns[self.branch(t, X, b)][2](t, X, b), float).reshape(-1)
+        return np.asarray(self._eval(2, t, X, b)[2], float).reshape(-1)
 
     def input(self, t: float, X: np.ndarray, b: float) -> float:
         """The applied input u."""
-        return float(self._fns[self.branch(t, X, b)][3](t, X, b))
+        return float(self._eval(0, t, X, b)[1])
 
     def output(self, name: str, t: float, X: np.ndarray, b: float) -> float:
         """Output ``name`` at one point."""

@@ -105,6 +105,7 @@ def simulate(model, t_end: float, h: float, X0: np.ndarray, b: float, *,
         S = np.empty((N + 1, n))
         S[0] = np.zeros(n) if S0 is None else np.asarray(S0, float)
     I2n = np.eye(2 * n)
+    sc2 = np.tile(sc, 2)
     iters = 0
     Z = np.zeros(2 * n)
     for k in range(N):
@@ -114,21 +115,31 @@ def simulate(model, t_end: float, h: float, X0: np.ndarray, b: float, *,
         lu = sla.lu_factor(M)
         Z[:] = 0.0
         prev = np.inf
+        full = False  # simplified Newton first, full Newton if it is slow
         for it in range(max_newton):
             x1, x2 = xk + Z[:n], xk + Z[n:]
-            F1 = model.rhs(tk + _C[0] * h, x1, b)
-            F2 = model.rhs(tk + _C[1] * h, x2, b)
+            t1, t2 = tk + _C[0] * h, tk + _C[1] * h
+            F1 = model.rhs(t1, x1, b)
+            F2 = model.rhs(t2, x2, b)
             R = -Z + h * np.concatenate([_A[0, 0] * F1 + _A[0, 1] * F2,
                                          _A[1, 0] * F1 + _A[1, 1] * F2])
-            dZ = sla.lu_solve(lu, R)
+            if full:
+                J1, J2 = model.jac(t1, x1, b), model.jac(t2, x2, b)
+                Mf = I2n - h * np.block([[_A[0, 0] * J1, _A[0, 1] * J2],
+                                         [_A[1, 0] * J1, _A[1, 1] * J2]])
+                dZ = np.linalg.solve(Mf, R)
+            else:
+                dZ = sla.lu_solve(lu, R)
             Z += dZ
             iters += 1
-            err = np.max(np.abs(np.concatenate([dZ[:n], dZ[n:]]) / np.tile(sc, 2)))
+            err = np.max(np.abs(dZ / sc2))
             if not np.isfinite(err):
                 raise NumericalError(f"Newton diverged at t = {tk:.6g} s (non-finite state); "
                                      f"reduce the step h = {h:g} s or check the model's domain")
             if err < newton_tol or (it >= 2 and err >= 0.5 * prev and err < 1e3 * newton_tol):
                 break
+            if not full and it >= 3 and err > 0.2 * prev:
+                full = True
             prev = err
         else:
             raise NumericalError(f"Newton did not converge at t = {tk:.6g} s in {max_newton} "

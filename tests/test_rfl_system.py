@@ -156,7 +156,7 @@ def test_robust_law_makes_modelled_sensitivity_a_linear_chain():
     law, cl = _pendulum_loop(0.2)
     X = list(cl.X)
     zb = [z.subs(law.sys.b, 1.0) for z in law.zeta_b]  # functions of x and xi (= x_b symbols)
-    F = cl.F[0].subs(law.sys.b, 1.0)
+    F = cl.vector_field(0).subs(law.sys.b, 1.0)
     dz = [sum(sp.diff(z, s) * Fi for s, Fi in zip(X, F)) for z in zb]
     rng = np.random.default_rng(5)
     args = [cl.t] + X

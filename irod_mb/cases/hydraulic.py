@@ -78,6 +78,7 @@ __all__ = [
     "series",
     "rms",
     "metrics",
+    "ideal_force_response",
     "fd_check",
     "tolerance_band",
     "run_case",
@@ -253,12 +254,55 @@ def rms(t: np.ndarray, y: np.ndarray) -> float:
     return float(math.sqrt(np.trapezoid(np.square(y), t) / (t[-1] - t[0])))
 
 
-def metrics(s: dict) -> dict:
-    """RMS tracking error, tracking sensitivity and force sensitivity of one run."""
+def metrics(s: dict, x_e_ideal: np.ndarray | None = None) -> dict:
+    """RMS tracking error, tracking sensitivity and force sensitivity of one run.
+
+    With ``x_e_ideal`` (:func:`ideal_force_response` on the same grid) also
+    ``rms_inner_loop_error``: RMS of x_e - x_e,ideal, the part of the tracking
+    error that the hydraulic force loop adds to the outer loop's own error.
+    """
     t = s["t"]
-    return {"rms_tracking_error": rms(t, s["e"]),
-            "rms_tracking_sensitivity": rms(t, s["x_e_rho"]),
-            "rms_force_sensitivity": rms(t, s["f_a_rho"])}
+    out = {"rms_tracking_error": rms(t, s["e"]),
+           "rms_tracking_sensitivity": rms(t, s["x_e_rho"]),
+           "rms_force_sensitivity": rms(t, s["f_a_rho"])}
+    if x_e_ideal is not None:
+        out["rms_inner_loop_error"] = rms(t, s["x_e"] - x_e_ideal)
+    return out
+
+
+class _IdealForceLoop:
+    """The outer loop with an ideal force actuator (f_a = f_des): X = (x_p, v_p, x_e, v_e, z)."""
+
+    names = ("x_p", "v_p", "x_e", "v_e", "z")
+    n = 5
+
+    def __init__(self):
+        c = TABLE_5_1
+        ma, me = c["m_a"], c["m_e"]
+        ks, ke, d0, ds, de = c["k_s"], c["k_e"], c["d_o"], c["d_s"], c["d_e"]
+        self.A = np.array([
+            [0, 1, 0, 0, 0],
+            [-ks / ma, -(ds + d0) / ma, (ks - K_P) / ma, ds / ma, K_I / ma],
+            [0, 0, 0, 1, 0],
+            [ks / me, ds / me, -(ks + ke) / me, -(ds + de) / me, 0],
+            [0, 0, -1, 0, 0]], float)
+        self.B = np.array([0, K_P / ma, 0, 0, 1.0])
+
+    def rhs(self, t, X, b):
+        return self.A @ X + self.B * (0.2 + 0.1 * math.sin(t))
+
+    def jac(self, t, X, b):
+        return self.A
+
+    def rhs_b(self, t, X, b):
+        return np.zeros(5)
+
+
+def ideal_force_response(settings: HydraulicSettings, h: float | None = None) -> np.ndarray:
+    """x_e(t) of the outer loop K_track driving the load with an ideal force, same grid."""
+    traj = simulate(_IdealForceLoop(), settings.t_end, settings.h if h is None else h, np.zeros(5),
+                    TABLE_5_1["rho"], newton_tol=settings.newton_tol)
+    return traj.X[:, 2]
 
 
 def _fd_task(args):
@@ -433,6 +477,11 @@ def _report(res: dict) -> str:
         lines.append(f"| {key} | {n:.5g} | {r:.5g} | {100 * (n - r) / n:+.2f} % | "
                      f"{th[key]['nominal']:.5g} | {th[key]['robust']:.5g} | "
                      f"{th[key]['improvement_percent']:+.2f} % |")
+    n, r = res["nominal"]["rms_inner_loop_error"], res["robust"]["rms_inner_loop_error"]
+    lines.append(f"| rms_inner_loop_error (x_e - x_e with ideal force; our analogue of the thesis's "
+                 f"tracking-error row) | {n:.5g} | {r:.5g} | {100 * (n - r) / n:+.2f} % | "
+                 f"{th['rms_tracking_error']['nominal']:.5g} | {th['rms_tracking_error']['robust']:.5g} | "
+                 f"{th['rms_tracking_error']['improvement_percent']:+.2f} % |")
     tb = {d: res[d]["tolerance_band"] for d in ("nominal", "robust")}
     fmt = lambda b: (f"[{'<=' if b['lower_censored'] else ''}{b['lower']:.4g}, "  # noqa: E731
                      f"{'>=' if b['upper_censored'] else ''}{b['upper']:.4g}] rho0")
@@ -494,7 +543,9 @@ EXPLANATION = (
     "and tracking sensitivities (the thesis: 49 % and 6 %), while the RMS tracking error, dominated by "
     "the outer PI loop and the initial step, barely changes. Table 5.2's tracking error (2.9e-7 m) "
     "cannot be a tracking error of this loop (the PI loop alone leaves ~1e-2 m), so the thesis must "
-    "have measured something else; its figures are reproduced here only in direction."
+    "have measured something else; the part of the tracking error that the hydraulic loop adds "
+    "(x_e minus the response with an ideal force actuator, rms_inner_loop_error) does fall by about "
+    "half, like the thesis's 57 %. The thesis's figures are reproduced in direction, not in magnitude."
 )
 
 
@@ -519,6 +570,7 @@ def study(settings: HydraulicSettings, executor: cf.Executor | None = None,
     """
     res, runs, fds, timing = {}, {}, {}, {}
     t0 = time.perf_counter()
+    ideal = (ideal_force_response(settings), ideal_force_response(settings, settings.h / 2))
     for design in DESIGNS:
         ts = time.perf_counter()
         compiled_model(design)
@@ -530,9 +582,9 @@ def study(settings: HydraulicSettings, executor: cf.Executor | None = None,
         timing[f"{design}_simulation_s"] = time.perf_counter() - ts
         if progress is not None:
             progress.update(note=f"{design}: augmented run")
-        m = metrics(s)
+        m = metrics(s, ideal[0])
         s2 = run_design(design, settings, sensitivity=True, h=settings.h / 2)
-        m2 = metrics(s2)
+        m2 = metrics(s2, ideal[1])
         step = {k + "_half_step": v for k, v in m2.items()}
         step["max_rel_change"] = max(abs(m2[k] - m[k]) / abs(m[k]) for k in m)
         step["h"] = settings.h
@@ -554,7 +606,8 @@ def study(settings: HydraulicSettings, executor: cf.Executor | None = None,
         runs[design], fds[design] = s, fd
     res["improvement_percent"] = {
         k: 100.0 * (res["nominal"][k] - res["robust"][k]) / res["nominal"][k]
-        for k in ("rms_tracking_error", "rms_tracking_sensitivity", "rms_force_sensitivity")}
+        for k in ("rms_tracking_error", "rms_tracking_sensitivity", "rms_force_sensitivity",
+                  "rms_inner_loop_error")}
     res["improvement_percent"]["tolerance_band_upper"] = 100.0 * (
         res["robust"]["tolerance_band"]["upper"] / res["nominal"]["tolerance_band"]["upper"] - 1.0)
     res["thesis"] = TABLE_5_2

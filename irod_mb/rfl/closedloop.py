@@ -34,7 +34,12 @@ __all__ = ["ClosedLoop", "CompiledClosedLoop", "build_closed_loop"]
 
 @dataclass(frozen=True)
 class ClosedLoop:
-    """Symbolic closed loop X' = F_s(t, X, b) on each branch s.
+    """Symbolic closed loop X' = F_s(t, X, b, v(t, X)) on each branch s.
+
+    The controller's signals v = (u) or (u, u_b) are kept as separate
+    symbols: F is simple in (X, v), and dF/dX = F_X + F_v dv/dX is far cheaper
+    to evaluate than the Jacobian of F with v substituted (v appears in every
+    row). v uses only the controller's b0, never the plant's b.
 
     Attributes
     ----------
@@ -45,11 +50,13 @@ class ClosedLoop:
     b : sympy.Symbol
         The plant's parameter.
     F : dict
-        Branch -> sympy.Matrix (len(X), 1).
-    u : dict
-        Branch -> applied input expression.
+        Branch -> sympy.Matrix (len(X), 1) in terms of (t, X, b, V).
+    V : tuple of sympy.Symbol
+        Symbols of the controller signals (applied u first, then u_b).
+    v : dict
+        Branch -> tuple of expressions of V in (t, X).
     outputs : dict
-        Name -> expression in (t, X, b) (also per branch if given as dict).
+        Name -> expression in (t, X, b).
     names : tuple of str
         State names.
     """
@@ -58,25 +65,37 @@ class ClosedLoop:
     X: tuple
     b: sp.Symbol
     F: Mapping[int, sp.Matrix]
-    u: Mapping[int, sp.Expr]
+    V: tuple
+    v: Mapping[int, tuple]
     outputs: Mapping[str, sp.Expr]
     names: tuple
 
+    @property
+    def u(self) -> dict:
+        """Branch -> applied input expression."""
+        return {s: v[0] for s, v in self.v.items()}
+
+    def vector_field(self, branch: int) -> sp.Matrix:
+        """F on ``branch`` with the controller signals substituted, shape (n, 1)."""
+        return self.F[branch].subs(dict(zip(self.V, self.v[branch])))
+
     def compile(self) -> "CompiledClosedLoop":
-        """Lambdify F, dF/dX, dF/db, u and the outputs (with cse)."""
-        args = (self.t, list(self.X), self.b)
+        """Lambdify v, dv/dX, F, F_X, F_v, F_b and the outputs (with cse)."""
+        X, V = list(self.X), list(self.V)
+        args = (self.t, X, self.b)
+        argsv = (self.t, X, self.b, V)
         fns = {}
+        n, m = len(X), len(V)
+        lam = lambda a, mat: sp.lambdify(a, list(mat), "math", cse=True)  # noqa: E731
         for s, F in self.F.items():
-            J = F.jacobian(list(self.X))
-            Fb = F.diff(self.b)
-            u = self.u[s]
-            # each function returns (u, value) so that one call also decides the branch
-            fns[s] = (sp.lambdify(args, (u, F), "numpy", cse=True),
-                      sp.lambdify(args, (u, J), "numpy", cse=True),
-                      sp.lambdify(args, (u, Fb), "numpy", cse=True))
+            v = sp.Matrix(self.v[s])
+            # scalar code on Python floats ("math" module) beats NumPy ufuncs on
+            # 0-d values; outputs are flat lists (lambdify's cse skips nested ones)
+            fns[s] = (lam(args, v), lam(args, v.jacobian(X)), lam(argsv, F),
+                      lam(argsv, list(F.jacobian(X)) + list(F.jacobian(V))), lam(argsv, F.diff(self.b)))
         outs = {}
         for name, e in self.outputs.items():
-            grad = sp.Matrix([e]).jacobian(list(self.X))
+            grad = sp.Matrix([e]).jacobian(X)
             outs[name] = (sp.lambdify(args, e, "numpy", cse=True),
                           sp.lambdify(args, grad, "numpy", cse=True),
                           sp.lambdify(args, sp.diff(e, self.b), "numpy", cse=True))
@@ -95,41 +114,51 @@ class CompiledClosedLoop:
     _fns: dict = field(repr=False)
     _outs: dict = field(repr=False)
 
-    def _eval(self, which: int, t: float, X: np.ndarray, b: float):
-        """(branch, u, value) of function ``which`` (0 = F, 1 = dF/dX, 2 = dF/db)."""
+    def _signals(self, t: float, X: list, b: float):
+        """(branch, v): the branch whose applied input has the branch's sign."""
         fns = self._fns
         if 0 in fns:
-            u, val = fns[0][which](t, X, b)
-            return 0, u, val
-        u, val = fns[1][which](t, X, b)
-        if u > 0.0:
-            return 1, u, val
-        u, val = fns[-1][which](t, X, b)
-        return -1, u, val
+            return 0, fns[0][0](t, X, b)
+        v = fns[1][0](t, X, b)
+        if v[0] > 0.0:
+            return 1, v
+        return -1, fns[-1][0](t, X, b)
+
+    @staticmethod
+    def _args(t, X, b):
+        return float(t), np.asarray(X, float).tolist(), float(b)
 
     def branch(self, t: float, X: np.ndarray, b: float) -> int:
-        """The branch whose applied input has the branch's sign (0 if unbranched).
+        """The branch in use: + when its input is positive, else - (0 if unbranched).
 
-        The + branch is used when its input is positive, else the - branch
-        (with u = 0 both give the same vector field).
+        With u = 0 both branches give the same vector field.
         """
-        return self._eval(0, t, X, b)[0]
+        return self._signals(*self._args(t, X, b))[0]
 
     def rhs(self, t: float, X: np.ndarray, b: float) -> np.ndarray:
         """F(t, X, b), shape (n,)."""
-        return np.asarray(self._eval(0, t, X, b)[2], float).reshape(-1)
+        t, X, b = self._args(t, X, b)
+        s, v = self._signals(t, X, b)
+        return np.array(self._fns[s][2](t, X, b, v), float).reshape(-1)
 
     def jac(self, t: float, X: np.ndarray, b: float) -> np.ndarray:
-        """dF/dX, shape (n, n)."""
-        return np.asarray(self._eval(1, t, X, b)[2], float)
+        """dF/dX = F_X + F_v dv/dX, shape (n, n)."""
+        t, X, b = self._args(t, X, b)
+        s, v = self._signals(t, X, b)
+        n = self.n
+        JV = np.array(self._fns[s][3](t, X, b, v), float)
+        FX, Fv = JV[:n * n].reshape(n, n), JV[n * n:].reshape(n, -1)
+        return FX + Fv @ np.array(self._fns[s][1](t, X, b), float).reshape(Fv.shape[1], n)
 
     def rhs_b(self, t: float, X: np.ndarray, b: float) -> np.ndarray:
-        """dF/db (explicit), shape (n,)."""
-        return np.asarray(self._eval(2, t, X, b)[2], float).reshape(-1)
+        """dF/db (explicit; the controller signals do not depend on the plant's b), shape (n,)."""
+        t, X, b = self._args(t, X, b)
+        s, v = self._signals(t, X, b)
+        return np.array(self._fns[s][4](t, X, b, v), float).reshape(-1)
 
     def input(self, t: float, X: np.ndarray, b: float) -> float:
         """The applied input u."""
-        return float(self._eval(0, t, X, b)[1])
+        return float(self._signals(*self._args(t, X, b))[1][0])
 
     def output(self, name: str, t: float, X: np.ndarray, b: float) -> float:
         """Output ``name`` at one point."""
@@ -198,30 +227,31 @@ def build_closed_loop(law: LinearizingLaw, b0: float, t: sp.Symbol, nu: sp.Expr,
         xi = list(law.aug.xb)
         X += xi
         names += [s.name for s in xi]
-    F, U = {}, {}
+    Usym = sp.Symbol(f"{sys.u.name}_applied", real=True)
+    V = (Usym,) + ((sp.Symbol(f"{law.aug.ub.name}_applied", real=True),) if robust else ())
+    F, v = {}, {}
     for s in sys.branches:
         nu_s = sp.sympify(nu)
         if robust:
             nu_b = -sum((k * z for k, z in zip(k_b, law.zeta_b)), sp.Integer(0))
             u_s, ub_s = law.u_robust(nu_s, nu_b, s, K2)
+            v_s = (u_s.subs(ctrl).subs(subs), ub_s.subs(ctrl).subs(subs))
         else:
-            u_s = law.u_nominal(nu_s, s)
-        u_s = u_s.subs(ctrl)
-        plant = sys.f + sys.g[s] * u_s
-        rows = list(plant) + [sp.sympify(e) for e in wdot]
+            v_s = (law.u_nominal(nu_s, s).subs(ctrl).subs(subs),)
+        rows = list(sys.f + sys.g[s] * Usym) + [sp.sympify(e) for e in wdot]
         if robust:
-            xidot = (law.aug.fb + law.aug.gb[s] * u_s + sys.g[s] * ub_s.subs(ctrl)).subs(ctrl)
+            xidot = (law.aug.fb + law.aug.gb[s] * Usym + sys.g[s] * V[1]).subs(ctrl)
             rows += list(xidot)
         Fm = sp.Matrix(rows).subs(subs)
-        if Fm.has(sp.zoo, sp.nan, sp.oo, -sp.oo):
+        if any(e.has(sp.zoo, sp.nan, sp.oo, -sp.oo) for e in list(Fm) + list(v_s)):
             raise InputError(
                 f"the closed loop is singular on branch {s} (division by zero): with K2 = {K2} the "
                 "correction denominator C + K2 E of u_b vanishes; choose another K2")
-        F[s] = Fm
-        U[s] = u_s.subs(subs)
-    outs = {k: sp.sympify(v).subs(subs) for k, v in (outputs or {}).items()}
-    free = set().union(*(Fm.free_symbols for Fm in F.values())) - set(X) - {t, sys.b}
+        F[s], v[s] = Fm, v_s
+    outs = {k: sp.sympify(e).subs(subs) for k, e in (outputs or {}).items()}
+    free = (set().union(*(Fm.free_symbols for Fm in F.values()))
+            | set().union(*(e.free_symbols for vs in v.values() for e in vs))) - set(X) - set(V) - {t, sys.b}
     if free:
         raise InputError(f"closed loop has symbols without values: {sorted(map(str, free))}; "
                          "give them in substitutions")
-    return ClosedLoop(t=t, X=tuple(X), b=sys.b, F=F, u=U, outputs=outs, names=tuple(names))
+    return ClosedLoop(t=t, X=tuple(X), b=sys.b, F=F, V=V, v=v, outputs=outs, names=tuple(names))

@@ -112,7 +112,7 @@ def simulate(model, t_end: float, h: float, X0: np.ndarray, b: float, *,
         tk, xk = t[k], X[k]
         J = model.jac(tk, xk, b)
         M = I2n - h * np.kron(_A, J)
-        lu = sla.lu_factor(M)
+        lu = sla.lu_factor(M, check_finite=False)
         Z[:] = 0.0
         prev = np.inf
         full = False  # simplified Newton first, full Newton if it is slow
@@ -129,7 +129,7 @@ def simulate(model, t_end: float, h: float, X0: np.ndarray, b: float, *,
                                          [_A[1, 0] * J1, _A[1, 1] * J2]])
                 dZ = np.linalg.solve(Mf, R)
             else:
-                dZ = sla.lu_solve(lu, R)
+                dZ = sla.lu_solve(lu, R, check_finite=False)
             Z += dZ
             iters += 1
             err = np.max(np.abs(dZ / sc2))

@@ -18,7 +18,7 @@ import sympy as sp
 
 from irod_mb.cases import hydraulic as H
 from irod_mb.parallel import SerialExecutor
-from irod_mb.rfl import total_derivative
+from irod_mb.rfl import check_theorem1, total_derivative
 
 GOLDEN = pathlib.Path(__file__).parent / "golden" / "hydraulic.json"
 C = H.TABLE_5_1
@@ -93,6 +93,13 @@ def test_sensitivity_equations_match_corrected_5_53_to_5_57():
     assert _f(tot, syms, vals) == pytest.approx(_f(QAr, syms, vals), rel=1e-10)
 
 
+def test_theorem1_on_the_actuator():
+    eq, law = H.hydraulic_law()
+    rng = np.random.default_rng(7)
+    pts = [np.concatenate([X, rng.normal(size=6)]) for X in _random_states(rng, 2)]
+    assert check_theorem1(law.sys, pts, C["rho"]) == (1, 1)
+
+
 def test_robust_correction_is_a_gain_2rho0_over_2rho0_minus_K2():
     nom, rob = H.compiled_model("nominal"), H.compiled_model("robust")
     rng = np.random.default_rng(2)
@@ -133,6 +140,7 @@ def test_robust_design_reduces_sensitivities(quick_study):
     assert imp["rms_force_sensitivity"] > 30.0
     assert imp["rms_tracking_sensitivity"] > 30.0
     assert abs(imp["rms_tracking_error"]) < 5.0
+    assert imp["rms_inner_loop_error"] > 30.0
     for d in ("nominal", "robust"):
         band = res[d]["tolerance_band"]
         assert band["lower_censored"] and not band["upper_censored"]
@@ -156,7 +164,8 @@ def _check_golden(res, section):
     tol = gold["tolerances"]
     ref = gold[section]
     for d in ("nominal", "robust"):
-        for key in ("rms_tracking_error", "rms_tracking_sensitivity", "rms_force_sensitivity"):
+        for key in ("rms_tracking_error", "rms_tracking_sensitivity", "rms_force_sensitivity",
+                    "rms_inner_loop_error"):
             assert res[d][key] == pytest.approx(ref[d][key], rel=tol["rms_rel"]), (d, key)
         assert math.log10(res[d]["tolerance_band"]["upper"] / ref[d]["tolerance_band_upper"]) == \
             pytest.approx(0.0, abs=tol["band_log10"][section]), (d, "band")
@@ -213,3 +222,12 @@ def test_full_run_via_cli_matches_golden(tmp_path, capsys):
     for d in ("nominal", "robust"):
         assert res[d]["fd_check"]["rel_err_rms_force_sensitivity"] <= 1e-3
         assert res[d]["fd_check"]["rel_err_rms_tracking_sensitivity"] <= 1e-3
+
+
+def test_golden_check_fails_when_a_figure_moves(quick_study):
+    import copy
+    tol = json.loads(GOLDEN.read_text())["tolerances"]["rms_rel"]
+    res = copy.deepcopy(quick_study[0])
+    res["robust"]["rms_force_sensitivity"] *= 1 + 3 * tol
+    with pytest.raises(AssertionError):
+        _check_golden(res, "quick")

@@ -446,12 +446,16 @@ def _figures(out: pathlib.Path, runs: dict, fds: dict) -> list[str]:
              "Fig. 5.5: sensitivity of x_e to rho"),
             ("fig5_6_force_sensitivity.png", "f_a_rho", "df_a/drho [N per kg/m^3]",
              "Fig. 5.6: sensitivity of the force to rho")]
+    spec.append(("inner_loop_error.png", "inner", "x_e - x_e(ideal force actuator) [m]",
+                 "Tracking deviation added by the hydraulic force loop"))
+    for design in runs:
+        runs[design]["inner"] = runs[design]["x_e"] - runs[design]["x_e_ideal"]
     for fname, key, ylabel, title in spec:
         fig, ax = plt.subplots(figsize=(7, 4))
         for design, style in (("nominal", "-"), ("robust", "--")):
             s = runs[design]
-            ax.plot(s["t"], s[key], style, label=f"{design}" + (" (augmented eqs.)" if key != "e" else ""))
-            if key != "e":
+            ax.plot(s["t"], s[key], style, label=f"{design}" + (" (augmented eqs.)" if key.endswith("_rho") else ""))
+            if key.endswith("_rho"):
                 fd = fds[design][f"{key}_fd"]
                 ax.plot(s["t"][::max(1, len(s["t"]) // 60)], fd[::max(1, len(s["t"]) // 60)], "o",
                         ms=3, mfc="none", label=f"{design} (central FD)")
@@ -582,6 +586,7 @@ def study(settings: HydraulicSettings, executor: cf.Executor | None = None,
         timing[f"{design}_simulation_s"] = time.perf_counter() - ts
         if progress is not None:
             progress.update(note=f"{design}: augmented run")
+        s["x_e_ideal"] = ideal[0]
         m = metrics(s, ideal[0])
         s2 = run_design(design, settings, sensitivity=True, h=settings.h / 2)
         m2 = metrics(s2, ideal[1])

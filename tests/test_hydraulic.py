@@ -231,3 +231,28 @@ def test_golden_check_fails_when_a_figure_moves(quick_study):
     res["robust"]["rms_force_sensitivity"] *= 1 + 3 * tol
     with pytest.raises(AssertionError):
         _check_golden(res, "quick")
+
+
+@pytest.mark.slow
+def test_independent_adaptive_integrator_agrees():
+    """scipy's adaptive Radau on the augmented equations vs our fixed-step scheme (T = 1 s)."""
+    from scipy.integrate import solve_ivp
+    st = H.HydraulicSettings(t_end=1.0, h=1e-2)
+    m = H.compiled_model("nominal")
+    n, rho = m.n, C["rho"]
+    s = H.run_design("nominal", st, sensitivity=True)
+
+    def aug(t, y):
+        X, S = y[:n], y[n:]
+        return np.concatenate([m.rhs(t, X, rho), m.jac(t, X, rho) @ S + m.rhs_b(t, X, rho)])
+
+    def jac(t, y):
+        J = m.jac(t, y[:n], rho)
+        return np.block([[J, np.zeros((n, n))], [np.zeros((n, n)), J]])
+    sc = np.array([1, 1, 1, 1, 1e3, 1e3, 1.0])
+    ref = solve_ivp(aug, (0, st.t_end), np.zeros(2 * n), method="Radau", jac=jac, rtol=1e-7,
+                    atol=1e-12 * np.concatenate([sc, 1e-6 * sc]), t_eval=s["t"])
+    assert ref.success
+    e = 0.2 + 0.1 * np.sin(ref.t) - ref.y[2]
+    assert H.rms(ref.t, e) == pytest.approx(H.rms(s["t"], s["e"]), rel=1e-4)
+    assert H.rms(ref.t, ref.y[n + 2]) == pytest.approx(H.rms(s["t"], s["x_e_rho"]), rel=1e-4)

@@ -221,3 +221,30 @@ def test_singular_correction_step_is_refused():
     # C + K2 E = 1/l^2 - 2 K2 / l^3 = 0 at l = 1, K2 = 0.5
     with pytest.raises(InputError, match="K2"):
         build_closed_loop(law, 1.0, t, -sys.x[0], K2=0.5, k_b=[1.0, 1.0])
+
+
+def test_theorem3_sensitivity_equilibrium_5_31_corrected():
+    """eta_b0 = -[df0/deta]^-1 df0/db is d(eta*)/db, checked against FD of the equilibrium."""
+    from scipy.optimize import fsolve
+    from irod_mb.rfl import sensitivity_equilibrium
+    e1, e2, b = sp.symbols("e1 e2 b", real=True)
+    f0 = sp.Matrix([-b * e1 + sp.sin(e2) + 1, -2 * e2 + e1 ** 2 - b])
+    fn = sp.lambdify([e1, e2, b], list(f0), "numpy")
+    eq = lambda bv: fsolve(lambda e: fn(*e, bv), [0.5, 0.0], xtol=1e-14)  # noqa: E731
+    b0, d = 1.5, 1e-6
+    eta0 = eq(b0)
+    got = sensitivity_equilibrium(f0, [e1, e2], b, eta0, b0)
+    fd = (eq(b0 + d) - eq(b0 - d)) / (2 * d)
+    assert got == pytest.approx(fd, rel=1e-6)
+    # the order printed in (5.31), df0/db [df0/deta]^-1 without the minus, is not it
+    J = np.array(f0.jacobian([e1, e2]).subs({e1: eta0[0], e2: eta0[1], b: b0}), float)
+    Fb = np.array(f0.diff(b).subs({e1: eta0[0], e2: eta0[1], b: b0}), float).reshape(-1)
+    assert not np.allclose(Fb @ np.linalg.inv(J), fd, rtol=1e-3)
+    # (5.34): the augmented zero-dynamics Jacobian repeats the eigenvalues of df0/deta
+    aug = augment(from_expressions(list(f0 + sp.Matrix([0, sp.Symbol("u")])), e1, [e1, e2],
+                                   sp.Symbol("u"), b))
+    X = [e1, e2] + list(aug.xb)
+    Jaug = np.array(sp.Matrix.vstack(f0, aug.fb).jacobian(X).subs(
+        {e1: eta0[0], e2: eta0[1], b: b0, aug.xb[0]: got[0], aug.xb[1]: got[1]}), float)
+    assert np.sort_complex(np.linalg.eigvals(Jaug)) == pytest.approx(
+        np.sort_complex(np.repeat(np.linalg.eigvals(J), 2)), rel=1e-6)  # defective: sqrt(eps)

@@ -474,7 +474,7 @@ def _figures(out: pathlib.Path, runs: dict, fds: dict) -> list[str]:
 def _report(res: dict) -> str:
     th = res["thesis"]
     lines = ["# Hydraulic actuator: nominal vs robust feedback linearization (thesis ch. 5)", "",
-             "| metric | ours nominal | ours robust | ours change | thesis nominal | thesis robust | thesis change |",
+             "| metric | ours nominal | ours robust | ours improvement | thesis nominal | thesis robust | thesis improvement |",
              "|---|---|---|---|---|---|---|"]
     for key in ("rms_tracking_error", "rms_tracking_sensitivity", "rms_force_sensitivity"):
         n, r = res["nominal"][key], res["robust"][key]
@@ -493,7 +493,12 @@ def _report(res: dict) -> str:
                  f"upper x{tb['robust']['upper'] / tb['nominal']['upper']:.3g} | "
                  f"+-{th['tolerance_band']['nominal']:.4g} | +-{th['tolerance_band']['robust']:.4g} | "
                  f"{th['tolerance_band']['improvement_percent']:+.2f} % |")
-    lines += ["", "Units: m, m per (kg/m^3), N per (kg/m^3); band as rho/rho0.", "",
+    st = res["settings"]
+    lines += ["", "Units: m, m per (kg/m^3), N per (kg/m^3); band as rho/rho0. Improvement = "
+              "(nominal - robust) / nominal.", "",
+              f"Settings: T = {st['t_end']:g} s, h = {st['h']:g} s ({st['integrator']}), FD step "
+              f"rho0 (1 +- {st['fd_rel_step']:g}), band search {st['band_search']} rho0; "
+              f"quick = {res.get('quick')}; wall time {res['timing'].get('wall_s', float('nan')):.1f} s.", "",
               "## Checks", ""]
     for d in ("nominal", "robust"):
         fd, st = res[d]["fd_check"], res[d]["step_check"]

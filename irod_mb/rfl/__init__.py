@@ -22,11 +22,12 @@ from irod_mb.rfl.integrate import Trajectory, simulate
 from irod_mb.rfl.law import LinearizingLaw, linearizing_law
 from irod_mb.rfl.system import (AffineSystem, AugmentedSystem, augment, check_theorem1,
                                 from_expressions, lie_derivative, relative_degree,
-                                sensitivity_symbols, total_derivative)
+                                sensitivity_equilibrium, sensitivity_symbols,
+                                total_derivative)
 
 __all__ = [
     "AffineSystem", "AugmentedSystem", "ClosedLoop", "CompiledClosedLoop", "LinearizingLaw",
     "NotInputAffineError", "OutputNotStateDependentError", "RelativeDegreeError", "Trajectory",
     "augment", "build_closed_loop", "check_theorem1", "from_expressions", "lie_derivative",
-    "linearizing_law", "relative_degree", "sensitivity_symbols", "simulate", "total_derivative",
+    "linearizing_law", "relative_degree", "sensitivity_equilibrium", "sensitivity_symbols", "simulate", "total_derivative",
 ]

@@ -35,6 +35,7 @@ __all__ = [
     "sensitivity_symbols",
     "augment",
     "check_theorem1",
+    "sensitivity_equilibrium",
 ]
 
 #: Branch keys: 0 = one g for every u; +1 / -1 = g on u > 0 / u < 0.
@@ -359,3 +360,35 @@ def check_theorem1(sys: AffineSystem, points: Iterable[Sequence[float]], b0: flo
                                       "given points")
         out.append(found)
     return out[0], out[1]
+
+
+def sensitivity_equilibrium(f0: sp.Matrix, eta: Sequence[sp.Symbol], b: sp.Symbol,
+                            eta0: Sequence[float], b0: float) -> np.ndarray:
+    """Steady state eta_b0 of the sensitivity zero dynamics (Theorem 3, eq. 5.31 corrected).
+
+    At an equilibrium f0(eta0, b0) = 0 of the zero dynamics eta' = f0(eta, b),
+    differentiating f0(eta*(b), b) = 0 gives
+
+        eta_b0 = -[d f0 / d eta]^-1 d f0 / d b,
+
+    the derivative of the equilibrium w.r.t. b (the thesis prints the factors
+    in the other order and without the minus sign).
+
+    Parameters
+    ----------
+    f0 : sympy.Matrix, shape (m, 1)
+    eta : sequence of sympy.Symbol, length m
+    b : sympy.Symbol
+    eta0 : sequence of float, length m
+        The equilibrium.
+    b0 : float
+
+    Returns
+    -------
+    ndarray, shape (m,)
+    """
+    subs = dict(zip(eta, eta0)) | {b: b0}
+    F = sp.Matrix(f0)
+    J = np.array(F.jacobian(list(eta)).subs(subs), dtype=float)
+    Fb = np.array(F.diff(b).subs(subs), dtype=float).reshape(-1)
+    return -np.linalg.solve(J, Fb)

@@ -256,3 +256,12 @@ def test_independent_adaptive_integrator_agrees():
     e = 0.2 + 0.1 * np.sin(ref.t) - ref.y[2]
     assert H.rms(ref.t, e) == pytest.approx(H.rms(s["t"], s["e"]), rel=1e-4)
     assert H.rms(ref.t, ref.y[n + 2]) == pytest.approx(H.rms(s["t"], s["x_e_rho"]), rel=1e-4)
+
+
+def test_cli_refuses_an_output_path_that_is_a_file(tmp_path, capsys):
+    from irod_mb.cli import main
+    f = tmp_path / "results"
+    f.write_text("x")
+    assert main(["run", "hydraulic", "--out", str(f), "--quick"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "not a directory" in err and "Traceback" not in err

@@ -53,7 +53,7 @@ import pathlib
 import shutil
 import tempfile
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import sympy as sp
@@ -81,6 +81,7 @@ __all__ = [
     "ideal_force_response",
     "fd_check",
     "tolerance_band",
+    "study",
     "run_case",
 ]
 
@@ -347,13 +348,8 @@ def fd_check(design: str, settings: HydraulicSettings, aug: dict,
             "rel_err_rms_force_sensitivity": abs(rms_fa - a_fa) / a_fa,
             "max_state_rel_err": float(np.max(state_err)),
             "max_state_rms_rel_err": float(np.max(rms_err)),
-            "state_rel_err": {n: float(v) for n, v in zip(np.array(aug_names(design))[big], state_err)},
+            "state_rel_err": {n: float(v) for n, v in zip(np.array(compiled_model(design).names)[big], state_err)},
             "x_e_rho_fd": xe_fd, "f_a_rho_fd": fa_fd}
-
-
-def aug_names(design: str) -> tuple:
-    """State names of the compiled closed loop of ``design``."""
-    return compiled_model(design).names
 
 
 def _band_task(args):
@@ -638,6 +634,8 @@ def run_case(out_dir: pathlib.Path, quick: bool, executor: cf.Executor | None = 
     replaces it, so a failed run never leaves half-written results.
     """
     out_dir = pathlib.Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"--out {out_dir} exists and is not a directory; give a directory path")
     settings = HydraulicSettings.quick() if quick else HydraulicSettings()
     wall0, cpu0 = time.perf_counter(), time.process_time()
     with Progress("hydraulic", total=13) as bar:

@@ -265,3 +265,13 @@ def test_cli_refuses_an_output_path_that_is_a_file(tmp_path, capsys):
     assert main(["run", "hydraulic", "--out", str(f), "--quick"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "not a directory" in err and "Traceback" not in err
+
+
+def test_fd_residual_is_the_central_difference_truncation(quick_study):
+    """Halving the FD step divides the augmented-vs-FD gap by ~4 (O(d^2)): the gap is FD's, not ours."""
+    from dataclasses import replace
+    _, runs, _ = quick_study
+    st = H.HydraulicSettings.quick()
+    errs = [H.fd_check("nominal", replace(st, fd_rel_step=d), runs["nominal"], SerialExecutor())
+            ["rel_err_rms_force_sensitivity"] for d in (2e-3, 1e-3)]
+    assert 3.0 < errs[0] / errs[1] < 5.0

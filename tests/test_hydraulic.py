@@ -109,6 +109,8 @@ def test_robust_correction_is_a_gain_2rho0_over_2rho0_minus_K2():
         Xr = np.concatenate([Xn, np.zeros(6)])
         un, ur = nom.input(1.0, Xn, C["rho"]), rob.input(1.0, Xr, C["rho"])
         assert ur == pytest.approx(ratio * un, rel=1e-9)
+        uv = H.compiled_model("robust", "nominal").input(1.0, Xr, C["rho"])
+        assert uv == pytest.approx((1 + H.K2_ROBUST / (2 * C["rho"])) * un, rel=1e-9)
         # the controller's sensitivity model stays at xi = 0 (g_rho is parallel to g)
         F = rob.rhs(1.0, Xr, C["rho"])
         assert np.max(np.abs(F[7:])) < 1e-12 * np.max(np.abs(F[4:6]))  # round-off of ~1e9 Pa/s terms

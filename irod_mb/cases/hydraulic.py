@@ -188,8 +188,12 @@ def hydraulic_law():
     return eq, law
 
 
-def closed_loop(design: str):
-    """The symbolic closed loop of ``design`` ("nominal" or "robust")."""
+def closed_loop(design: str, coupling: str = "applied"):
+    """The symbolic closed loop of ``design`` ("nominal" or "robust").
+
+    ``coupling`` selects the robust variant (interpretation 6); "nominal"
+    evaluates (5.38) at u_nom instead of the applied input.
+    """
     if design not in DESIGNS:
         raise InputError(f"unknown design {design!r}: expected one of {', '.join(DESIGNS)}")
     eq, law = hydraulic_law()
@@ -201,14 +205,14 @@ def closed_loop(design: str):
     nu = K_INNER * (f_des - eq["f_a"])        # (5.51): y~_des - y~ = f_des - f_a
     K2 = DESIGNS[design]
     return build_closed_loop(law, TABLE_5_1["rho"], t, nu, w=[z], wdot=[e], K2=K2,
-                             k_b=[K_INNER] if K2 is not None else None,
+                             k_b=[K_INNER] if K2 is not None else None, coupling=coupling,
                              outputs={"f_a": eq["f_a"], "x_e": xe, "e": e})
 
 
 @functools.lru_cache(maxsize=None)
-def compiled_model(design: str) -> CompiledClosedLoop:
+def compiled_model(design: str, coupling: str = "applied") -> CompiledClosedLoop:
     """Compiled closed loop of ``design`` (cached per process)."""
-    return closed_loop(design).compile()
+    return closed_loop(design, coupling).compile()
 
 
 def initial_state(model: CompiledClosedLoop) -> np.ndarray:
@@ -221,7 +225,7 @@ def _scale(model: CompiledClosedLoop) -> np.ndarray:
 
 
 def run_design(design: str, settings: HydraulicSettings, rho_factor: float = 1.0, *,
-               sensitivity: bool = False, h: float | None = None):
+               sensitivity: bool = False, h: float | None = None, coupling: str = "applied"):
     """Simulate one design at rho = rho_factor * rho0 (top-level: picklable for executors).
 
     Returns
@@ -229,7 +233,7 @@ def run_design(design: str, settings: HydraulicSettings, rho_factor: float = 1.0
     dict of 1-D arrays: ``t``, ``e``, ``x_e``, ``f_a`` and, with
     ``sensitivity``, ``x_e_rho``, ``f_a_rho`` and ``S`` (N, n); plus ``X`` (N, n).
     """
-    model = compiled_model(design)
+    model = compiled_model(design, coupling)
     rho = TABLE_5_1["rho"] * rho_factor
     traj = simulate(model, settings.t_end, settings.h if h is None else h, initial_state(model), rho,
                     sensitivity=sensitivity, scale=_scale(model), newton_tol=settings.newton_tol)
@@ -503,6 +507,11 @@ def _report(res: dict) -> str:
                      f"{fd['rel_err_rms_force_sensitivity']:.2e} (RMS force sens.), largest state error "
                      f"{fd['max_state_rel_err']:.2e}; step halving h -> h/2 changes the RMS figures by at most "
                      f"{st['max_rel_change']:.2e}.")
+    var = res["variants"]["robust_coupling_nominal"]
+    lines += ["", "## Variant of interpretation 6", "",
+              f"The {var['description']} gives "
+              + ", ".join(f"{k} {v:.5g} ({var['improvement_percent'][k]:+.2f} % vs nominal)"
+                          for k, v in var.items() if k.startswith("rms_")) + "."]
     lines += ["", "## Why the magnitudes differ from Table 5.2", "", res["explanation"], "",
               "## Interpretations chosen", ""]
     lines += [f"{i + 1}. {s}" for i, s in enumerate(res["interpretations"])]
@@ -616,6 +625,15 @@ def study(settings: HydraulicSettings, executor: cf.Executor | None = None,
                   "rms_inner_loop_error")}
     res["improvement_percent"]["tolerance_band_upper"] = 100.0 * (
         res["robust"]["tolerance_band"]["upper"] / res["nominal"]["tolerance_band"]["upper"] - 1.0)
+    # interpretation 6, the alternative: (5.38) evaluated at u_nom (augmented run only)
+    sv = run_design("robust", settings, sensitivity=True, coupling="nominal")
+    mv = metrics(sv, ideal[0])
+    res["variants"] = {"robust_coupling_nominal": dict(
+        mv, description="robust design with u_b from (5.38) evaluated at u_nom instead of the "
+        "applied input (effective gain 1 + K2/(2 rho0) instead of 2 rho0/(2 rho0 - K2))",
+        improvement_percent={k: 100.0 * (res["nominal"][k] - mv[k]) / res["nominal"][k] for k in mv})}
+    if progress is not None:
+        progress.update(note="variant: coupling at u_nom")
     res["thesis"] = TABLE_5_2
     res["settings"] = dict(asdict(settings), K_P=K_P, K_I=K_I, K_inner=K_INNER, K2=K2_ROBUST,
                            rho0=TABLE_5_1["rho"], reference="x_e = 0.2 + 0.1 sin(t) m",
@@ -638,7 +656,7 @@ def run_case(out_dir: pathlib.Path, quick: bool, executor: cf.Executor | None = 
         raise InputError(f"--out {out_dir} exists and is not a directory; give a directory path")
     settings = HydraulicSettings.quick() if quick else HydraulicSettings()
     wall0, cpu0 = time.perf_counter(), time.process_time()
-    with Progress("hydraulic", total=13) as bar:
+    with Progress("hydraulic", total=14) as bar:
         res, runs, fds = study(settings, executor, bar)
         out_dir.parent.mkdir(parents=True, exist_ok=True)
         tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))

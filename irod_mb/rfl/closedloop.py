@@ -52,7 +52,8 @@ class ClosedLoop:
     F : dict
         Branch -> sympy.Matrix (len(X), 1) in terms of (t, X, b, V).
     V : tuple of sympy.Symbol
-        Symbols of the controller signals (applied u first, then u_b).
+        Symbols of the controller signals: applied u, then (robust design)
+        u_b and the input that drives the sensitivity model.
     v : dict
         Branch -> tuple of expressions of V in (t, X).
     outputs : dict
@@ -177,6 +178,7 @@ class CompiledClosedLoop:
 def build_closed_loop(law: LinearizingLaw, b0: float, t: sp.Symbol, nu: sp.Expr, *,
                       w: Sequence[sp.Symbol] = (), wdot: Sequence[sp.Expr] = (),
                       K2: float | None = None, k_b: Sequence[float] | None = None,
+                      coupling: str = "applied",
                       outputs: Mapping[str, sp.Expr] | None = None,
                       substitutions: Mapping[sp.Symbol, float] | None = None) -> ClosedLoop:
     """Assemble the closed loop of a plant with a (robust) linearizing controller.
@@ -199,6 +201,10 @@ def build_closed_loop(law: LinearizingLaw, b0: float, t: sp.Symbol, nu: sp.Expr,
     k_b : sequence of float, optional
         Gains of the sensitivity loop nu_b = -k_b . zeta_b (length r);
         required with K2.
+    coupling : {"applied", "nominal"}
+        Input that drives the controller's sensitivity model and (5.38): the
+        applied u = u_nom + K2 u_b (default) or u_nom
+        (see :meth:`LinearizingLaw.u_robust`).
     outputs : dict, optional
         Named outputs, expressions in (t, x, w, b).
     substitutions : dict, optional
@@ -228,19 +234,21 @@ def build_closed_loop(law: LinearizingLaw, b0: float, t: sp.Symbol, nu: sp.Expr,
         X += xi
         names += [s.name for s in xi]
     Usym = sp.Symbol(f"{sys.u.name}_applied", real=True)
-    V = (Usym,) + ((sp.Symbol(f"{law.aug.ub.name}_applied", real=True),) if robust else ())
+    V = (Usym,) + ((sp.Symbol(f"{law.aug.ub.name}_applied", real=True),
+                    sp.Symbol(f"{sys.u.name}_model", real=True)) if robust else ())
     F, v = {}, {}
     for s in sys.branches:
         nu_s = sp.sympify(nu)
         if robust:
             nu_b = -sum((k * z for k, z in zip(k_b, law.zeta_b)), sp.Integer(0))
-            u_s, ub_s = law.u_robust(nu_s, nu_b, s, K2)
-            v_s = (u_s.subs(ctrl).subs(subs), ub_s.subs(ctrl).subs(subs))
+            u_s, ub_s = law.u_robust(nu_s, nu_b, s, K2, coupling)
+            um_s = u_s if coupling == "applied" else law.u_nominal(nu_s, s)
+            v_s = tuple(e.subs(ctrl).subs(subs) for e in (u_s, ub_s, um_s))
         else:
             v_s = (law.u_nominal(nu_s, s).subs(ctrl).subs(subs),)
         rows = list(sys.f + sys.g[s] * Usym) + [sp.sympify(e) for e in wdot]
         if robust:
-            xidot = (law.aug.fb + law.aug.gb[s] * Usym + sys.g[s] * V[1]).subs(ctrl)
+            xidot = (law.aug.fb + law.aug.gb[s] * V[2] + sys.g[s] * V[1]).subs(ctrl)
             rows += list(xidot)
         Fm = sp.Matrix(rows).subs(subs)
         if any(e.has(sp.zoo, sp.nan, sp.oo, -sp.oo) for e in list(Fm) + list(v_s)):

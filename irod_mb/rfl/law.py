@@ -83,10 +83,22 @@ class LinearizingLaw:
         """The linearizing input u = (nu - L_f^r h) / L_g L_f^(r-1) h (5.4)."""
         return (nu - self.a) / self.C[branch]
 
-    def u_robust(self, nu, nu_b, branch: int, K2) -> tuple[sp.Expr, sp.Expr]:
-        """(u, u_b) with u = u_nom + K2 u_b and u_b from (5.38) (see module docstring)."""
+    def u_robust(self, nu, nu_b, branch: int, K2, coupling: str = "applied") -> tuple[sp.Expr, sp.Expr]:
+        """(u, u_b) with u = u_nom + K2 u_b and u_b from (5.38).
+
+        ``coupling="applied"`` (default) solves (5.38) for the input actually
+        applied, u = u_nom + K2 u_b (see the module docstring);
+        ``coupling="nominal"`` evaluates (5.38) at u_nom instead,
+        u_b = (nu_b - D - E u_nom) / C.
+        """
         u0 = self.u_nominal(nu, branch)
-        ub = (nu_b - self.D - self.E[branch] * u0) / (self.C[branch] + K2 * self.E[branch])
+        if coupling == "applied":
+            ub = (nu_b - self.D - self.E[branch] * u0) / (self.C[branch] + K2 * self.E[branch])
+        elif coupling == "nominal":
+            ub = (nu_b - self.D - self.E[branch] * u0) / self.C[branch]
+        else:
+            from irod_mb.errors import InputError
+            raise InputError(f"coupling must be 'applied' or 'nominal', got {coupling!r}")
         return u0 + K2 * ub, ub
 
 

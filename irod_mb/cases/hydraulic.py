@@ -531,7 +531,8 @@ INTERPRETATIONS = [
     "The controller always uses rho0 = 961.87 kg/m^3; sensitivities are d/drho of the closed loop "
     "with respect to the plant's rho.",
     "Robust design: the controller carries the sensitivity model (5.5) at rho0, driven by the measured "
-    "state and the applied input; nu_b = -K_inner y~_b (negative feedback: 5.59 as printed is unstable); "
+    "state and the applied input; nu_b = -K_inner y~_b (negative feedback: with 5.59 as printed the model's "
+    "y~_b' = nu_b = +K_inner y~_b is unstable); "
     "u = u_nom + K2 u_b with u_b solving (5.38) for that applied input (needs K2 < 2 rho0).",
     "Metrics are RMS values over the whole horizon [0, T] (trapezoidal rule): tracking error "
     "x_e,ref - x_e in m, dx_e/drho in m/(kg/m^3), df_a/drho in N/(kg/m^3).",

@@ -1,0 +1,275 @@
+"""Nonlinear closed-loop simulation on the Pinocchio model.
+
+The mechanism runs its full constrained dynamics (KKT forward dynamics with
+Baumgarte stabilization, :meth:`irod_mb.mechanism.Mechanism.forward_dynamics`);
+a linear controller (thesis eq. 3.5)
+
+    x_c' = Ac x_c + Bc dy,     du = Cc x_c + Dc dy,
+
+acts on deviations from the operating point: ``dy = y(q, w) - y0 - r(t)``
+for the measured sensors (``r`` an optional reference), and the actuators
+receive ``u = u0 + du``. The exogenous inputs (terrain under the tires, a
+boom servo reference, ...) are given as functions of time.
+
+The state of the simulation is ``(q, v, x_c)``; the loop-closure drift
+``max |Phi(q)|`` is recorded at every output time and reported.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from irod_mb.errors import InputError, NumericalError
+from irod_mb.mechanism import Mechanism
+from irod_mb.operating import OperatingPoint
+
+__all__ = [
+    "Controller",
+    "SimulationError",
+    "SimulationResult",
+    "simulate_closed_loop",
+    "rms",
+    "control_energy",
+]
+
+
+class SimulationError(NumericalError):
+    """The closed-loop simulation failed (integrator failure, drift, blow-up)."""
+
+
+@dataclass(frozen=True)
+class Controller:
+    """A linear controller ``x_c' = Ac x_c + Bc y, u = Cc x_c + Dc y`` (eq. 3.5).
+
+    Attributes
+    ----------
+    Ac : ndarray, shape (nc, nc)
+    Bc : ndarray, shape (nc, ny)
+    Cc : ndarray, shape (nu, nc)
+    Dc : ndarray, shape (nu, ny)
+    """
+
+    Ac: np.ndarray
+    Bc: np.ndarray
+    Cc: np.ndarray
+    Dc: np.ndarray
+
+    @classmethod
+    def from_any(cls, K) -> "Controller":
+        """Accept any object with ``Ac, Bc, Cc, Dc`` attributes (or a mapping)."""
+        get = (lambda k: K[k]) if isinstance(K, dict) else (lambda k: getattr(K, k))
+        mats = [np.atleast_2d(np.asarray(get(k), dtype=float)) for k in ("Ac", "Bc", "Cc", "Dc")]
+        nc = mats[0].shape[0] if mats[0].size else 0
+        ny, nu = mats[3].shape[1], mats[3].shape[0]
+        Ac = mats[0].reshape(nc, nc)
+        Bc = mats[1].reshape(nc, ny)
+        Cc = mats[2].reshape(nu, nc)
+        return cls(Ac, Bc, Cc, mats[3])
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """A closed-loop run.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Output times (s).
+    q, v : ndarray, shape (N, nv)
+        Coordinates (m, rad) and rates.
+    xc : ndarray, shape (N, nc)
+        Controller state.
+    u : ndarray, shape (N, n_controls)
+        Total actuator inputs ``u0 + du`` on the controlled actuators (N, N m).
+    actuator_velocity : ndarray, shape (N, n_controls)
+        Rate of each controlled actuator's coordinate (m/s or rad/s).
+    dy : ndarray, shape (N, n_measured)
+        Measured deviations fed to the controller.
+    sensors : dict
+        ``sensor name -> ndarray (N,)`` of every sensor's value (m, rad).
+    drift : float
+        ``max_t max |Phi(q(t))|``: loop-closure violation (m).
+    seconds : float
+        Wall time.
+    nfev : int
+        Right-hand-side evaluations.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    xc: np.ndarray
+    u: np.ndarray
+    actuator_velocity: np.ndarray
+    dy: np.ndarray
+    sensors: dict
+    drift: float
+    seconds: float
+    nfev: int
+    controls: tuple = ()
+    measured: tuple = ()
+    info: dict = field(default_factory=dict)
+
+
+def _resolve(names: Sequence[str], pool: Sequence[str], what: str) -> list[int]:
+    idx = []
+    for n in names:
+        if n not in pool:
+            raise InputError(f"unknown {what} {n!r}: the mechanism has {list(pool)}")
+        idx.append(list(pool).index(n))
+    return idx
+
+
+def simulate_closed_loop(mech: Mechanism, op: OperatingPoint, controller,
+                         measured: Sequence[str], controls: Sequence[str],
+                         exogenous: Callable[[float], tuple[np.ndarray, np.ndarray]] | None,
+                         t_final: float, *,
+                         reference: Callable[[float], np.ndarray] | None = None,
+                         n_out: int = 1001, baumgarte: tuple[float, float] = (20.0, 20.0),
+                         rtol: float = 1e-7, atol: float = 1e-9, method: str = "LSODA",
+                         max_drift: float = 1e-6, x0_offset: np.ndarray | None = None
+                         ) -> SimulationResult:
+    """Simulate the nonlinear mechanism under a linear controller.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        At the parameter values of ``op`` (the plant being simulated).
+    op : OperatingPoint
+        The equilibrium the controller regulates about; the run starts there.
+    controller : Controller or object with Ac, Bc, Cc, Dc
+        Inputs ``dy`` (``len(measured)``), outputs ``du`` (``len(controls)``).
+    measured : sequence of str
+        Sensor names forming ``y`` (in controller input order).
+    controls : sequence of str
+        Actuator names the controller drives (in controller output order);
+        other actuators stay at their operating values.
+    exogenous : callable ``t -> (w, wdot)``, optional
+        Exogenous inputs (arrays in ``mech.exogenous`` order, deviations from
+        ``op.w``); ``None`` means all at their operating values.
+    t_final : float
+        Duration (s).
+    reference : callable ``t -> r``, optional
+        Subtracted from the measured deviations (shape ``(len(measured),)``).
+    n_out : int
+        Number of equally spaced output times.
+    baumgarte : (alpha, beta)
+        Constraint stabilization rates (1/s).
+    rtol, atol : float
+        Integrator tolerances.
+    method : str
+        :func:`scipy.integrate.solve_ivp` method (``"LSODA"`` switches to a
+        stiff method when the controller has fast poles).
+    max_drift : float
+        Refuse the run if the loop-closure drift exceeds this (m).
+    x0_offset : ndarray, shape (nv,), optional
+        Initial displacement from ``op.q`` (must keep the loops closed).
+
+    Returns
+    -------
+    SimulationResult
+
+    Raises
+    ------
+    InputError
+        Unknown sensor/actuator names or controller dimensions that do not fit.
+    SimulationError
+        The integrator failed or the drift exceeded ``max_drift``.
+    """
+    K = Controller.from_any(controller)
+    iy = _resolve(measured, mech.sensors, "measured sensor")
+    iu = _resolve(controls, mech.actuators, "controlled actuator")
+    if K.Dc.shape != (len(iu), len(iy)):
+        raise InputError(f"controller Dc has shape {K.Dc.shape}, expected ({len(iu)}, {len(iy)}) "
+                         f"= (controls, measured)")
+    if not t_final > 0:
+        raise InputError(f"t_final must be positive, got {t_final}")
+    nv, nc = mech.nv, K.Ac.shape[0]
+    u0 = op.u_vector(mech)
+    w0 = op.w_vector(mech)
+    sensors0 = np.array([mech.sensor_values(op.q, w=w0)[mech.sensors[i]] for i in iy])
+    nw = len(mech.exogenous)
+    zero_w = np.zeros(nw)
+
+    def inputs(t, q):
+        if exogenous is None:
+            dw, dwd = zero_w, zero_w
+        else:
+            dw, dwd = exogenous(t)
+        w = w0 + np.asarray(dw, dtype=float)
+        s = mech.sensor_values(q, w=w)
+        dy = np.array([s[mech.sensors[i]] for i in iy]) - sensors0
+        if reference is not None:
+            dy = dy - np.asarray(reference(t), dtype=float)
+        return w, np.asarray(dwd, dtype=float), dy, s
+
+    def rhs(t, x):
+        q, v, xc = x[:nv], x[nv:2 * nv], x[2 * nv:]
+        w, wd, dy, _ = inputs(t, q)
+        du = K.Cc @ xc + K.Dc @ dy
+        u = u0.copy()
+        u[iu] += du
+        qdd = mech.forward_dynamics(q, v, u, w, wd, baumgarte=baumgarte)
+        return np.concatenate([v, qdd, K.Ac @ xc + K.Bc @ dy])
+
+    q_init = op.q.copy() if x0_offset is None else op.q + np.asarray(x0_offset, dtype=float)
+    x_init = np.concatenate([q_init, np.zeros(nv), np.zeros(nc)])
+    t_eval = np.linspace(0.0, float(t_final), int(n_out))
+    t0 = time.perf_counter()
+    try:
+        sol = solve_ivp(rhs, (0.0, float(t_final)), x_init, method=method, t_eval=t_eval,
+                        rtol=rtol, atol=atol)
+    except NumericalError as exc:
+        raise SimulationError(f"closed-loop simulation of {mech.name} failed: {exc}") from exc
+    seconds = time.perf_counter() - t0
+    if sol.status != 0:
+        raise SimulationError(f"closed-loop simulation of {mech.name} stopped at t = {sol.t[-1]:.4g} s "
+                              f"of {t_final} s: {sol.message}")
+    X = sol.y.T
+    Q, V, XC = X[:, :nv], X[:, nv:2 * nv], X[:, 2 * nv:]
+    U = np.zeros((len(t_eval), len(iu)))
+    AV = np.zeros_like(U)
+    DY = np.zeros((len(t_eval), len(iy)))
+    S = {name: np.zeros(len(t_eval)) for name in mech.sensors}
+    drift = 0.0
+    for k, t in enumerate(t_eval):
+        w, _, dy, s = inputs(t, Q[k])
+        DY[k] = dy
+        U[k] = u0[iu] + K.Cc @ XC[k] + K.Dc @ dy
+        AV[k] = mech.actuator_velocities(Q[k], V[k])[iu]
+        for name in mech.sensors:
+            S[name][k] = s[name]
+        drift = max(drift, float(np.max(np.abs(mech.constraint_residual(Q[k])), initial=0.0)))
+    if not np.all(np.isfinite(X)):
+        raise SimulationError(f"closed-loop simulation of {mech.name} diverged (non-finite state)")
+    if drift > max_drift:
+        raise SimulationError(f"loop-closure drift {drift:.3g} m exceeds {max_drift:.3g} m in the "
+                              f"{mech.name} simulation; raise the Baumgarte rates or tighten rtol")
+    return SimulationResult(t=t_eval, q=Q, v=V, xc=XC, u=U, actuator_velocity=AV, dy=DY, sensors=S,
+                            drift=drift, seconds=seconds, nfev=int(sol.nfev), controls=tuple(controls),
+                            measured=tuple(measured), info={"method": method, "rtol": rtol, "atol": atol,
+                                                            "baumgarte": list(baumgarte)})
+
+
+def rms(x: np.ndarray, t: np.ndarray, t_start: float = 0.0) -> float:
+    """Root mean square of ``x(t)`` over ``t >= t_start`` (trapezoidal rule)."""
+    x, t = np.asarray(x, dtype=float), np.asarray(t, dtype=float)
+    sel = t >= t_start
+    if sel.sum() < 2:
+        raise InputError(f"rms needs at least two samples after t = {t_start} s")
+    T = t[sel][-1] - t[sel][0]
+    return float(np.sqrt(np.trapezoid(x[sel] ** 2, t[sel]) / T))
+
+
+def control_energy(force: np.ndarray, velocity: np.ndarray, t: np.ndarray, t_start: float = 0.0) -> float:
+    """Total control energy ``integral |F * v| dt`` over ``t >= t_start`` (J), summed over actuators."""
+    P = np.abs(np.asarray(force) * np.asarray(velocity))
+    if P.ndim == 1:
+        P = P[:, None]
+    sel = np.asarray(t) >= t_start
+    return float(sum(np.trapezoid(P[sel, j], np.asarray(t)[sel]) for j in range(P.shape[1])))

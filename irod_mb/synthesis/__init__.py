@@ -1,0 +1,29 @@
+"""H-infinity synthesis: LMI steps, the local BMI, comparators and certificates.
+
+Modules, in the order of the design flow (thesis section 3.3.1):
+
+* :mod:`~irod_mb.synthesis.lmi` -- state feedback (3.25), output feedback
+  with Cc = F (3.31), full-order LMI, relaxed lower bound (3.21);
+* :mod:`~irod_mb.synthesis.bmi` -- nu_gamma, its gradient, BFGS, bisection;
+* :mod:`~irod_mb.synthesis.core` -- :func:`synthesize`, the whole chain;
+* :mod:`~irod_mb.synthesis.comparators` -- nominal full-order and
+  multi-model robust H-infinity designs;
+* :mod:`~irod_mb.synthesis.certificate` -- the independent check.
+"""
+
+from irod_mb.synthesis.certificate import Certificate, certify, certify_models
+from irod_mb.synthesis.core import SynthesisResult, synthesize
+from irod_mb.synthesis.lmi import (InfeasibleLMIError, LMISolverError, UndetectableError,
+                                   UnstabilizableError)
+
+__all__ = [
+    "Certificate",
+    "certify",
+    "certify_models",
+    "SynthesisResult",
+    "synthesize",
+    "InfeasibleLMIError",
+    "LMISolverError",
+    "UndetectableError",
+    "UnstabilizableError",
+]

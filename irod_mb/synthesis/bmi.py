@@ -1,0 +1,476 @@
+"""Local BMI solver for fixed-order H-infinity design (Kanev, Scherer, Verhaegen, De Schutter 2004).
+
+For a closed loop written as a linear fractional map of the controller
+``Theta = [[Ac, Bc], [Cc, Dc]]`` (sensitivity-augmented loops close
+``diag(K, ..., K)``, so ``Theta_a = kron(I, .)`` blockwise), the bounded-real
+BMI at level gamma is::
+
+    M(P, Theta) = [[He(P Acl), P Bcl, Ccl^T],
+                   [*,        -gamma I, Dcl^T],
+                   [*,         *,      -gamma I]] < 0,     P > 0,
+
+    Acl = A0 + B0 Theta_a C0,   Bcl = B0w + B0 Theta_a D0w,
+    Ccl = C0z + E0 Theta_a C0,  Dcl = D11 + E0 Theta_a D0w.
+
+Feasibility is found by minimizing ``nu_gamma = ||[M + eps I]_+||_F^2 +
+||[eps_P I - P]_+||_F^2`` (the sum of squared positive eigenvalues, thesis
+eq. 3.18 with its misprint fixed) with BFGS, using the analytic gradient
+``d nu = 2 <[M]_+, dM>``::
+
+    d nu / d Theta_a = 4 U [M]_+ V^T,  U = [B0^T P, 0, E0^T], V = [C0, D0w, 0]
+    d nu / d P       = 4 sym(E1 [M]_+ Psi^T),  Psi = [Acl, Bcl, 0]
+
+and gamma is bisected (thesis section 3.3.1, steps 3-6). Several models
+(multi-model robust design) add their nu's with one Lyapunov matrix each.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Sequence
+
+import cvxpy as cp
+import numpy as np
+import scipy.optimize as so
+from scipy.linalg import block_diag
+
+from irod_mb.plant import GeneralizedPlant
+from irod_mb.sensitivity import Controller, sensitivity_augment
+
+__all__ = [
+    "LFTModel",
+    "BMIResult",
+    "nu_gamma",
+    "bmi_feasibility",
+    "bmi_bisection",
+    "lyapunov_for",
+    "stabilize",
+]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class LFTModel:
+    """Closed-loop structure of one (augmented) plant for a controller of order nc.
+
+    Build with :meth:`LFTModel.build`. ``k`` is the number of controller
+    copies (1 + number of sensitivity parameters).
+    """
+
+    A0: np.ndarray
+    B0: np.ndarray
+    C0: np.ndarray
+    B0w: np.ndarray
+    D0w: np.ndarray
+    C0z: np.ndarray
+    E0: np.ndarray
+    D11: np.ndarray
+    k: int
+    nc: int
+    nu: int
+    ny: int
+
+    @classmethod
+    def build(cls, plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = (),
+              weights=None, nc: int = 0) -> "LFTModel":
+        aug = sensitivity_augment(plant, dplants, weights) if len(dplants) else plant
+        k = 1 + len(dplants)
+        na, m = aug.n, k * nc
+        A0 = block_diag(aug.A, np.zeros((m, m)))
+        B0 = np.block([[np.zeros((na, m)), aug.B2], [np.eye(m), np.zeros((m, aug.nu))]])
+        C0 = np.block([[np.zeros((m, na)), np.eye(m)], [aug.C2, np.zeros((aug.ny, m))]])
+        B0w = np.vstack([aug.B1, np.zeros((m, aug.nw))])
+        D0w = np.vstack([np.zeros((m, aug.nw)), aug.D21])
+        C0z = np.hstack([aug.C1, np.zeros((aug.nz, m))])
+        E0 = np.hstack([np.zeros((aug.nz, m)), aug.D12])
+        return cls(A0, B0, C0, B0w, D0w, C0z, E0, aug.D11, k, nc, plant.nu, plant.ny)
+
+    @property
+    def N(self) -> int:
+        """Closed-loop order."""
+        return self.A0.shape[0]
+
+    @property
+    def n_theta(self) -> int:
+        return (self.nc + self.nu) * (self.nc + self.ny)
+
+    def theta_a(self, theta: np.ndarray) -> np.ndarray:
+        """``[[kron(I,Ac), kron(I,Bc)], [kron(I,Cc), kron(I,Dc)]]``."""
+        nc, k = self.nc, self.k
+        Ac, Bc, Cc, Dc = theta[:nc, :nc], theta[:nc, nc:], theta[nc:, :nc], theta[nc:, nc:]
+        if k == 1:
+            return theta
+        I = np.eye(k)
+        return np.block([[np.kron(I, Ac), np.kron(I, Bc)], [np.kron(I, Cc), np.kron(I, Dc)]])
+
+    def theta_grad(self, G: np.ndarray) -> np.ndarray:
+        """Pull a gradient w.r.t. ``Theta_a`` back to ``Theta`` (sum over copies)."""
+        nc, k, nu, ny = self.nc, self.k, self.nu, self.ny
+        if k == 1:
+            return G
+        out = np.zeros((nc + nu, nc + ny))
+        for i in range(k):
+            r1, c1 = slice(i * nc, (i + 1) * nc), slice(i * nc, (i + 1) * nc)
+            r2 = slice(k * nc + i * nu, k * nc + (i + 1) * nu)
+            c2 = slice(k * nc + i * ny, k * nc + (i + 1) * ny)
+            out[:nc, :nc] += G[r1, c1]
+            out[:nc, nc:] += G[r1, c2]
+            out[nc:, :nc] += G[r2, c1]
+            out[nc:, nc:] += G[r2, c2]
+        return out
+
+    def theta_basis(self) -> np.ndarray:
+        """Basis ``T_b`` with ``Theta_a = sum_b theta_b T_b`` (row-major theta), shape (n_theta, r, c)."""
+        r, c = self.nc + self.nu, self.nc + self.ny
+        out = []
+        for b in range(r * c):
+            e = np.zeros(r * c)
+            e[b] = 1.0
+            out.append(self.theta_a(e.reshape(r, c)))
+        return np.array(out)
+
+    def closed_loop(self, theta: np.ndarray):
+        """``(Acl, Bcl, Ccl, Dcl)`` for ``theta`` (LFT coordinates ``[x_aug; x_c copies]``)."""
+        Ta = self.theta_a(theta)
+        BT = self.B0 @ Ta
+        ET = self.E0 @ Ta
+        return (self.A0 + BT @ self.C0, self.B0w + BT @ self.D0w,
+                self.C0z + ET @ self.C0, self.D11 + ET @ self.D0w)
+
+
+@dataclasses.dataclass(frozen=True)
+class BMIResult:
+    """Outcome of the BMI bisection.
+
+    Attributes
+    ----------
+    theta : ndarray
+        Best controller found, ``[[Ac, Bc], [Cc, Dc]]``.
+    gamma : float
+        Certified closed-loop norm of ``theta`` (worst over models).
+    gamma_start : float
+        Certified norm of the starting controller.
+    history : tuple of (gamma_trial, feasible, nu, seconds)
+    status : str
+    """
+
+    theta: np.ndarray
+    gamma: float
+    gamma_start: float
+    history: tuple
+    status: str
+
+
+class _Found(Exception):
+    def __init__(self, x):
+        self.x = x
+
+
+def _vech_index(N):
+    return np.triu_indices(N)
+
+
+def nu_gamma(lft: LFTModel, theta: np.ndarray, P: np.ndarray, gamma: float, *,
+             eps: float = 0.0, eps_p: float = 0.0, grad: bool = True):
+    """``nu_gamma`` of one model and its gradient.
+
+    Parameters
+    ----------
+    lft : LFTModel
+    theta : (nc + nu, nc + ny) array
+    P : (N, N) symmetric array
+    gamma : float
+    eps, eps_p : float
+        Margins: ``M + eps I`` and ``eps_p I - P`` are penalized.
+
+    Returns
+    -------
+    nu : float
+    g_theta : ndarray (shape of theta) or None
+    g_P : (N, N) symmetric ndarray or None
+        Gradient with respect to a symmetric perturbation: ``d nu = <g_P, dP>``.
+    lam_max : float
+        Largest eigenvalue of M (no margin); feasibility means ``< 0``.
+    p_min : float
+        Smallest eigenvalue of P.
+    """
+    N = lft.N
+    Acl, Bcl, Ccl, Dcl = lft.closed_loop(theta)
+    nw, nz = Bcl.shape[1], Ccl.shape[0]
+    PA = P @ Acl
+    M = np.block([[PA + PA.T, P @ Bcl, Ccl.T],
+                  [Bcl.T @ P, -gamma * np.eye(nw), Dcl.T],
+                  [Ccl, Dcl, -gamma * np.eye(nz)]])
+    lam, V = np.linalg.eigh(M)
+    lamm = lam + eps
+    pos = lamm > 0
+    nu = float(np.sum(lamm[pos] ** 2))
+    lp, Vp = np.linalg.eigh(P)
+    lpp = eps_p - lp
+    posp = lpp > 0
+    nu += float(np.sum(lpp[posp] ** 2))
+    if not grad:
+        return nu, None, None, float(lam[-1]), float(lp[0])
+    S = (V[:, pos] * lamm[pos]) @ V[:, pos].T
+    m = lft.B0.shape[1]
+    # U = [B0^T P, 0, E0^T] ; V = [C0, D0w, 0]
+    S11, S12, S13 = S[:N, :N], S[:N, N:N + nw], S[:N, N + nw:]
+    S31, S32 = S[N + nw:, :N], S[N + nw:, N:N + nw]
+    PB0 = P @ lft.B0
+    # U S V^T = B0^T P (S11 C0^T + S12 D0w^T) + E0^T (S31 C0^T + S32 D0w^T)
+    USV = PB0.T @ (S11 @ lft.C0.T + S12 @ lft.D0w.T) + lft.E0.T @ (S31 @ lft.C0.T + S32 @ lft.D0w.T)
+    g_theta = lft.theta_grad(4.0 * USV)
+    # E1 S Psi^T = S11 Acl^T + S12 Bcl^T
+    GP = S11 @ Acl.T + S12 @ Bcl.T
+    g_P = 2.0 * (GP + GP.T)
+    if np.any(posp):
+        SP = (Vp[:, posp] * lpp[posp]) @ Vp[:, posp].T
+        g_P -= 2.0 * SP
+    _ = m
+    return nu, g_theta, g_P, float(lam[-1]), float(lp[0])
+
+
+def lyapunov_for(lft: LFTModel, theta: np.ndarray, gamma: float) -> np.ndarray | None:
+    """A Lyapunov matrix P certifying level gamma for a fixed controller (LMI), or None.
+
+    Maximizes ``t <= 1`` with ``M(P) <= -t I``, ``P >= t I`` (a
+    well-centred start for the BMI).
+    """
+    Acl, Bcl, Ccl, Dcl = lft.closed_loop(theta)
+    N, nw, nz = lft.N, Bcl.shape[1], Ccl.shape[0]
+    P = cp.Variable((N, N), symmetric=True)
+    t = cp.Variable()
+    PA = P @ Acl
+    M = cp.bmat([[PA + PA.T, P @ Bcl, Ccl.T], [Bcl.T @ P, -gamma * np.eye(nw), Dcl.T],
+                 [Ccl, Dcl, -gamma * np.eye(nz)]])
+    M = 0.5 * (M + M.T)
+    prob = cp.Problem(cp.Maximize(t), [M << -t * np.eye(M.shape[0]), P >> t * np.eye(N), t <= 1])
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError:
+        return None
+    if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or t.value is None or t.value <= 0:
+        return None
+    Pv = 0.5 * (P.value + P.value.T)
+    return Pv
+
+
+class _Packer:
+    """Map (theta free entries, P_1..P_m) <-> a scaled vector."""
+
+    def __init__(self, lfts, theta_shape, free_mask, theta_scale, p_scales):
+        self.lfts = lfts
+        self.shape = theta_shape
+        self.free = np.asarray(free_mask, dtype=bool).ravel()
+        self.nth = int(self.free.sum())
+        self.iu = [_vech_index(l.N) for l in lfts]
+        self.theta_scale = np.asarray(theta_scale, dtype=float).ravel()[self.free]
+        self.p_scales = list(p_scales)
+        self.sizes = [len(iu[0]) for iu in self.iu]
+        self.theta_fixed = np.zeros(int(np.prod(theta_shape)))
+
+    def pack(self, theta, Ps):
+        parts = [theta.ravel()[self.free] / self.theta_scale]
+        for P, iu, s in zip(Ps, self.iu, self.p_scales):
+            parts.append(P[iu] / s)
+        return np.concatenate(parts)
+
+    def unpack(self, x):
+        th = self.theta_fixed.copy()
+        th[self.free] = x[:self.nth] * self.theta_scale
+        theta = th.reshape(self.shape)
+        Ps = []
+        off = self.nth
+        for l, iu, s, sz in zip(self.lfts, self.iu, self.p_scales, self.sizes):
+            P = np.zeros((l.N, l.N))
+            P[iu] = x[off:off + sz] * s
+            P = P + np.triu(P, 1).T
+            Ps.append(P)
+            off += sz
+        return theta, Ps
+
+    def pack_grad(self, gth, gPs):
+        parts = [gth.ravel()[self.free] * self.theta_scale]
+        for G, iu, s in zip(gPs, self.iu, self.p_scales):
+            # d/dp_ij for i<j sees both (i,j) and (j,i)
+            Gv = 2.0 * G[iu]
+            diag = iu[0] == iu[1]
+            Gv[diag] = G[iu][diag]
+            parts.append(Gv * s)
+        return np.concatenate(parts)
+
+
+def bmi_feasibility(lfts: Sequence[LFTModel], theta0: np.ndarray, P0s: Sequence[np.ndarray],
+                    gamma: float, *, free_mask=None, eps_rel: float = 1e-6, maxiter: int = 300,
+                    deadline: float | None = None):
+    """Minimize ``sum_m nu_gamma`` from ``(theta0, P0s)``; stop at the first strictly feasible point.
+
+    Returns
+    -------
+    feasible : bool
+    theta : ndarray
+    Ps : list of ndarray
+    nu : float
+        Final value (0 when feasible up to the margin).
+    """
+    if free_mask is None:
+        free_mask = np.ones(theta0.shape, dtype=bool)
+    th_scale = np.maximum(np.abs(theta0), 0.1 * max(np.max(np.abs(theta0)) if theta0.size else 1.0, 1e-3))
+    th_scale = np.full(theta0.shape, float(np.sqrt(np.mean(th_scale ** 2))) if theta0.size else 1.0)
+    p_scales = [max(float(np.max(np.abs(P))), 1e-12) for P in P0s]
+    pk = _Packer(lfts, theta0.shape, free_mask, th_scale, p_scales)
+    pk.theta_fixed = theta0.ravel().copy()
+    eps = eps_rel * gamma
+    eps_ps = [eps_rel * s for s in p_scales]
+    best = {"nu": np.inf, "x": pk.pack(theta0, P0s)}
+
+    def fun(x):
+        theta, Ps = pk.unpack(x)
+        nu = 0.0
+        gth = np.zeros(theta.shape)
+        gPs = []
+        ok = True
+        for l, P, ep in zip(lfts, Ps, eps_ps):
+            v, gt, gp, lmax, pmin = nu_gamma(l, theta, P, gamma, eps=eps, eps_p=ep)
+            nu += v
+            gth += gt
+            gPs.append(gp)
+            ok = ok and lmax < -0.5 * eps and pmin > 0.5 * ep
+        if ok:
+            raise _Found(x.copy())
+        if nu < best["nu"]:
+            best["nu"], best["x"] = nu, x.copy()
+        if deadline is not None and time.perf_counter() > deadline:
+            raise _Found(None)
+        return nu, pk.pack_grad(gth, gPs)
+
+    x0 = pk.pack(theta0, P0s)
+    try:
+        so.minimize(fun, x0, jac=True, method="BFGS" if x0.size <= 120 else "L-BFGS-B",
+                    options={"maxiter": maxiter, "gtol": 1e-14} if x0.size <= 120 else
+                    {"maxiter": maxiter, "gtol": 1e-14, "ftol": 1e-12, "maxcor": 30})
+    except _Found as f:
+        if f.x is not None:
+            theta, Ps = pk.unpack(f.x)
+            return True, theta, Ps, 0.0
+    theta, Ps = pk.unpack(best["x"])
+    return False, theta, Ps, best["nu"]
+
+
+def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
+                  certify, *, gamma_lower: float = 0.0, P0s=None, free_mask=None,
+                  rtol: float = 2e-3, max_steps: int = 14, maxiter: int = 300,
+                  first_step: float = 0.05, time_limit: float | None = None,
+                  eps_rel: float = 1e-6) -> BMIResult:
+    """Bisection on gamma (thesis 3.3.1) with the nu_gamma feasibility step.
+
+    Parameters
+    ----------
+    lfts : sequence of LFTModel
+        One per model (the worst norm over models is minimized).
+    theta0 : ndarray
+        Stabilizing start controller ``[[Ac, Bc], [Cc, Dc]]``.
+    gamma0 : float
+        Certified norm of ``theta0`` (worst over models).
+    certify : callable
+        ``certify(theta) -> float``: certified worst closed-loop norm (inf if unstable).
+    gamma_lower : float
+        A valid lower bound (the bisection never tests below it).
+    P0s : sequence of ndarray, optional
+        Lyapunov matrices for ``theta0`` at ``gamma0``-ish (computed if missing).
+    rtol : float
+        Stop when ``(hi - lo) <= rtol hi``.
+    first_step : float
+        Until a level fails, trial levels are ``hi (1 - step)`` with the step
+        doubling after each success (up to 0.5); after a failure, plain
+        bisection between the failed level and ``hi``.
+    time_limit : float, optional
+        Seconds; the best certified controller so far is returned when it runs out.
+    """
+    t0 = time.perf_counter()
+    deadline = None if time_limit is None else t0 + time_limit
+    hi, best = float(gamma0), np.array(theta0, dtype=float)
+    if P0s is None:
+        P0s = [lyapunov_for(l, best, hi * (1 + 1e-3)) for l in lfts]
+        if any(P is None for P in P0s):
+            P0s = [lyapunov_for(l, best, hi * 1.05) for l in lfts]
+    if any(P is None for P in P0s):
+        return BMIResult(best, hi, float(gamma0), (), "no Lyapunov matrix for the start")
+    Ps = list(P0s)
+    lo_fail = None
+    hist = []
+    status = "converged"
+    step = first_step
+    for _ in range(max_steps):
+        floor = max(gamma_lower, lo_fail if lo_fail is not None else 0.0)
+        if hi - floor <= rtol * hi:
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            status = "time limit"
+            break
+        if lo_fail is None:
+            g = max(hi * (1 - step), 0.5 * (gamma_lower + hi))
+        else:
+            g = 0.5 * (lo_fail + hi)
+        ts = time.perf_counter()
+        ok, th, Pn, nu = bmi_feasibility(lfts, best, Ps, g, free_mask=free_mask, maxiter=maxiter,
+                                         deadline=deadline, eps_rel=eps_rel)
+        gc = certify(th) if ok else np.inf
+        hist.append((g, bool(ok and gc < hi), float(nu), time.perf_counter() - ts))
+        if ok and gc < hi:
+            hi, best, Ps = float(gc), th, Pn
+            step = min(2 * step, 0.5)
+        else:
+            lo_fail = g
+    else:
+        status = "step limit"
+    return BMIResult(best, hi, float(gamma0), tuple(hist), status)
+
+
+def stabilize(lfts: Sequence[LFTModel], theta0: np.ndarray, *, free_mask=None, target: float = -1e-3,
+              maxiter: int = 500, deadline: float | None = None):
+    """Minimize the worst closed-loop spectral abscissa over ``theta`` (BFGS, HIFOO-style).
+
+    Stops at the first ``theta`` with abscissa ``< target`` (1/s).
+
+    Returns
+    -------
+    theta : ndarray
+    alpha : float
+        Worst spectral abscissa reached.
+    """
+    import scipy.linalg as sla
+    if free_mask is None:
+        free_mask = np.ones(theta0.shape, dtype=bool)
+    free = np.asarray(free_mask, dtype=bool).ravel()
+    base = theta0.ravel().copy()
+    best = {"a": np.inf, "x": base[free].copy()}
+
+    def full(x):
+        th = base.copy()
+        th[free] = x
+        return th.reshape(theta0.shape)
+
+    def fun(x):
+        th = full(x)
+        amax, gbest = -np.inf, None
+        for l in lfts:
+            Acl = l.closed_loop(th)[0]
+            ev, W, V = sla.eig(Acl, left=True, right=True)
+            i = int(np.argmax(ev.real))
+            if ev[i].real > amax:
+                w, v = W[:, i], V[:, i]
+                G = np.real(np.outer(np.conj(w), v) / (np.conj(w) @ v))
+                gbest = l.theta_grad(l.B0.T @ G @ l.C0.T)
+                amax = ev[i].real
+        if amax < best["a"]:
+            best["a"], best["x"] = amax, x.copy()
+        if amax < target or (deadline is not None and time.perf_counter() > deadline):
+            raise _Found(x.copy())
+        return amax, gbest.ravel()[free]
+
+    try:
+        so.minimize(fun, base[free], jac=True, method="BFGS", options={"maxiter": maxiter, "gtol": 1e-12})
+    except _Found:
+        pass
+    return full(best["x"]), float(best["a"])

@@ -49,7 +49,17 @@ def _tf2ss(w: Weight):
     b = np.zeros((n, 1))
     b[0, 0] = 1.0
     c = (num[1:] - d * den[1:]).reshape(1, n)
-    return a, b, c, np.array([[d]])
+    return _balance(a, b, c, np.array([[d]]))
+
+
+def _balance(a, b, c, d):
+    """Diagonal state scaling (SLICOT TB01ID) so ``[[a, b], [c, 0]]`` has balanced rows and columns."""
+    if a.shape[0] == 0 or not np.any(b) or not np.any(c):
+        return a, b, c, d
+    from slycot import tb01id
+
+    _, a, b, c, _ = tb01id(a.shape[0], b.shape[1], c.shape[0], 0.0, a.copy(), b.copy(), c.copy(), job="A")
+    return a, b, c, d
 
 
 def _pade(T: float, order: int):
@@ -132,8 +142,13 @@ def control_scales(spec: PipelineSpec) -> np.ndarray:
     return S
 
 
+def _noise_channels(spec: PipelineSpec) -> list:
+    return [m for m in spec.measurements if m.noise > 0]
+
+
 def _assemble(spec: PipelineSpec, A, B, C, D, input_names, output_names, name: str) -> GeneralizedPlant:
-    nw, nu = len(spec.signals), len(spec.controls)
+    noisy = _noise_channels(spec)
+    nw, nu = len(spec.signals) + len(noisy), len(spec.controls)
     bld = _Builder(nw, nu)
     S = control_scales(spec)
     sig_index = {s.name: k for k, s in enumerate(spec.signals)}
@@ -147,9 +162,10 @@ def _assemble(spec: PipelineSpec, A, B, C, D, input_names, output_names, name: s
         rate_name = f"{f.input}_rate"
         if rate_name in input_names:
             tau = spec.rate_filter_tau
+            # s/(tau s + 1) = (1 - 1/(tau s + 1))/tau, realized with entries of size 1/tau
             a = np.array([[-1.0 / tau]])
-            b = np.array([[1.0]])
-            c = np.array([[-1.0 / tau ** 2]])
+            b = np.array([[1.0 / tau]])
+            c = np.array([[-1.0 / tau]])
             d = np.array([[1.0 / tau]])
             feed_expr[rate_name] = bld.block(a, b, c, d, [delayed])[0]
     mech_inputs = []
@@ -177,14 +193,19 @@ def _assemble(spec: PipelineSpec, A, B, C, D, input_names, output_names, name: s
         else:
             base = difference(p.sensor, p.minus)
         z_exprs.append(bld.block(*_tf2ss(p.weight), [base])[0])
-    y_exprs = [difference(m.sensor, m.minus) for m in spec.measurements]
+    y_exprs = []
+    for m in spec.measurements:
+        e = difference(m.sensor, m.minus)
+        if m.noise > 0:
+            e = bld.combine((1.0, e), (m.noise, bld.unit_w(len(spec.signals) + noisy.index(m))))
+        y_exprs.append(e)
     Z = [bld.pad(e) for e in z_exprs]
     Y = [bld.pad(e) for e in y_exprs]
     return GeneralizedPlant(
         A=bld.A, B1=bld.B1, B2=bld.B2,
         C1=np.array([e[0] for e in Z]), D11=np.array([e[1] for e in Z]), D12=np.array([e[2] for e in Z]),
         C2=np.array([e[0] for e in Y]), D21=np.array([e[1] for e in Y]), D22=np.array([e[2] for e in Y]),
-        w_names=[s.name for s in spec.signals], u_names=list(spec.controls),
+        w_names=[s.name for s in spec.signals] + [f"{m.name}_noise" for m in noisy], u_names=list(spec.controls),
         z_names=[p.name for p in spec.performance], y_names=[m.name for m in spec.measurements], name=name)
 
 

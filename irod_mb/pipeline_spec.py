@@ -72,11 +72,17 @@ class Feed:
 
 @dataclasses.dataclass(frozen=True)
 class Measurement:
-    """Measured output ``y = sensor - sum(minus signals)``."""
+    """Measured output ``y = sensor - sum(minus signals) + noise * n``.
+
+    ``noise > 0`` adds a design input ``<name>_noise`` (sensor noise, in the
+    sensor's units per unit of ``n``); it keeps ``D21`` of full row rank,
+    which the synthesis needs to be well posed. The simulation has no noise.
+    """
 
     name: str
     sensor: str
     minus: tuple = ()
+    noise: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -268,7 +274,10 @@ def read_pipeline(path: str | pathlib.Path, mech: Mechanism | None = None) -> Pi
         minus = _minus(path, m, where)
         for n in minus:
             known_signal(n, where)
-        measurements.append(Measurement(_str(path, m, "name", where, sensor), sensor, minus))
+        noise = m.get("noise", 0.0)
+        if not isinstance(noise, (int, float)) or not (math.isfinite(noise) and noise >= 0):
+            _fail(path, f"{where}: noise must be a number >= 0, got {noise!r}")
+        measurements.append(Measurement(_str(path, m, "name", where, sensor), sensor, minus, float(noise)))
     if not measurements:
         _fail(path, "at least one [[measurement]] is required")
 

@@ -201,6 +201,8 @@ def _bounce_pitch(mech, q, *, geometric=True, bodies=None):
         M += np.array([[m, m * c[0]], [m * c[0], Iyy]])
     K, C = np.zeros((2, 2)), np.zeros((2, 2))
     for fs in mech.spec.forces:
+        if fs.type != "spring_damper":                   # cylinder friction: no effect, cylinder locked
+            continue
         fid = mech.model.getFrameId(fs.frame)
         r = data.oMf[fid].translation[[0, 2]] - piv
         j = np.array([1.0, r[0]])                        # dz_axle / d(heave, pitch)

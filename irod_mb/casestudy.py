@@ -1,0 +1,106 @@
+"""A case study's models: the machine's generalized plant at any parameter values.
+
+:class:`CaseStudy` holds a pipeline spec and its mechanism and answers
+"what is the plant, and its derivative with respect to the uncertain
+parameter, at these parameter values?" (:meth:`CaseStudy.model_at`). Each
+call re-solves the operating point and re-linearizes, keeping the nominal
+coordinate partition (so states mean the same at every parameter value and
+the derivatives are meaningful). Time spent is accumulated per stage in
+:attr:`CaseStudy.timing`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections import defaultdict
+
+import numpy as np
+
+from irod_mb.derivatives import ParameterDerivative, parameter_derivative
+from irod_mb.linearize import LinearModel, linearize
+from irod_mb.machine_plant import machine_plant, machine_plant_derivative
+from irod_mb.mechanism import Mechanism, load_mechanism
+from irod_mb.operating import OperatingPoint, find_operating_point
+from irod_mb.pipeline_spec import PipelineSpec
+from irod_mb.plant import GeneralizedPlant
+
+__all__ = ["CaseModel", "CaseStudy"]
+
+
+@dataclasses.dataclass(frozen=True)
+class CaseModel:
+    """The machine at one set of parameter values.
+
+    Attributes
+    ----------
+    params : dict
+        Parameter values (``name -> value``) that differ from the spec's nominal.
+    mech : Mechanism
+        A copy with ``params`` applied.
+    op : OperatingPoint
+    lm : LinearModel
+    plant : GeneralizedPlant
+        Scaled controls (see :func:`irod_mb.machine_plant.control_scales`).
+    dplant : GeneralizedPlant
+        ``dG/dp`` of the uncertain parameter.
+    deriv : ParameterDerivative
+    """
+
+    params: dict
+    mech: Mechanism
+    op: OperatingPoint
+    lm: LinearModel
+    plant: GeneralizedPlant
+    dplant: GeneralizedPlant
+    deriv: ParameterDerivative
+
+
+class CaseStudy:
+    """Models of a pipeline's machine (see the module docstring).
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+    mech : Mechanism, optional
+        Default: loaded from ``spec.mechanism_path``.
+    """
+
+    def __init__(self, spec: PipelineSpec, mech: Mechanism | None = None):
+        self.spec = spec
+        self.mech = mech if mech is not None else load_mechanism(spec.mechanism_path)
+        self.timing: dict[str, float] = defaultdict(float)
+        self.counts: dict[str, int] = defaultdict(int)
+        self.nominal = dict(self.mech.parameters)
+        t0 = time.perf_counter()
+        op = find_operating_point(self.mech)
+        self.partition = linearize(self.mech, op).partition
+        self.timing["linearize"] += time.perf_counter() - t0
+
+    def mechanism_at(self, params: dict) -> Mechanism:
+        """A copy of the mechanism with ``params`` applied (validated by the mechanism)."""
+        m = self.mech.copy()
+        for k, v in params.items():
+            m.set_parameter(k, float(v))
+        return m
+
+    def model_at(self, params: dict | None = None) -> CaseModel:
+        """Operating point, linear model, plant and plant derivative at ``params``."""
+        params = dict(params or {})
+        t0 = time.perf_counter()
+        m = self.mechanism_at(params)
+        op = find_operating_point(m)
+        lm = linearize(m, op, partition=self.partition)
+        d = parameter_derivative(m, self.spec.uncertain_parameter, op=op, partition=self.partition)
+        self.timing["linearize"] += time.perf_counter() - t0
+        self.counts["linearize"] += 1
+        plant = machine_plant(self.spec, lm)
+        dplant = machine_plant_derivative(self.spec, lm, d)
+        return CaseModel(params, m, op, lm, plant, dplant, d)
+
+    def uncertain_grid(self, n: int, center: dict | None = None) -> np.ndarray:
+        """``n`` equally spaced values of the uncertain parameter around its value at ``center``."""
+        p = self.spec.uncertain_parameter
+        c = (center or {}).get(p, self.nominal[p])
+        lo, hi = self.spec.uncertain_range(c)
+        return np.linspace(lo, hi, int(n))

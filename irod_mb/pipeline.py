@@ -1,0 +1,365 @@
+"""End-to-end design runs of the case studies (thesis chapter 4).
+
+``irod run harvester|excavator|PATH.toml`` runs, for one pipeline file
+(:mod:`irod_mb.pipeline_spec`):
+
+1. **Three designs**, as in Tables 4.1/4.2:
+   *nominal* H-infinity at the nominal parameters; *robust* H-infinity, one
+   controller minimizing the worst norm over a grid of the uncertain
+   parameter (checked afterwards on a finer grid); *IROD*, the mechanism
+   parameter and the controller designed together by minimizing the norm of
+   the sensitivity-augmented closed loop (eq. 3.35). Every gamma is
+   certified from the returned controller (:mod:`irod_mb.synthesis`).
+2. **Nonlinear closed-loop runs** of each design on the Pinocchio model
+   (:mod:`irod_mb.simulate`) in the spec's scenario, plus runs at the uncertain
+   parameter +- a step for the sensitivity of the tracked output.
+3. **Metrics** at steady state: RMS tracking error, maximum absolute
+   sensitivity, total control energy ``integral |F v| dt``.
+4. **A small-input check**: the nonlinear response to the scenario scaled by
+   1e-3 against the linear model's, relative error reported.
+
+:func:`run_case` returns a :class:`CaseResult` (results dict plus the data
+for pictures); the ``irod run`` command writes ``results.json`` (and, with
+:mod:`viz`, ``report.html`` and ``animation.html``) atomically.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import math
+import pathlib
+import time
+from typing import Any
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from irod_mb.casestudy import CaseModel, CaseStudy
+from irod_mb.errors import InputError, IrodError
+from irod_mb.machine_plant import unscale_controller
+from irod_mb.parallel import SerialExecutor, default_executor
+from irod_mb.pipeline_spec import PipelineError, PipelineSpec, read_pipeline
+from irod_mb.progress import Progress
+from irod_mb.scenario import scenario_inputs
+from irod_mb.sensitivity import Controller
+from irod_mb.simulate import SimulationError, control_energy, rms, simulate_closed_loop
+from irod_mb.synthesis import certify, certify_models, synthesize
+
+__all__ = ["BUILTIN_PIPELINES", "CaseResult", "DesignOutcome", "ScenarioError", "pipeline_path",
+           "run_case"]
+
+#: Directory of the shipped pipeline files.
+PIPELINE_DIR = pathlib.Path(__file__).resolve().parents[1] / "pipelines"
+BUILTIN_PIPELINES = ("harvester", "excavator")
+
+
+class ScenarioError(PipelineError):
+    """The test scenario drives the mechanism out of its range (assembly or joint limits)."""
+
+
+def pipeline_path(case: str) -> pathlib.Path:
+    """The shipped pipeline file of a built-in case, or ``case`` itself if it is a path."""
+    if case in BUILTIN_PIPELINES:
+        return PIPELINE_DIR / f"{case}.toml"
+    return pathlib.Path(case)
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignOutcome:
+    """One design: its parameter values, controller and certificates.
+
+    ``controller`` acts on the scaled controls of the synthesis plant;
+    ``controller_si`` produces the actuator inputs in N (what the
+    simulation uses).
+    """
+
+    label: str
+    params: dict
+    controller: Controller
+    controller_si: Controller
+    gamma_objective: float
+    objective: str
+    gamma_augmented: float
+    gamma_nominal_loop: float
+    gamma_worst_grid: float
+    gamma_lower: float
+    gamma_lower_method: str
+    gamma_lmi_upper: float
+    spectral_abscissa: float
+    seconds: float
+    statuses: dict
+
+
+@dataclasses.dataclass
+class CaseResult:
+    """Everything a design run produced (``results`` is what goes to JSON)."""
+
+    spec: PipelineSpec
+    results: dict
+    designs: dict
+    simulations: dict
+    models: dict
+    history: list
+    study: CaseStudy
+
+
+# ---------------------------------------------------------------------------------------------
+def _evaluate(study: CaseStudy, outcome_args: dict, cm: CaseModel, grid_models: list[CaseModel]):
+    """Certified norms of a controller: augmented loop, nominal loop, worst over the grid."""
+    K = outcome_args["controller"]
+    w = study.spec.sensitivity_weight
+    aug = certify(cm.plant, [cm.dplant], K, weights=[w]).gamma
+    nom = certify(cm.plant, [], K).gamma
+    worst = certify_models([(g.plant, [], None) for g in grid_models], K).gamma
+    return aug, nom, worst
+
+
+def _outcome(study, label, params, res, objective, cm, grid_models) -> DesignOutcome:
+    K = res.controller
+    aug, nom, worst = _evaluate(study, {"controller": K}, cm, grid_models)
+    return DesignOutcome(label=label, params=dict(params), controller=K,
+                         controller_si=unscale_controller(study.spec, K),
+                         gamma_objective=float(res.gamma), objective=objective, gamma_augmented=aug,
+                         gamma_nominal_loop=nom, gamma_worst_grid=worst, gamma_lower=float(res.gamma_lower),
+                         gamma_lower_method=str(res.gamma_lower_method),
+                         gamma_lmi_upper=float(res.gamma_lmi_upper), spectral_abscissa=float(res.spectral_abscissa),
+                         seconds=float(res.seconds), statuses=dict(res.statuses))
+
+
+def _irod_search(study: CaseStudy, order, warm: Controller, settings: dict, progress: Progress):
+    """Minimize gamma of the sensitivity-augmented loop over the design parameter (eq. 3.35)."""
+    from irod_mb.design import integrated_design
+
+    spec = study.spec
+    p = spec.design_parameter
+    w = spec.sensitivity_weight
+
+    def plant_fn(b):
+        cm = study.model_at({p: float(np.atleast_1d(b)[0])})
+        return cm.plant, [cm.dplant]
+
+    return integrated_design(plant_fn, bounds=[spec.design_bounds], x0=[study.nominal[p]], order=order,
+                             warm_start=warm, weights=[w], max_evaluations=settings["outer_iterations"])
+
+
+# ---------------------------------------------------------------------------------------------
+def _simulate_job(job: dict) -> dict:
+    """Worker: one nonlinear closed-loop run (picklable arguments, compact result)."""
+    spec = read_pipeline(job["pipeline"])
+    study_mech = CaseStudy(spec)
+    mech = study_mech.mechanism_at(job["params"])
+    from irod_mb.operating import find_operating_point
+
+    op = find_operating_point(mech)
+    exo, ref, _ = scenario_inputs(spec, mech.exogenous, job.get("amplitude_scale", 1.0))
+    measured = [m.sensor for m in spec.measurements]
+    K = Controller(**job["controller"])
+    res = simulate_closed_loop(mech, op, K, measured, list(spec.controls), exo, job["duration"],
+                               reference=ref, n_out=job["n_out"])
+    limits = spec.scenario.get("limits", {})
+    for joint, (lo, hi) in limits.items():
+        qj = res.q[:, mech.joint_index(joint)]
+        if qj.min() < lo or qj.max() > hi:
+            raise ScenarioError(f"{spec.path}: the scenario drives joint {joint!r} to "
+                                f"[{qj.min():.4g}, {qj.max():.4g}], outside its range [{lo}, {hi}]; "
+                                "reduce [scenario] amplitude")
+    tracked = [m.name for m in spec.measurements].index(spec.scenario["tracked"])
+    return {"t": res.t, "dy": res.dy, "q": res.q, "u": res.u, "av": res.actuator_velocity,
+            "tracked": res.dy[:, tracked], "drift": res.drift, "seconds": res.seconds, "nfev": res.nfev}
+
+
+def _linear_response(cm: CaseModel, spec: PipelineSpec, K: Controller, t: np.ndarray, scale: float) -> np.ndarray:
+    """Tracked-output response of the linear model (not the weighted plant) in closed loop."""
+    lm = cm.lm
+    exo, ref, _ = scenario_inputs(spec, cm.mech.exogenous, scale)
+    names = list(lm.input_names)
+    iu = [names.index(c) for c in spec.controls]
+    iy = [list(lm.output_names).index(m.sensor) for m in spec.measurements]
+    exo_cols = [(names.index(n), k, False) for k, n in enumerate(cm.mech.exogenous) if n in names]
+    exo_cols += [(names.index(f"{n}_rate"), k, True) for k, n in enumerate(cm.mech.exogenous)
+                 if f"{n}_rate" in names]
+    tracked = [m.name for m in spec.measurements].index(spec.scenario["tracked"])
+    n, nc = lm.order, K.nc
+
+    def inputs(tt, x, xc):
+        w, wd = exo(tt)
+        uin = np.zeros(len(names))
+        for col, k, is_rate in exo_cols:
+            uin[col] = wd[k] if is_rate else w[k]
+        # measured deviations depend on u only through D (zero for position sensors)
+        dy = lm.C[iy] @ x + lm.D[iy] @ uin - ref(tt)
+        du = K.Cc @ xc + K.Dc @ dy
+        uin[iu] = du
+        dy = lm.C[iy] @ x + lm.D[iy] @ uin - ref(tt)
+        return uin, dy
+
+    def rhs(tt, s):
+        x, xc = s[:n], s[n:]
+        uin, dy = inputs(tt, x, xc)
+        return np.concatenate([lm.A @ x + lm.B @ uin, K.Ac @ xc + K.Bc @ dy])
+
+    sol = solve_ivp(rhs, (t[0], t[-1]), np.zeros(n + nc), t_eval=t, method="LSODA", rtol=1e-9, atol=1e-13)
+    return np.array([inputs(tt, sol.y[:n, k], sol.y[n:, k])[1][tracked] for k, tt in enumerate(t)])
+
+
+# ---------------------------------------------------------------------------------------------
+def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executor | None = None,
+             progress: bool = True) -> CaseResult:
+    """Run a design case end to end (see the module docstring).
+
+    Parameters
+    ----------
+    case : str or Path
+        ``"harvester"``, ``"excavator"`` or a pipeline ``.toml`` path.
+    quick : bool
+        Coarser grids and shorter runs (``[quick]`` in the pipeline file).
+    executor : concurrent.futures.Executor, optional
+        Where the nonlinear simulations run (default: a process pool).
+    progress : bool
+        Show progress on stderr.
+
+    Returns
+    -------
+    CaseResult
+
+    Raises
+    ------
+    PipelineError, ScenarioError, IrodError
+        Bad pipeline file, scenario out of range, failed synthesis or simulation.
+    """
+    t_start = time.perf_counter()
+    spec = read_pipeline(pipeline_path(str(case)))
+    settings = spec.settings(quick)
+    study = CaseStudy(spec)
+    timing: dict[str, float] = {}
+    p_des, p_unc = spec.design_parameter, spec.uncertain_parameter
+    nominal = dict(study.nominal)
+    order = spec.order
+
+    with Progress(f"{spec.name}: designs", total=3 + settings["outer_iterations"]) as bar:
+        cm0 = study.model_at({})
+        grid_design = [study.model_at({p_unc: v}) for v in study.uncertain_grid(settings["grid_design"])]
+        grid_check = [study.model_at({p_unc: v}) for v in study.uncertain_grid(settings["grid_check"])]
+        t0 = time.perf_counter()
+        res_nom = synthesize(cm0.plant, (), order=order)
+        nom = _outcome(study, "nominal", {p_des: nominal[p_des]}, res_nom, "nominal loop", cm0, grid_check)
+        bar.update(note=f"nominal gamma={nom.gamma_objective:.4g}")
+        res_rob = synthesize(cm0.plant, (), order=order, warm_start=nom.controller,
+                             models=[(g.plant, [], None) for g in grid_design])
+        rob = _outcome(study, "robust", {p_des: nominal[p_des]}, res_rob,
+                       f"worst nominal loop over {len(grid_design)} {p_unc} values", cm0, grid_check)
+        bar.update(note=f"robust gamma={rob.gamma_objective:.4g}")
+        timing["synthesis (nominal, robust)"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        irod_res = _irod_search(study, order, nom.controller, settings, bar)
+        b_star = float(np.atleast_1d(irod_res.x)[0])
+        cm_star = study.model_at({p_des: b_star})
+        grid_star = [study.model_at({p_des: b_star, p_unc: v})
+                     for v in study.uncertain_grid(settings["grid_check"], {p_des: b_star})] \
+            if p_des != p_unc else [study.model_at({p_unc: v})
+                                    for v in study.uncertain_grid(settings["grid_check"], {p_unc: b_star})]
+        irod = _outcome(study, "irod", {p_des: b_star}, irod_res.result, "sensitivity-augmented loop",
+                        cm_star, grid_star)
+        timing["IROD outer loop"] = time.perf_counter() - t0
+        bar.update(note=f"IROD gamma={irod.gamma_objective:.4g} at {p_des}={b_star:.4g}")
+    designs = {"nominal": nom, "robust": rob, "irod": irod}
+
+    # --- nonlinear simulations -------------------------------------------------------------
+    h = float(spec.scenario.get("sensitivity_step", 1e-3 * abs(nominal[p_unc])))
+    jobs = {}
+    for key, d in designs.items():
+        base = dict(d.params)
+        for tag, dp in (("", 0.0), ("+", h), ("-", -h)):
+            params = dict(base)
+            params[p_unc] = base.get(p_unc, nominal[p_unc]) + dp
+            jobs[key + tag] = {"pipeline": str(spec.path), "params": params,
+                               "controller": {k: getattr(d.controller_si, k) for k in ("Ac", "Bc", "Cc", "Dc")},
+                               "duration": settings["duration"], "n_out": int(settings["duration"] * 50) + 1}
+    small = dict(jobs["irod"])
+    small["amplitude_scale"] = 1e-3
+    jobs["irod_small"] = small
+    t0 = time.perf_counter()
+    own = executor is None
+    ex = (default_executor() if own else executor)
+    sims: dict[str, dict] = {}
+    try:
+        with Progress(f"{spec.name}: nonlinear runs", total=len(jobs)) as bar:
+            futures = {ex.submit(_simulate_job, job): key for key, job in jobs.items()}
+            for fut in cf.as_completed(futures):
+                key = futures[fut]
+                try:
+                    sims[key] = fut.result()
+                except SimulationError as exc:
+                    raise ScenarioError(f"{spec.path}: the {key} run failed: {exc}") from None
+                bar.update(note=key)
+    finally:
+        if own:
+            ex.shutdown(cancel_futures=True)
+    timing["nonlinear simulations"] = time.perf_counter() - t0
+
+    # --- metrics ---------------------------------------------------------------------------
+    ts = settings["steady_after"]
+    metrics = {}
+    for key in designs:
+        s0, sp, sm = sims[key], sims[key + "+"], sims[key + "-"]
+        t = s0["t"]
+        sens = (sp["tracked"] - sm["tracked"]) / (2 * h)
+        sel = t >= ts
+        metrics[key] = {
+            "rms_tracking_error": rms(s0["tracked"], t, ts),
+            "max_abs_sensitivity": float(np.max(np.abs(sens[sel]))),
+            "control_energy": control_energy(s0["u"], s0["av"], t, ts),
+            "constraint_drift": max(s0["drift"], sp["drift"], sm["drift"]),
+        }
+    t = sims["irod_small"]["t"]
+    y_lin = _linear_response(cm_star, spec, irod.controller_si, t, 1e-3)
+    y_nl = sims["irod_small"]["tracked"]
+    lin_err = float(np.max(np.abs(y_nl - y_lin)) / max(np.max(np.abs(y_lin)), 1e-300))
+
+    timing["total"] = time.perf_counter() - t_start
+    timing["linearizations"] = study.timing["linearize"]
+    results = _results_dict(spec, quick, settings, designs, metrics, irod_res, lin_err, timing, study, h)
+    return CaseResult(spec=spec, results=results, designs=designs, simulations=sims,
+                      models={"nominal": cm0, "irod": cm_star}, history=list(irod_res.history), study=study)
+
+
+def _num(x):
+    return None if x is None or not math.isfinite(float(x)) else float(x)
+
+
+def _results_dict(spec, quick, settings, designs, metrics, irod_res, lin_err, timing, study, h) -> dict:
+    p_des, p_unc = spec.design_parameter, spec.uncertain_parameter
+    out: dict[str, Any] = {
+        "case": spec.name, "title": spec.title, "quick": bool(quick), "settings": settings,
+        "design_parameter": {"name": p_des, "nominal": study.nominal[p_des], "bounds": list(spec.design_bounds)},
+        "uncertain_parameter": {"name": p_unc, "nominal": study.nominal[p_unc],
+                                "range": list(spec.uncertain_range(study.nominal[p_unc])),
+                                "sensitivity_step": h},
+        "designs": {},
+    }
+    for key, d in designs.items():
+        out["designs"][key] = {
+            "parameters": d.params,
+            "objective": d.objective,
+            "gamma": _num(d.gamma_objective),
+            "gamma_augmented": _num(d.gamma_augmented),
+            "gamma_nominal_loop": _num(d.gamma_nominal_loop),
+            "gamma_worst_grid": _num(d.gamma_worst_grid),
+            "gamma_lower": _num(d.gamma_lower),
+            "gamma_lower_method": d.gamma_lower_method,
+            "gamma_lmi_upper": _num(d.gamma_lmi_upper),
+            "spectral_abscissa": _num(d.spectral_abscissa),
+            "controller_order": d.controller.nc,
+            "synthesis_seconds": d.seconds,
+            "certified": True,
+            "metrics": {k: _num(v) for k, v in metrics[key].items()},
+        }
+    out["irod_history"] = [
+        {"parameter": _num(np.atleast_1d(rec[0])[0]), "gamma": _num(rec[1]),
+         "gamma_lower": _num(rec[2]) if len(rec) > 2 else None}
+        for rec in irod_res.history]
+    out["linear_check"] = {"amplitude_scale": 1e-3, "max_relative_error": lin_err}
+    out["thesis"] = spec.raw.get("thesis", {})
+    out["timing_seconds"] = {k: round(v, 3) for k, v in timing.items()}
+    return out

@@ -27,9 +27,9 @@ from scipy.integrate import solve_ivp
 from irod_mb.errors import InputError, NumericalError
 from irod_mb.mechanism import Mechanism
 from irod_mb.operating import OperatingPoint
+from irod_mb.sensitivity import Controller
 
 __all__ = [
-    "Controller",
     "SimulationError",
     "SimulationResult",
     "simulate_closed_loop",
@@ -40,36 +40,6 @@ __all__ = [
 
 class SimulationError(NumericalError):
     """The closed-loop simulation failed (integrator failure, drift, blow-up)."""
-
-
-@dataclass(frozen=True)
-class Controller:
-    """A linear controller ``x_c' = Ac x_c + Bc y, u = Cc x_c + Dc y`` (eq. 3.5).
-
-    Attributes
-    ----------
-    Ac : ndarray, shape (nc, nc)
-    Bc : ndarray, shape (nc, ny)
-    Cc : ndarray, shape (nu, nc)
-    Dc : ndarray, shape (nu, ny)
-    """
-
-    Ac: np.ndarray
-    Bc: np.ndarray
-    Cc: np.ndarray
-    Dc: np.ndarray
-
-    @classmethod
-    def from_any(cls, K) -> "Controller":
-        """Accept any object with ``Ac, Bc, Cc, Dc`` attributes (or a mapping)."""
-        get = (lambda k: K[k]) if isinstance(K, dict) else (lambda k: getattr(K, k))
-        mats = [np.atleast_2d(np.asarray(get(k), dtype=float)) for k in ("Ac", "Bc", "Cc", "Dc")]
-        nc = mats[0].shape[0] if mats[0].size else 0
-        ny, nu = mats[3].shape[1], mats[3].shape[0]
-        Ac = mats[0].reshape(nc, nc)
-        Bc = mats[1].reshape(nc, ny)
-        Cc = mats[2].reshape(nu, nc)
-        return cls(Ac, Bc, Cc, mats[3])
 
 
 @dataclass(frozen=True)
@@ -142,7 +112,7 @@ def simulate_closed_loop(mech: Mechanism, op: OperatingPoint, controller,
         At the parameter values of ``op`` (the plant being simulated).
     op : OperatingPoint
         The equilibrium the controller regulates about; the run starts there.
-    controller : Controller or object with Ac, Bc, Cc, Dc
+    controller : irod_mb.sensitivity.Controller (or an object with Ac, Bc, Cc, Dc)
         Inputs ``dy`` (``len(measured)``), outputs ``du`` (``len(controls)``).
     measured : sequence of str
         Sensor names forming ``y`` (in controller input order).
@@ -181,7 +151,8 @@ def simulate_closed_loop(mech: Mechanism, op: OperatingPoint, controller,
     SimulationError
         The integrator failed or the drift exceeded ``max_drift``.
     """
-    K = Controller.from_any(controller)
+    K = controller if isinstance(controller, Controller) else Controller(
+        controller.Ac, controller.Bc, controller.Cc, controller.Dc)
     iy = _resolve(measured, mech.sensors, "measured sensor")
     iu = _resolve(controls, mech.actuators, "controlled actuator")
     if K.Dc.shape != (len(iu), len(iy)):

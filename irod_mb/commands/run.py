@@ -15,11 +15,11 @@ from irod_mb.errors import InputError
 
 __all__ = ["CASES", "add_parser", "run"]
 
-#: Built-in case studies: name -> "module:function".
-CASES: dict[str, str] = {
+#: Built-in case studies: name -> "module:function" (``None``: a shipped pipeline file).
+CASES: dict[str, str | None] = {
     "hydraulic": "irod_mb.cases.hydraulic:run_case",
-    "harvester": "irod_mb.pipeline:run_builtin",
-    "excavator": "irod_mb.pipeline:run_builtin",
+    "harvester": None,
+    "excavator": None,
 }
 
 
@@ -33,10 +33,32 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def run_pipeline(case: str, out: pathlib.Path, quick: bool) -> int:
+    """Run a pipeline case and write its outputs (results.json, report.html, animation.html).
+
+    The pictures come from :mod:`viz`, imported here in the command layer
+    only: the library (:mod:`irod_mb.pipeline` and below) never imports it.
+    """
+    from irod_mb.pipeline import run_case
+
+    result = run_case(case, quick=quick)
+    writer = importlib.import_module("viz.case_report")
+    path = writer.write_case_outputs(result, out)
+    timing = result.results["timing_seconds"]
+    print(f"{result.spec.name}: results in {path}/ (results.json, report.html, animation.html)")
+    for key, d in result.results["designs"].items():
+        m = d["metrics"]
+        print(f"  {key:8s} {d['parameters']}  gamma={d['gamma']:.5g}  augmented={d['gamma_augmented']:.5g}  "
+              f"rms={m['rms_tracking_error']:.4g}  max|sens|={m['max_abs_sensitivity']:.4g}  "
+              f"energy={m['control_energy']:.4g} J")
+    print("  time: " + ", ".join(f"{k} {v:.1f} s" for k, v in timing.items()))
+    return 0
+
+
 def _resolve(case: str):
-    if case.endswith(".toml"):
-        target = "irod_mb.pipeline:run_file"
-    elif case in CASES:
+    if case.endswith(".toml") or CASES.get(case, "") is None:
+        return run_pipeline
+    if case in CASES:
         target = CASES[case]
     else:
         raise InputError(
@@ -55,6 +77,6 @@ def run(args: argparse.Namespace) -> int:
     func = _resolve(args.case)
     stem = pathlib.Path(args.case).stem if args.case.endswith(".toml") else args.case
     out = args.out if args.out is not None else pathlib.Path("results") / stem
-    if func.__name__ in ("run_builtin", "run_file"):
-        return int(func(args.case, out, args.quick) or 0)
+    if func is run_pipeline:
+        return run_pipeline(args.case, out, args.quick)
     return int(func(out, args.quick) or 0)

@@ -1,0 +1,154 @@
+"""Write a case study's outputs: results.json, report.html, animation.html.
+
+Takes the :class:`irod_mb.pipeline.CaseResult` of a design run and writes
+the whole output directory atomically: everything goes into a temporary
+sibling directory first, which replaces ``out_dir`` only when complete, so
+a failure never leaves partial results.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import shutil
+import tempfile
+
+import numpy as np
+
+from viz import report as R
+
+__all__ = ["write_case_outputs"]
+
+_LABELS = {"nominal": "nominal H\u221e", "robust": "robust H\u221e", "irod": "IROD"}
+
+
+def _json_default(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    raise TypeError(f"not JSON serializable: {type(x).__name__}")
+
+
+def _design_table(res: dict) -> dict:
+    rows = {}
+    for key, d in res["designs"].items():
+        row = dict(d["parameters"])
+        row.update({"gamma (own objective)": d["gamma"], "gamma augmented": d["gamma_augmented"],
+                    "gamma nominal loop": d["gamma_nominal_loop"], "gamma worst on grid": d["gamma_worst_grid"],
+                    "lower bound": d["gamma_lower"], "RMS tracking error": d["metrics"]["rms_tracking_error"],
+                    "max |sensitivity|": d["metrics"]["max_abs_sensitivity"],
+                    "control energy [J]": d["metrics"]["control_energy"]})
+        rows[_LABELS.get(key, key)] = row
+    return rows
+
+
+def _report_sections(result) -> list:
+    from irod_mb.sensitivity import closed_loop
+
+    res, sims, spec = result.results, result.simulations, result.spec
+    tracked = spec.scenario["tracked"]
+    p_des, p_unc = spec.design_parameter, spec.uncertain_parameter
+    ours = {_LABELS[k]: {"RMS tracking error": d["metrics"]["rms_tracking_error"],
+                         "max |sensitivity|": d["metrics"]["max_abs_sensitivity"],
+                         "control energy [J]": d["metrics"]["control_energy"]}
+            for k, d in res["designs"].items()}
+    thesis = {_LABELS.get(k, k): v for k, v in res.get("thesis", {}).get("table", {}).items()}
+    t = sims["irod"]["t"]
+    h = res["uncertain_parameter"]["sensitivity_step"]
+    secs = [
+        R.Section("Designs", [
+            f"Design parameter {p_des} (nominal {res['design_parameter']['nominal']:.4g}, bounds "
+            f"{res['design_parameter']['bounds']}); uncertain parameter {p_unc} over "
+            f"{[round(v, 4) for v in res['uncertain_parameter']['range']]}. Every gamma is the certified "
+            "H-infinity norm recomputed from the returned controller; 'augmented' is the sensitivity-"
+            "augmented loop (thesis eq. 3.6) at the design's own parameters.",
+            R.Table(_design_table(res), caption="Designs, certificates and nonlinear metrics", index_name="design"),
+        ]),
+        R.Section("Comparison with the thesis", [
+            R.comparison_table(ours, thesis, caption=str(res.get("thesis", {}).get("caption", ""))),
+            str(res.get("thesis", {}).get("note", "")),
+        ]),
+        R.Section("Time responses", [
+            R.time_plot(t, {_LABELS[k]: (sims[k]["t"], sims[k]["tracked"]) for k in res["designs"]},
+                        ylabel=f"{tracked} (deviation)", title="tracking error (Figs. 4.5 / 4.8)"),
+            R.time_plot(t, {f"{_LABELS[k]}: {c}": (sims[k]["t"], sims[k]["u"][:, j])
+                            for k in res["designs"] for j, c in enumerate(spec.controls)},
+                        ylabel="actuator force [N]", title="control force (Figs. 4.5 / 4.9)"),
+        ]),
+        R.Section("Sensitivity", [
+            R.sensitivity_plot(t, {_LABELS[k]: (sims[k]["t"], (sims[k + "+"]["tracked"] - sims[k + "-"]["tracked"])
+                                                 / (2 * h)) for k in res["designs"]},
+                               output=tracked, parameter=p_unc,
+                               caption="central differences of two nonlinear runs (Fig. 4.6)"),
+        ]),
+    ]
+    hist = res.get("irod_history", [])
+    if hist:
+        pts = sorted((r["parameter"], r["gamma"]) for r in hist if r["gamma"] is not None)
+        if pts:
+            marks = {_LABELS["irod"]: (res["designs"]["irod"]["parameters"][p_des],
+                                       res["designs"]["irod"]["gamma"])}
+            secs.append(R.Section("Integrated design", [
+                R.gamma_plot([p for p, _ in pts], [g for _, g in pts], xlabel=f"{p_des}", marks=marks,
+                             caption="gamma_min of the sensitivity-augmented loop at each outer-loop evaluation"),
+            ]))
+    loops = {}
+    for key, d in result.designs.items():
+        cm = result.models["irod"] if key == "irod" else result.models["nominal"]
+        loops[_LABELS[key]] = closed_loop(cm.plant, d.controller)
+    secs.append(R.Section("Closed loops", [R.bode_plot(loops, title="closed loop w -> z (nominal plant)")]))
+    secs.append(R.Section("Checks and timing", [
+        R.Table({"small-input nonlinear vs linear (max rel. error)": res["linear_check"]["max_relative_error"],
+                 **{f"constraint drift, {_LABELS[k]} [m]": d["metrics"]["constraint_drift"]
+                    for k, d in res["designs"].items()}}, caption="checks"),
+        R.Table(res["timing_seconds"], caption="wall time [s]"),
+    ]))
+    return secs
+
+
+def write_case_outputs(result, out_dir: str | os.PathLike, *, animation: bool = True) -> pathlib.Path:
+    """Write ``results.json``, ``report.html`` and ``animation.html`` into ``out_dir`` atomically.
+
+    Parameters
+    ----------
+    result : irod_mb.pipeline.CaseResult
+    out_dir : path
+        Replaced as a whole when everything is written.
+    animation : bool
+        Also write the meshcat animation (nominal and IROD runs side by side).
+
+    Returns
+    -------
+    pathlib.Path
+        ``out_dir``.
+    """
+    out = pathlib.Path(out_dir)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
+    try:
+        (tmp / "results.json").write_text(json.dumps(result.results, indent=2, default=_json_default))
+        R.write_report(tmp / "report.html", result.spec.title, _report_sections(result),
+                       intro="irod_mb design run: nominal H-infinity, robust H-infinity and IROD designs, "
+                             "checked on the nonlinear Pinocchio model.")
+        if animation:
+            from viz.animation import write_animation
+
+            nom, irod = result.models["nominal"].mech, result.models["irod"].mech
+            s0, s2 = result.simulations["nominal"], result.simulations["irod"]
+            write_animation(tmp / "animation.html", nom.model, nom.visual_model,
+                            {"nominal H-inf": (s0["t"], s0["q"]), "IROD": (s2["t"], s2["q"])},
+                            models={"IROD": (irod.model, irod.visual_model)},
+                            title=f"{result.spec.title}: nonlinear runs")
+        if out.exists():
+            old = pathlib.Path(tempfile.mkdtemp(prefix=f".{out.name}-old-", dir=out.parent))
+            os.replace(out, old / out.name)
+            os.replace(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out

@@ -230,49 +230,87 @@ def nu_gamma(lft: LFTModel, theta: np.ndarray, P: np.ndarray, gamma: float, *,
     return nu, g_theta, g_P, float(lam[-1]), float(lp[0])
 
 
-def lyapunov_for(lft: LFTModel, theta: np.ndarray, gamma: float) -> np.ndarray | None:
-    """A Lyapunov matrix P certifying level gamma for a fixed controller (LMI), or None.
+def lyapunov_for(lft: LFTModel, theta: np.ndarray, gamma: float,
+                 gamma_now: float | None = None) -> np.ndarray | None:
+    """A Lyapunov matrix P with ``M(P, theta) < 0`` at level ``gamma`` for a fixed controller.
 
-    Maximizes ``t <= 1`` with ``M(P) <= -t I``, ``P >= t I`` (a
-    well-centred start for the BMI).
+    First from the H-infinity Riccati equation of the closed loop at a level
+    ``gamma1`` between its norm ``gamma_now`` and ``gamma`` (``X`` solves
+    ``A^T X + X A + C^T C + delta I + (X B + C^T D) R^-1 (B^T X + D^T C) = 0``
+    with ``R = gamma1^2 I - D^T D``; then ``P = X / gamma``, the Schur
+    complement of (3.7)); if that fails, from an LMI maximizing the margin.
+    Returns None when neither gives a strictly feasible P.
     """
+    import scipy.linalg as sla
     Acl, Bcl, Ccl, Dcl = lft.closed_loop(theta)
     N, nw, nz = lft.N, Bcl.shape[1], Ccl.shape[0]
+    if gamma_now is not None and np.isfinite(gamma_now) and gamma_now < gamma:
+        g1 = np.sqrt(gamma_now * gamma)
+        R = g1 ** 2 * np.eye(nw) - Dcl.T @ Dcl
+        Q0 = Ccl.T @ Ccl
+        for dlt in (1e-6, 1e-9, 1e-3):
+            try:
+                X = sla.solve_continuous_are(Acl, Bcl, Q0 + dlt * max(1.0, np.linalg.norm(Q0, 2)) * np.eye(N),
+                                             -R, s=Ccl.T @ Dcl)
+            except (np.linalg.LinAlgError, ValueError):
+                continue
+            P = 0.5 * (X + X.T) / gamma
+            if not np.all(np.isfinite(P)):
+                continue
+            _, _, _, lmax, pmin = nu_gamma(lft, theta, P, gamma, grad=False)
+            if lmax < 0 and pmin > 0:
+                return P
     P = cp.Variable((N, N), symmetric=True)
     t = cp.Variable()
     PA = P @ Acl
     M = cp.bmat([[PA + PA.T, P @ Bcl, Ccl.T], [Bcl.T @ P, -gamma * np.eye(nw), Dcl.T],
                  [Ccl, Dcl, -gamma * np.eye(nz)]])
     M = 0.5 * (M + M.T)
-    prob = cp.Problem(cp.Maximize(t), [M << -t * np.eye(M.shape[0]), P >> t * np.eye(N), t <= 1])
+    prob = cp.Problem(cp.Maximize(t), [M << -t * np.eye(M.shape[0]), P >> 1e-9 * np.eye(N), t <= 1])
     try:
         prob.solve(solver=cp.CLARABEL)
     except cp.error.SolverError:
         return None
-    if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or t.value is None or t.value <= 0:
+    if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or P.value is None:
         return None
     Pv = 0.5 * (P.value + P.value.T)
-    return Pv
+    _, _, _, lmax, pmin = nu_gamma(lft, theta, Pv, gamma, grad=False)
+    return Pv if (lmax < 0 and pmin > 0) else None
 
 
 class _Packer:
-    """Map (theta free entries, P_1..P_m) <-> a scaled vector."""
+    """Map (theta free entries, P_1..P_m) <-> one scaled vector.
 
-    def __init__(self, lfts, theta_shape, free_mask, theta_scale, p_scales):
+    ``P_m = L_m S_m L_m^T`` with ``L_m`` the Cholesky factor of the start
+    ``P_m``, so the variables ``S_m`` start at ``I`` (a congruence
+    preconditioner: Lyapunov matrices of lightly damped loops spread over
+    many decades); theta entries are divided by their RMS.
+    """
+
+    def __init__(self, lfts, theta0, free_mask, P0s):
         self.lfts = lfts
-        self.shape = theta_shape
+        self.shape = theta0.shape
         self.free = np.asarray(free_mask, dtype=bool).ravel()
         self.nth = int(self.free.sum())
         self.iu = [_vech_index(l.N) for l in lfts]
-        self.theta_scale = np.asarray(theta_scale, dtype=float).ravel()[self.free]
-        self.p_scales = list(p_scales)
+        rms = float(np.sqrt(np.mean(theta0.ravel()[self.free] ** 2))) if self.nth else 1.0
+        self.theta_scale = max(rms, 1e-6)
+        self.L = []
+        for P in P0s:
+            P = 0.5 * (P + P.T)
+            try:
+                self.L.append(np.linalg.cholesky(P))
+            except np.linalg.LinAlgError:
+                w, V = np.linalg.eigh(P)
+                self.L.append(V * np.sqrt(np.maximum(w, 1e-12 * max(w.max(), 1e-300))))
+        self.Linv = [np.linalg.inv(L) for L in self.L]
         self.sizes = [len(iu[0]) for iu in self.iu]
-        self.theta_fixed = np.zeros(int(np.prod(theta_shape)))
+        self.theta_fixed = theta0.ravel().copy()
 
     def pack(self, theta, Ps):
         parts = [theta.ravel()[self.free] / self.theta_scale]
-        for P, iu, s in zip(Ps, self.iu, self.p_scales):
-            parts.append(P[iu] / s)
+        for P, iu, Li in zip(Ps, self.iu, self.Linv):
+            parts.append((Li @ P @ Li.T)[iu])
         return np.concatenate(parts)
 
     def unpack(self, x):
@@ -281,22 +319,23 @@ class _Packer:
         theta = th.reshape(self.shape)
         Ps = []
         off = self.nth
-        for l, iu, s, sz in zip(self.lfts, self.iu, self.p_scales, self.sizes):
-            P = np.zeros((l.N, l.N))
-            P[iu] = x[off:off + sz] * s
-            P = P + np.triu(P, 1).T
-            Ps.append(P)
+        for l, iu, L, sz in zip(self.lfts, self.iu, self.L, self.sizes):
+            S = np.zeros((l.N, l.N))
+            S[iu] = x[off:off + sz]
+            S = S + np.triu(S, 1).T
+            Ps.append(L @ S @ L.T)
             off += sz
         return theta, Ps
 
     def pack_grad(self, gth, gPs):
         parts = [gth.ravel()[self.free] * self.theta_scale]
-        for G, iu, s in zip(gPs, self.iu, self.p_scales):
-            # d/dp_ij for i<j sees both (i,j) and (j,i)
-            Gv = 2.0 * G[iu]
+        for G, iu, L in zip(gPs, self.iu, self.L):
+            GS = L.T @ G @ L
+            # d/ds_ij for i<j sees both (i,j) and (j,i)
+            Gv = 2.0 * GS[iu]
             diag = iu[0] == iu[1]
-            Gv[diag] = G[iu][diag]
-            parts.append(Gv * s)
+            Gv[diag] = GS[iu][diag]
+            parts.append(Gv)
         return np.concatenate(parts)
 
 
@@ -315,13 +354,9 @@ def bmi_feasibility(lfts: Sequence[LFTModel], theta0: np.ndarray, P0s: Sequence[
     """
     if free_mask is None:
         free_mask = np.ones(theta0.shape, dtype=bool)
-    th_scale = np.maximum(np.abs(theta0), 0.1 * max(np.max(np.abs(theta0)) if theta0.size else 1.0, 1e-3))
-    th_scale = np.full(theta0.shape, float(np.sqrt(np.mean(th_scale ** 2))) if theta0.size else 1.0)
-    p_scales = [max(float(np.max(np.abs(P))), 1e-12) for P in P0s]
-    pk = _Packer(lfts, theta0.shape, free_mask, th_scale, p_scales)
-    pk.theta_fixed = theta0.ravel().copy()
+    pk = _Packer(lfts, theta0, free_mask, P0s)
     eps = eps_rel * gamma
-    eps_ps = [eps_rel * s for s in p_scales]
+    eps_ps = [1e-3 * max(float(np.min(np.linalg.eigvalsh(0.5 * (P + P.T)))), 0.0) for P in P0s]
     best = {"nu": np.inf, "x": pk.pack(theta0, P0s)}
 
     def fun(x):
@@ -361,7 +396,7 @@ def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
                   certify, *, gamma_lower: float = 0.0, P0s=None, free_mask=None,
                   rtol: float = 2e-3, max_steps: int = 14, maxiter: int = 300,
                   first_step: float = 0.05, time_limit: float | None = None,
-                  eps_rel: float = 1e-6) -> BMIResult:
+                  eps_rel: float = 1e-6, certify_one=None) -> BMIResult:
     """Bisection on gamma (thesis 3.3.1) with the nu_gamma feasibility step.
 
     Parameters
@@ -374,6 +409,8 @@ def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
         Certified norm of ``theta0`` (worst over models).
     certify : callable
         ``certify(theta) -> float``: certified worst closed-loop norm (inf if unstable).
+    certify_one : callable, optional
+        ``certify_one(lft, theta) -> float``: one model's norm (for the Riccati start of P).
     gamma_lower : float
         A valid lower bound (the bisection never tests below it).
     P0s : sequence of ndarray, optional
@@ -391,9 +428,10 @@ def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
     deadline = None if time_limit is None else t0 + time_limit
     hi, best = float(gamma0), np.array(theta0, dtype=float)
     if P0s is None:
-        P0s = [lyapunov_for(l, best, hi * (1 + 1e-3)) for l in lfts]
+        norms = [certify_one(l, best) for l in lfts] if certify_one is not None else [None] * len(lfts)
+        P0s = [lyapunov_for(l, best, hi * (1 + 1e-3), g) for l, g in zip(lfts, norms)]
         if any(P is None for P in P0s):
-            P0s = [lyapunov_for(l, best, hi * 1.05) for l in lfts]
+            P0s = [lyapunov_for(l, best, hi * 1.05, g) for l, g in zip(lfts, norms)]
     if any(P is None for P in P0s):
         return BMIResult(best, hi, float(gamma0), (), "no Lyapunov matrix for the start")
     Ps = list(P0s)

@@ -365,7 +365,8 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         bmi = not (nc == p0.n and len(models) == 1 and not len(models[0][1]) and warm_start is None)
     if bmi and (gamma - gamma_lower) > rtol * gamma:
         res = bmi_bisection(lfts, theta, g0, cert, gamma_lower=gamma_lower, rtol=rtol,
-                            max_steps=max_steps, maxiter=maxiter, time_limit=time_limit)
+                            max_steps=max_steps, maxiter=maxiter, time_limit=time_limit,
+                            certify_one=lambda l, th: worst_norm([l], th))
         statuses["BMI"] = f"{res.status}, {len(res.history)} steps"
         hist = res.history
         theta, gamma = res.theta, res.gamma

@@ -1,0 +1,90 @@
+"""BFGS with a weak-Wolfe bisection line search for nonsmooth functions (Lewis and Overton 2013).
+
+``f`` may return ``inf`` (e.g. at unstable controllers): the line search
+treats it as a failed Armijo test and bisects. Used for the direct
+H-infinity baseline and the spectral-abscissa stabilization.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+__all__ = ["bfgs"]
+
+
+class StopNow(Exception):
+    """Raised by an objective to end the optimization at once (its argument is kept)."""
+
+    def __init__(self, x=None):
+        self.x = x
+
+
+def bfgs(fun, x0, *, maxiter: int = 500, c1: float = 1e-4, c2: float = 0.5, max_ls: int = 40,
+         gtol: float = 1e-10, deadline: float | None = None):
+    """Minimize ``fun(x) -> (f, g)`` from ``x0``.
+
+    Returns
+    -------
+    x : ndarray
+        Best point (lowest f).
+    f : float
+    nfev : int
+    """
+    x = np.asarray(x0, dtype=float).copy()
+    f, g = fun(x)
+    nfev = 1
+    if not np.isfinite(f):
+        return x, f, nfev
+    n = x.size
+    H = np.eye(n)
+    gn = np.linalg.norm(g)
+    if gn > 0:
+        H *= min(1.0, 1.0 / gn)
+    for _ in range(maxiter):
+        if deadline is not None and time.perf_counter() > deadline:
+            break
+        d = -H @ g
+        gd = float(g @ d)
+        if gd >= 0:
+            H = np.eye(n) / max(np.linalg.norm(g), 1e-300)
+            d = -H @ g
+            gd = float(g @ d)
+            if gd >= 0:
+                break
+        lo, hi, t = 0.0, np.inf, 1.0
+        ok = False
+        for _ in range(max_ls):
+            xn = x + t * d
+            fn, gn_ = fun(xn)
+            nfev += 1
+            if not np.isfinite(fn) or fn > f + c1 * t * gd:
+                hi = t
+            elif float(gn_ @ d) < c2 * gd:
+                lo = t
+            else:
+                ok = True
+                break
+            t = 0.5 * (lo + hi) if np.isfinite(hi) else 2.0 * lo
+            if np.isfinite(hi) and hi - lo < 1e-16 * max(1.0, hi):
+                break
+        if not ok:
+            if lo > 0:  # take the last Armijo point
+                xn = x + lo * d
+                fn, gn_ = fun(xn)
+                nfev += 1
+                if not (np.isfinite(fn) and fn < f):
+                    break
+            else:
+                break
+        s, y = xn - x, gn_ - g
+        x, f, g = xn, fn, gn_
+        sy = float(s @ y)
+        if sy > 1e-300:
+            rho = 1.0 / sy
+            Hy = H @ y
+            H = H - rho * (np.outer(s, Hy) + np.outer(Hy, s)) + (rho * rho * float(y @ Hy) + rho) * np.outer(s, s)
+        if np.linalg.norm(g) <= gtol:
+            break
+    return x, f, nfev

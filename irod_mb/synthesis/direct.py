@@ -1,0 +1,103 @@
+"""Direct minimization of the closed-loop H-infinity norm over the controller entries.
+
+The HIFOO-style baseline (Burke, Henrion, Lewis, Overton 2006): BFGS on
+``f(Theta) = max_m ||T_m(Theta)||_inf`` with the gradient of the largest
+singular value at the peak frequency,
+
+    d sigma = Re(u^H (E0 + Ccl R B0) dTheta_a (C0 R Bcl + D0w) v),
+    R = (j w I - Acl)^-1,
+
+where ``(u, v)`` are the singular vectors at the peak ``w``. Unstable
+points get ``f = inf`` (the line search backs off). Used by the benchmark
+as the baseline and by the tests as an independent optimizer.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Sequence
+
+import numpy as np
+
+from irod_mb.norms import hinf_norm_certified
+from irod_mb.synthesis._bfgs import bfgs
+from irod_mb.synthesis.bmi import LFTModel
+
+__all__ = ["direct_hinf"]
+
+
+def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray):
+    best, grad = -np.inf, None
+    for l in lfts:
+        Acl, Bcl, Ccl, Dcl = l.closed_loop(theta)
+        if np.max(np.linalg.eigvals(Acl).real) >= 0:
+            return np.inf, np.zeros(theta.shape)
+        r = hinf_norm_certified((Acl, Bcl, Ccl, Dcl))
+        if r.value > best:
+            best = r.value
+            w = r.omega
+            N = Acl.shape[0]
+            if np.isfinite(w):
+                R = np.linalg.inv(1j * w * np.eye(N) - Acl)
+                T = Ccl @ R @ Bcl + Dcl
+                Lm = l.E0 + Ccl @ R @ l.B0
+                Rm = l.C0 @ R @ Bcl + l.D0w
+            else:
+                T, Lm, Rm = Dcl.astype(complex), l.E0.astype(complex), l.D0w.astype(complex)
+            U, s, Vh = np.linalg.svd(T)
+            u, v = U[:, 0], Vh[0].conj()
+            a = Lm.conj().T @ u
+            b = Rm @ v
+            G = np.real(np.outer(a.conj(), b))
+            grad = l.theta_grad(G)
+    return best, grad
+
+
+def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 500,
+                time_limit: float | None = None, free_mask=None):
+    """BFGS on the worst closed-loop H-infinity norm over the controller entries.
+
+    Parameters
+    ----------
+    lfts : sequence of LFTModel
+    theta0 : ndarray
+        Stabilizing start ``[[Ac, Bc], [Cc, Dc]]``.
+    maxiter : int
+    time_limit : float, optional
+        Seconds.
+    free_mask : bool array, optional
+        Entries of theta that may change.
+
+    Returns
+    -------
+    theta : ndarray
+        Best point found.
+    gamma : float
+        Its certified worst norm.
+    evaluations : int
+    seconds : float
+    """
+    t0 = time.perf_counter()
+    theta0 = np.asarray(theta0, dtype=float)
+    free = np.ones(theta0.size, bool) if free_mask is None else np.asarray(free_mask, bool).ravel()
+    base = theta0.ravel().copy()
+    scale = max(float(np.sqrt(np.mean(base[free] ** 2))) if free.any() else 1.0, 1e-6)
+    best = {"f": np.inf, "x": base[free] / scale, "n": 0}
+
+    def full(x):
+        th = base.copy()
+        th[free] = x * scale
+        return th.reshape(theta0.shape)
+
+    def fun(x):
+        best["n"] += 1
+        f, g = _value_grad(lfts, full(x))
+        if f < best["f"]:
+            best["f"], best["x"] = f, x.copy()
+        if not np.isfinite(f):
+            return np.inf, np.zeros(x.shape)
+        return f, g.ravel()[free] * scale
+
+    bfgs(fun, base[free] / scale, maxiter=maxiter,
+         deadline=None if time_limit is None else t0 + time_limit)
+    return full(best["x"]), float(best["f"]), best["n"], time.perf_counter() - t0

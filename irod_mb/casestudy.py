@@ -19,7 +19,8 @@ import numpy as np
 
 from irod_mb.derivatives import ParameterDerivative, parameter_derivative
 from irod_mb.linearize import LinearModel, linearize
-from irod_mb.machine_plant import machine_plant, machine_plant_derivative
+from irod_mb.machine_plant import (balancing_transform, machine_plant, machine_plant_derivative,
+                                   transform_states)
 from irod_mb.mechanism import Mechanism, load_mechanism
 from irod_mb.operating import OperatingPoint, find_operating_point
 from irod_mb.pipeline_spec import PipelineSpec
@@ -64,10 +65,16 @@ class CaseStudy:
     spec : PipelineSpec
     mech : Mechanism, optional
         Default: loaded from ``spec.mechanism_path``.
+    balance : bool
+        Return plants in balanced state coordinates
+        (:func:`irod_mb.machine_plant.balancing_transform`), each with its own
+        transformation (plant and derivative share it).
     """
 
-    def __init__(self, spec: PipelineSpec, mech: Mechanism | None = None):
+    def __init__(self, spec: PipelineSpec, mech: Mechanism | None = None, balance: bool = True):
         self.spec = spec
+        self.balance = balance
+        self._T = None
         self.mech = mech if mech is not None else load_mechanism(spec.mechanism_path)
         self.timing: dict[str, float] = defaultdict(float)
         self.counts: dict[str, int] = defaultdict(int)
@@ -96,6 +103,9 @@ class CaseStudy:
         self.counts["linearize"] += 1
         plant = machine_plant(self.spec, lm)
         dplant = machine_plant_derivative(self.spec, lm, d)
+        if self.balance:
+            T, Ti = balancing_transform(plant) if self._T is None else self._T
+            plant, dplant = transform_states(plant, T, Ti), transform_states(dplant, T, Ti)
         return CaseModel(params, m, op, lm, plant, dplant, d)
 
     def uncertain_grid(self, n: int, center: dict | None = None) -> np.ndarray:

@@ -30,7 +30,8 @@ from irod_mb.pipeline_spec import PipelineSpec, Weight
 from irod_mb.plant import GeneralizedPlant
 from irod_mb.sensitivity import Controller
 
-__all__ = ["machine_plant", "machine_plant_derivative", "control_scales", "unscale_controller"]
+__all__ = ["machine_plant", "machine_plant_derivative", "control_scales", "unscale_controller",
+           "balancing_transform", "transform_states"]
 
 
 def _tf2ss(w: Weight):
@@ -250,3 +251,57 @@ def unscale_controller(spec: PipelineSpec, K: Controller) -> Controller:
     """A controller on the scaled controls ``u_s`` as one producing ``u = S u_s`` (N)."""
     S = control_scales(spec)[:, None]
     return Controller(Ac=K.Ac, Bc=K.Bc, Cc=S * K.Cc, Dc=S * K.Dc)
+
+
+def balancing_transform(plant: GeneralizedPlant) -> tuple[np.ndarray, np.ndarray]:
+    """State transformation ``x = T x'`` to the balanced realization of a stable plant.
+
+    The controllability and observability Gramians of ``(A, [B1 B2], [C1; C2])``
+    become equal and diagonal. The machine plants mix poles from -1e4 (W_T)
+    to -1e-2 and entries up to 1e4; in the balanced coordinates the LMIs of
+    the synthesis are well scaled (on the harvester and excavator plants the
+    full-order LMI fails without it and solves with it). The transfer
+    function, hence every H-infinity norm and every controller, is unchanged.
+
+    Returns
+    -------
+    T, T_inv : ndarray, shape (n, n)
+
+    Raises
+    ------
+    InputError
+        The plant is not stable (no Gramians).
+    """
+    import scipy.linalg as sl
+
+    A = plant.A
+    if plant.n == 0:
+        return np.zeros((0, 0)), np.zeros((0, 0))
+    if np.max(np.linalg.eigvals(A).real) >= 0:
+        raise InputError(f"{plant.name}: balancing needs a stable plant; its spectral abscissa is "
+                         f"{np.max(np.linalg.eigvals(A).real):.3g} >= 0")
+    B = np.hstack([plant.B1, plant.B2])
+    C = np.vstack([plant.C1, plant.C2])
+    Wc = sl.solve_continuous_lyapunov(A, -B @ B.T)
+    Wo = sl.solve_continuous_lyapunov(A.T, -C.T @ C)
+    n = plant.n
+
+    def chol(W):
+        W = 0.5 * (W + W.T)
+        return np.linalg.cholesky(W + 1e-12 * np.trace(W) / n * np.eye(n))
+
+    Lc, Lo = chol(Wc), chol(Wo)
+    U, sv, Vt = np.linalg.svd(Lo.T @ Lc)
+    T = Lc @ Vt.T / np.sqrt(sv)
+    Ti = (U / np.sqrt(sv)).T @ Lo.T
+    return T, Ti
+
+
+def transform_states(plant: GeneralizedPlant, T: np.ndarray, T_inv: np.ndarray) -> GeneralizedPlant:
+    """The same plant in coordinates ``x = T x'`` (also for a derivative plant dG/dp)."""
+    M = plant.matrices()
+    M["A"] = T_inv @ M["A"] @ T
+    M["B1"], M["B2"] = T_inv @ M["B1"], T_inv @ M["B2"]
+    M["C1"], M["C2"] = M["C1"] @ T, M["C2"] @ T
+    return GeneralizedPlant(**M, w_names=plant.w_names, u_names=plant.u_names, z_names=plant.z_names,
+                            y_names=plant.y_names, name=plant.name)

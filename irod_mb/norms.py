@@ -35,7 +35,7 @@ __all__ = [
     "sigma_max",
 ]
 
-_IMAG_TOL = 1e-7  # relative real-part tolerance for "on the imaginary axis"
+_IMAG_TOL = 1e-5  # relative real-part tolerance for "near the imaginary axis" (candidates are then checked by direct evaluation)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,14 +121,15 @@ def _crossings(A, B, C, D, gamma, imag_tol=_IMAG_TOL):
 
 
 def hamiltonian_test(sys, gamma: float, *, imag_tol: float = _IMAG_TOL,
-                     validate_rtol: float = 1e-6) -> bool:
+                     validate_rtol: float = 1e-10) -> bool:
     """``True`` if ``||G||_inf < gamma`` is proven by the Hamiltonian test.
 
     The system must be stable (else ``False``) and ``gamma > sigma_max(D)``;
     ``H(gamma)`` must have no imaginary-axis eigenvalue at which
-    ``sigma_max(G(jw)) >= gamma (1 - validate_rtol)`` (candidates off that
-    level are rounding artefacts of lightly damped modes and are checked by
-    direct evaluation, which is independent of the eigenvalue solver).
+    ``sigma_max(G(jw)) >= gamma (1 - validate_rtol)`` at ``w`` or
+    ``w (1 +- 1e-6)`` (candidates off that level are rounding artefacts of
+    lightly damped modes; the direct evaluation is independent of the
+    eigenvalue solver).
 
     Parameters
     ----------
@@ -144,12 +145,13 @@ def hamiltonian_test(sys, gamma: float, *, imag_tol: float = _IMAG_TOL,
     if A.shape[0] == 0 or B.size == 0 or C.size == 0:
         return True
     for w in _crossings(A, B, C, D, gamma, imag_tol):
-        if sigma_max(A, B, C, D, w) >= gamma * (1 - validate_rtol):
+        s = max(sigma_max(A, B, C, D, w * f) for f in (1 - 1e-6, 1.0, 1 + 1e-6))
+        if s >= gamma * (1 - validate_rtol):
             return False
     return True
 
 
-def _ab13dd_peak(A, B, C, D):
+def _ab13dd_peak(A, B, C, D, equils=("N", "S")):
     """Best re-evaluated AB13DD peak over equilibration on/off: (sigma, omega, reported)."""
     try:
         import slycot
@@ -157,7 +159,7 @@ def _ab13dd_peak(A, B, C, D):
         return 0.0, 0.0, float("nan")
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     best, wbest, reported = 0.0, 0.0, float("nan")
-    for equil in ("N", "S"):
+    for equil in equils:
         try:
             g, f = slycot.ab13dd("C", "I", equil, "D", n, m, p, A, np.eye(n), B, C, D)
         except Exception:  # noqa: BLE001 - slycot errors are diagnosed by the other method
@@ -172,11 +174,23 @@ def _ab13dd_peak(A, B, C, D):
     return best, wbest, float(reported)
 
 
-def _bisection(A, B, C, D, g0, w0, rtol, maxit=200):
+def _refine_peak(A, B, C, D, g, w):
+    """Local maximization of sigma_max(G(jw)) in log w around w (Brent, bounded)."""
+    import scipy.optimize as so
+    if not np.isfinite(w):
+        return g, w
+    lw = np.log(max(w, 1e-8))
+    r = so.minimize_scalar(lambda t: -sigma_max(A, B, C, D, np.exp(t)), bounds=(lw - 0.7, lw + 0.7),
+                           method="bounded", options={"xatol": 1e-10})
+    if -r.fun > g:
+        return float(-r.fun), float(np.exp(r.x))
+    return g, w
+
+
+def _bisection(A, B, C, D, g0, w0, rtol, maxit=200, scan=True):
     """Boyd-Balakrishnan / Bruinsma-Steinbuch iteration from the lower bound g0 at w0."""
-    n = A.shape[0]
-    ev = np.linalg.eigvals(A)
-    cands = [0.0] + [abs(l.imag) for l in ev] + [abs(l) for l in ev]
+    ev = np.linalg.eigvals(A) if scan else np.zeros(0)
+    cands = ([0.0] + [abs(l.imag) for l in ev] + [abs(l) for l in ev]) if scan else []
     g, wpk = g0, w0
     Dn = float(np.linalg.norm(D, 2)) if D.size else 0.0
     if Dn > g:
@@ -211,7 +225,7 @@ def _bisection(A, B, C, D, g0, w0, rtol, maxit=200):
     raise CertificateError(f"Hamiltonian bisection did not converge in {maxit} steps (norm >= {g:.6g})")
 
 
-def hinf_norm_certified(sys, *, rtol: float = 1e-7) -> NormResult:
+def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool = False) -> NormResult:
     """H-infinity norm by two methods, certified by the Hamiltonian test.
 
     Parameters
@@ -221,6 +235,12 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7) -> NormResult:
     rtol : float
         Relative accuracy: ``value <= ||G||_inf < value (1 + rtol)`` (the
         upper side up to :func:`hamiltonian_test`'s tolerance).
+    fast : bool
+        For optimizers' inner loops: AB13DD (no equilibration) re-evaluated
+        at its peak, accepted only if the Hamiltonian test at
+        ``value (1 + 4 rtol)`` confirms it; otherwise the full two-method
+        computation. The certified value is the same kind, only the
+        bisection's own number is not computed (``bisection = nan``).
 
     Returns
     -------
@@ -245,9 +265,18 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7) -> NormResult:
         return NormResult(s, 0.0, rtol, s, s, alpha)
     if alpha >= 0:
         return NormResult(np.inf, 0.0, rtol, np.inf, np.inf, alpha)
+    if fast:
+        s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D, equils=("N",))
+        if s_ab > 0:
+            g, w = _refine_peak(A, B, C, D, s_ab, w_ab)
+            for _ in range(3):
+                if hamiltonian_test((A, B, C, D), g * (1 + 4 * rtol)):
+                    return NormResult(g, w, 4 * rtol, reported, float("nan"), alpha)
+                g, w = _bisection(A, B, C, D, g, w, rtol, scan=False)
     s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D)
     g_bb, w_bb = _bisection(A, B, C, D, 0.0, 0.0, rtol)
     g, w = (s_ab, w_ab) if s_ab > g_bb else (g_bb, w_bb)
+    g, w = _refine_peak(A, B, C, D, g, w)
     # confirm the upper side independently; refine if AB13DD and the bisection both fell short
     for _ in range(5):
         if hamiltonian_test((A, B, C, D), g * (1 + 4 * rtol)):
@@ -257,6 +286,6 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7) -> NormResult:
                            "the system may be nearly unstable or badly scaled")
 
 
-def hinf_norm(sys, *, rtol: float = 1e-7) -> float:
+def hinf_norm(sys, *, rtol: float = 1e-7, fast: bool = False) -> float:
     """Certified H-infinity norm (see :func:`hinf_norm_certified`); ``inf`` if unstable."""
-    return hinf_norm_certified(sys, rtol=rtol).value
+    return hinf_norm_certified(sys, rtol=rtol, fast=fast).value

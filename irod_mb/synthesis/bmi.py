@@ -396,7 +396,7 @@ def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
                   certify, *, gamma_lower: float = 0.0, P0s=None, free_mask=None,
                   rtol: float = 2e-3, max_steps: int = 14, maxiter: int = 300,
                   first_step: float = 0.05, time_limit: float | None = None,
-                  eps_rel: float = 1e-6, certify_one=None) -> BMIResult:
+                  eps_rel: float = 1e-6, certify_one=None, max_fails: int = 4) -> BMIResult:
     """Bisection on gamma (thesis 3.3.1) with the nu_gamma feasibility step.
 
     Parameters
@@ -423,6 +423,8 @@ def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
         bisection between the failed level and ``hi``.
     time_limit : float, optional
         Seconds; the best certified controller so far is returned when it runs out.
+    max_fails : int
+        Stop after this many levels without a feasible point.
     """
     t0 = time.perf_counter()
     deadline = None if time_limit is None else t0 + time_limit
@@ -439,6 +441,7 @@ def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
     hist = []
     status = "converged"
     step = first_step
+    fails = 0
     for _ in range(max_steps):
         floor = max(gamma_lower, lo_fail if lo_fail is not None else 0.0)
         if hi - floor <= rtol * hi:
@@ -453,13 +456,24 @@ def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
         ts = time.perf_counter()
         ok, th, Pn, nu = bmi_feasibility(lfts, best, Ps, g, free_mask=free_mask, maxiter=maxiter,
                                          deadline=deadline, eps_rel=eps_rel)
-        gc = certify(th) if ok else np.inf
+        gc = certify(th)
         hist.append((g, bool(ok and gc < hi), float(nu), time.perf_counter() - ts))
         if ok and gc < hi:
             hi, best, Ps = float(gc), th, Pn
             step = min(2 * step, 0.5)
         else:
+            if gc < hi * (1 - 0.1 * rtol):
+                # not feasible at g, but the controller improved: keep it, restart P from it
+                Pr = [lyapunov_for(l, th, gc * 1.05, certify_one(l, th) if certify_one else None)
+                      for l in lfts]
+                if all(P is not None for P in Pr):
+                    hi, best, Ps = float(gc), th, Pr
+                    continue
             lo_fail = g
+            fails += 1
+            if fails >= max_fails:
+                status = f"stopped after {fails} failed levels"
+                break
     else:
         status = "step limit"
     return BMIResult(best, hi, float(gamma0), tuple(hist), status)

@@ -93,15 +93,20 @@ class SynthesisResult:
                 "spectral_abscissa": num(self.spectral_abscissa), "seconds": float(self.seconds)}
 
 
-def worst_norm(lfts: Sequence[LFTModel], theta: np.ndarray) -> float:
-    """Worst certified H-infinity norm over the LFT models for ``theta`` (inf if unstable)."""
+def worst_norm(lfts: Sequence[LFTModel], theta: np.ndarray, fast: bool = True) -> float:
+    """Worst certified H-infinity norm over the LFT models for ``theta`` (inf if unstable).
+
+    ``fast`` uses AB13DD confirmed by the Hamiltonian test (see
+    :func:`irod_mb.norms.hinf_norm_certified`); the final certificate always
+    runs both methods.
+    """
     g = 0.0
     for l in lfts:
         Acl, Bcl, Ccl, Dcl = l.closed_loop(theta)
         if not np.all(np.isfinite(Acl)):
             return np.inf
         try:
-            v = hinf_norm((Acl, Bcl, Ccl, Dcl))
+            v = hinf_norm((Acl, Bcl, Ccl, Dcl), fast=fast)
         except CertificateError:
             return np.inf
         g = max(g, v)
@@ -184,7 +189,8 @@ def candidate_starts(plant: GeneralizedPlant, nc: int, starts: Sequence[Controll
 def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = (), order="full",
                warm_start: Controller | None = None, *, weights=None,
                models: Sequence[tuple] | None = None, bmi: bool | str = "auto", rtol: float = 2e-3,
-               max_steps: int = 14, maxiter: int = 300, time_limit: float | None = None,
+               max_steps: int = 8, maxiter: int = 150, polish: bool = True,
+               polish_iter: int = 300, time_limit: float | None = None,
                relaxed_bound: bool | str = "auto", lower_bound: bool = True, lmi_starts: bool = True,
                solver_opts: dict | None = None) -> SynthesisResult:
     """Sensitivity H-infinity synthesis of a controller of any order (thesis chapter 3).
@@ -218,6 +224,16 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         Relative gap at which the bisection stops.
     max_steps, maxiter : int
         Bisection steps; BFGS iterations per step.
+    polish : bool
+        Before the BMI, minimize the certified closed-loop norm directly over
+        the controller entries (nonsmooth BFGS, :mod:`irod_mb.synthesis.direct`)
+        from the start; the BMI then continues from there (it is smooth in
+        (P, Theta), so it passes the multi-peak kinks where the direct BFGS
+        stalls), and the direct step runs again if the BMI gained. The
+        nu_gamma BFGS alone stalls when the Lyapunov matrix is ill-conditioned
+        (lightly damped loops); the direct step does not.
+    polish_iter : int
+        BFGS iterations of the polish.
     time_limit : float, optional
         Seconds for the BMI phase; the best certified controller is returned.
     relaxed_bound : bool or "auto"
@@ -356,20 +372,42 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         lower["none"] = 0.0
     gamma_lower = max(lower.values())
     method = max(lower, key=lower.get)
-    # 3. BMI ------------------------------------------------------------------
+    # 3. local optimization ----------------------------------------------------
     hist: tuple = ()
     theta = K0.theta
     gamma = g0
     if bmi == "auto":
         # full order, one plant, no sensitivity: the LMI controller is already the optimum
         bmi = not (nc == p0.n and len(models) == 1 and not len(models[0][1]) and warm_start is None)
+        polish = polish and bmi
+    deadline = None if time_limit is None else t0 + time_limit
+
+    def left():
+        return None if deadline is None else max(0.5, deadline - time.perf_counter())
+
+    if polish and (gamma - gamma_lower) > rtol * gamma:
+        from irod_mb.synthesis.direct import direct_hinf
+        th2, g2, nfev, sec = direct_hinf(lfts, theta, maxiter=polish_iter, time_limit=left())
+        g2c = cert(th2)
+        statuses["direct"] = f"nonsmooth BFGS on the norm, {nfev} evaluations, gamma {gamma:.6g} -> {g2c:.6g}"
+        if g2c < gamma:
+            theta, gamma = th2, g2c
     if bmi and (gamma - gamma_lower) > rtol * gamma:
-        res = bmi_bisection(lfts, theta, g0, cert, gamma_lower=gamma_lower, rtol=rtol,
-                            max_steps=max_steps, maxiter=maxiter, time_limit=time_limit,
+        gb = gamma
+        res = bmi_bisection(lfts, theta, gamma, cert, gamma_lower=gamma_lower, rtol=rtol,
+                            max_steps=max_steps, maxiter=maxiter, time_limit=left(),
+                            first_step=0.01 if polish else 0.05, max_fails=2 if polish else 4,
                             certify_one=lambda l, th: worst_norm([l], th))
-        statuses["BMI"] = f"{res.status}, {len(res.history)} steps"
+        statuses["BMI"] = f"{res.status}, {len(res.history)} levels, gamma {gb:.6g} -> {res.gamma:.6g}"
         hist = res.history
-        theta, gamma = res.theta, res.gamma
+        if res.gamma < gamma:
+            theta, gamma = res.theta, res.gamma
+            if polish and (gb - gamma) > rtol * gb:
+                th2, g2, nfev, sec = direct_hinf(lfts, theta, maxiter=polish_iter, time_limit=left())
+                g2c = cert(th2)
+                statuses["direct (after BMI)"] = f"{nfev} evaluations, gamma {gamma:.6g} -> {g2c:.6g}"
+                if g2c < gamma:
+                    theta, gamma = th2, g2c
     K = Controller.from_theta(theta, nc)
     # optional relaxed bound (3.21) in a box around the design
     if relaxed_bound and len(lfts) == 1:
@@ -386,7 +424,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
             except SolverError as exc:
                 statuses["relaxed LMI (3.21)"] = f"failed: {exc}"
     # 4. certificate ------------------------------------------------------------
-    c = certify_models(models, K, claimed=gamma * (1 + 1e-5))
+    c = certify_models(models, K, claimed=gamma, claimed_rtol=1e-4)
     glob = {k: v for k, v in lower.items() if not k.startswith("relaxed")}
     gamma_lower = max(glob.values())
     method = max(glob, key=glob.get)

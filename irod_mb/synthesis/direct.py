@@ -32,7 +32,7 @@ def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray):
         Acl, Bcl, Ccl, Dcl = l.closed_loop(theta)
         if np.max(np.linalg.eigvals(Acl).real) >= 0:
             return np.inf, np.zeros(theta.shape)
-        r = hinf_norm_certified((Acl, Bcl, Ccl, Dcl))
+        r = hinf_norm_certified((Acl, Bcl, Ccl, Dcl), fast=True)
         if r.value > best:
             best = r.value
             w = r.omega

@@ -1,0 +1,229 @@
+"""Integrated robust optimal design (IROD), thesis eq. (3.35).
+
+The outer problem ``min_{lo <= b <= hi} gamma_min(b)`` over mechanism
+parameters b, where ``gamma_min(b)`` is the certified optimum of
+:func:`irod_mb.synthesis.synthesize` on the plant (and its sensitivity
+blocks) that a user callable returns at b. Each inner solve is warm-started
+from the previous controller; a grid of b values can be evaluated in
+parallel on any :class:`concurrent.futures.Executor` first. The history of
+every evaluation ``(b, gamma, gamma_lower, gamma_lmi_upper, seconds)`` is
+returned.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import time
+from typing import Callable, Sequence
+
+import numpy as np
+import scipy.optimize as so
+
+from irod_mb.errors import InputError, NumericalError
+from irod_mb.parallel import map_ordered
+from irod_mb.plant import GeneralizedPlant
+from irod_mb.progress import Progress
+from irod_mb.synthesis.core import SynthesisResult, synthesize
+
+__all__ = ["DesignPoint", "IntegratedDesign", "integrated_design", "evaluate_design"]
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignPoint:
+    """One inner solve of the outer loop.
+
+    Attributes
+    ----------
+    b : tuple of float
+        Mechanism parameters.
+    gamma : float
+        Certified gamma_min(b) (``inf`` if the inner design failed).
+    gamma_lower, gamma_lmi_upper : float
+        The inner solve's bounds.
+    seconds : float
+    error : str
+        Why the inner design failed ('' on success).
+    """
+
+    b: tuple
+    gamma: float
+    gamma_lower: float
+    gamma_lmi_upper: float
+    seconds: float
+    error: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class IntegratedDesign:
+    """Result of :func:`integrated_design`.
+
+    Attributes
+    ----------
+    b : ndarray
+        Best parameters found.
+    result : SynthesisResult
+        The certified controller design at ``b``.
+    history : tuple of DesignPoint
+        Every evaluation, in order (grid first).
+    seconds : float
+    """
+
+    b: np.ndarray
+    result: SynthesisResult
+    history: tuple
+    seconds: float
+
+    @property
+    def gamma(self) -> float:
+        """Certified gamma at the best b."""
+        return self.result.gamma
+
+
+def _unpack(out):
+    if isinstance(out, GeneralizedPlant):
+        return out, [], None
+    out = tuple(out)
+    if len(out) == 2:
+        return out[0], list(out[1]), None
+    if len(out) == 3:
+        return out[0], list(out[1]), out[2]
+    raise InputError("plant_fn(b) must return a plant, (plant, dplants) or (plant, dplants, weights)")
+
+
+def evaluate_design(plant_fn: Callable, b, synth_kw: dict | None = None,
+                    warm_start=None) -> tuple[DesignPoint, SynthesisResult | None]:
+    """Run one inner design at ``b``; failures become ``gamma = inf`` with the reason."""
+    t0 = time.perf_counter()
+    b = tuple(float(v) for v in np.atleast_1d(b))
+    try:
+        plant, dplants, weights = _unpack(plant_fn(np.array(b) if len(b) > 1 else b[0]))
+        res = synthesize(plant, dplants, weights=weights, warm_start=warm_start, **(synth_kw or {}))
+    except NumericalError as exc:
+        return DesignPoint(b, np.inf, np.nan, np.nan, time.perf_counter() - t0, str(exc)), None
+    return DesignPoint(b, res.gamma, res.gamma_lower, res.gamma_lmi_upper, time.perf_counter() - t0), res
+
+
+def _grid_task(args):
+    plant_fn, b, synth_kw = args
+    pt, res = evaluate_design(plant_fn, b, synth_kw)
+    return pt, res
+
+
+def integrated_design(plant_fn: Callable, bounds: Sequence, x0=None, *, order="full",
+                      grid: int | Sequence | None = None, executor=None, refine: bool = True,
+                      xatol: float | None = None, maxiter: int = 40, synth_kw: dict | None = None,
+                      progress: bool = True) -> IntegratedDesign:
+    """Minimize the certified gamma_min(b) over bounded mechanism parameters (eq. 3.35).
+
+    Parameters
+    ----------
+    plant_fn : callable
+        ``plant_fn(b)`` returns the plant at b, or ``(plant, dplants)`` or
+        ``(plant, dplants, weights)`` (dG/db_i at b for the uncertain
+        parameters). ``b`` is a float for one parameter, else an array.
+        Must be picklable when a process pool evaluates the grid.
+    bounds : (lo, hi) or sequence of (lo, hi)
+        Box on b (same units as b).
+    x0 : float or array, optional
+        Start of the local search (default: best grid point, else the box centre).
+    order : "full" or int
+        Controller order of every inner design.
+    grid : int or sequence, optional
+        Evaluate this grid first (int: points per parameter, evenly spaced
+        including the bounds; or an explicit list of b values), in parallel
+        on ``executor``.
+    executor : concurrent.futures.Executor, optional
+        For the grid (None: a default process pool; use
+        :class:`irod_mb.parallel.SerialExecutor` in-process).
+    refine : bool
+        Run the local bounded search after the grid (one parameter: Brent's
+        bounded method; several: Powell with bounds), each inner solve
+        warm-started from the previous controller.
+    xatol : float, optional
+        Absolute tolerance on b (one parameter; default 1e-3 of the box).
+    maxiter : int
+        Outer iterations of the local search.
+    synth_kw : dict, optional
+        Extra keywords for :func:`~irod_mb.synthesis.synthesize`.
+    progress : bool
+        Show a :class:`~irod_mb.progress.Progress` line.
+
+    Returns
+    -------
+    IntegratedDesign
+    """
+    t0 = time.perf_counter()
+    B = np.atleast_2d(np.asarray(bounds, dtype=float))
+    if B.shape[1] != 2 or np.any(~np.isfinite(B)) or np.any(B[:, 0] >= B[:, 1]):
+        raise InputError(f"bounds must be (lo, hi) pairs with lo < hi, got {bounds!r}")
+    p = B.shape[0]
+    kw = dict(synth_kw or {})
+    kw.setdefault("order", order)
+    history: list[DesignPoint] = []
+    results: dict[tuple, SynthesisResult] = {}
+    bar = Progress("integrated design", total=None) if progress else None
+
+    def record(pt, res):
+        history.append(pt)
+        if res is not None:
+            results[pt.b] = res
+        if bar is not None:
+            bar.update(note=f"b={np.round(pt.b, 6).tolist()} gamma={pt.gamma:.6g}")
+
+    # grid --------------------------------------------------------------------
+    if grid is not None:
+        if isinstance(grid, (int, np.integer)):
+            axes = [np.linspace(lo, hi, int(grid)) for lo, hi in B]
+            pts = [tuple(c) for c in itertools.product(*axes)]
+        else:
+            pts = [tuple(np.atleast_1d(np.asarray(g, dtype=float))) for g in grid]
+        for b in pts:
+            if len(b) != p or any(not (lo - 1e-12 <= v <= hi + 1e-12) for v, (lo, hi) in zip(b, B)):
+                raise InputError(f"grid point {b} is outside the bounds {B.tolist()}")
+        outs = map_ordered(_grid_task, [(plant_fn, b, kw) for b in pts], executor)
+        for pt, res in outs:
+            record(pt, res)
+    # local search -----------------------------------------------------------
+    if refine:
+        if x0 is None:
+            ok = [h for h in history if np.isfinite(h.gamma)]
+            x0 = np.array(min(ok, key=lambda h: h.gamma).b) if ok else B.mean(axis=1)
+        x0 = np.clip(np.atleast_1d(np.asarray(x0, dtype=float)), B[:, 0], B[:, 1])
+        state = {"K": results[min(results, key=lambda k: results[k].gamma)].controller
+                 if results else None}
+        cache: dict[tuple, float] = {h.b: h.gamma for h in history}
+
+        def f(b):
+            key = tuple(float(v) for v in np.atleast_1d(b))
+            if key in cache:
+                return cache[key]
+            pt, res = evaluate_design(plant_fn, key, kw, warm_start=state["K"])
+            record(pt, res)
+            if res is not None:
+                state["K"] = res.controller
+            cache[key] = pt.gamma
+            return pt.gamma if np.isfinite(pt.gamma) else 1e300
+
+        if p == 1:
+            lo, hi = B[0]
+            tol = xatol if xatol is not None else 1e-3 * (hi - lo)
+            if grid is not None and len(history) >= 3:
+                # bracket around the best grid point
+                bs = sorted({h.b[0] for h in history})
+                i = bs.index(float(x0[0])) if float(x0[0]) in bs else None
+                if i is not None:
+                    lo, hi = bs[max(i - 1, 0)], bs[min(i + 1, len(bs) - 1)]
+            so.minimize_scalar(lambda v: f([v]), bounds=(lo, hi), method="bounded",
+                               options={"xatol": tol, "maxiter": maxiter})
+        else:
+            so.minimize(f, x0, method="Powell", bounds=[tuple(r) for r in B],
+                        options={"maxiter": maxiter, "xtol": 1e-3})
+    if bar is not None:
+        bar.close()
+    ok = [h for h in history if np.isfinite(h.gamma) and h.b in results]
+    if not ok:
+        errs = "; ".join(sorted({h.error for h in history if h.error}))[:300]
+        raise NumericalError(f"no inner design succeeded ({len(history)} tried): {errs}")
+    best = min(ok, key=lambda h: h.gamma)
+    return IntegratedDesign(np.array(best.b), results[best.b], tuple(history), time.perf_counter() - t0)

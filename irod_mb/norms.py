@@ -100,13 +100,20 @@ def sigma_max(A, B, C, D, omega: float) -> float:
 
 
 def _hamiltonian(A, B, C, D, gamma):
+    """Hamiltonian of ``G / gamma`` at level 1 (scaled so tiny or huge gamma stay well conditioned).
+
+    Its imaginary-axis eigenvalues ``j w`` are the frequencies where a
+    singular value of ``G(j w)`` equals gamma.
+    """
     m, p = B.shape[1], C.shape[0]
-    R = D.T @ D - gamma ** 2 * np.eye(m)
-    S = D @ D.T - gamma ** 2 * np.eye(p)
+    sg = np.sqrt(gamma)
+    B, C, D = B / sg, C / sg, D / gamma
+    R = D.T @ D - np.eye(m)
+    S = D @ D.T - np.eye(p)
     Ri = np.linalg.inv(R)
     H11 = A - B @ Ri @ D.T @ C
-    H12 = -gamma * B @ Ri @ B.T
-    H21 = gamma * C.T @ np.linalg.solve(S, C)
+    H12 = -B @ Ri @ B.T
+    H21 = C.T @ np.linalg.solve(S, C)
     H22 = -A.T + C.T @ D @ Ri @ B.T
     return np.block([[H11, H12], [H21, H22]])
 
@@ -126,10 +133,10 @@ def hamiltonian_test(sys, gamma: float, *, imag_tol: float = _IMAG_TOL,
 
     The system must be stable (else ``False``) and ``gamma > sigma_max(D)``;
     ``H(gamma)`` must have no imaginary-axis eigenvalue at which
-    ``sigma_max(G(jw)) >= gamma (1 - validate_rtol)`` at ``w`` or
-    ``w (1 +- 1e-6)`` (candidates off that level are rounding artefacts of
-    lightly damped modes; the direct evaluation is independent of the
-    eigenvalue solver).
+    ``sigma_max(G(jw)) >= gamma (1 - validate_rtol)`` at ``w``, ``w (1 +- 1e-6)``,
+    the midpoints between candidates, 0, or just outside them (candidates
+    with sigma below the level are rounding artefacts of lightly damped
+    modes; the direct evaluation is independent of the eigenvalue solver).
 
     Parameters
     ----------
@@ -144,9 +151,18 @@ def hamiltonian_test(sys, gamma: float, *, imag_tol: float = _IMAG_TOL,
         return False
     if A.shape[0] == 0 or B.size == 0 or C.size == 0:
         return True
-    for w in _crossings(A, B, C, D, gamma, imag_tol):
-        s = max(sigma_max(A, B, C, D, w * f) for f in (1 - 1e-6, 1.0, 1 + 1e-6))
-        if s >= gamma * (1 - validate_rtol):
+    ws = _crossings(A, B, C, D, gamma, imag_tol)
+    if ws.size == 0:
+        return True
+    # probe the candidates, their neighbours and the midpoints between them: a true
+    # crossing pair encloses frequencies where sigma_max > gamma even when rounding
+    # has moved the computed crossings slightly outward
+    probes = [0.0, 0.5 * ws[0], 2.0 * ws[-1]]
+    for w in ws:
+        probes += [w * (1 - 1e-6), w, w * (1 + 1e-6)]
+    probes += list(0.5 * (ws[:-1] + ws[1:]))
+    for w in probes:
+        if sigma_max(A, B, C, D, w) >= gamma * (1 - validate_rtol):
             return False
     return True
 
@@ -236,11 +252,13 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool = False) -> NormR
         Relative accuracy: ``value <= ||G||_inf < value (1 + rtol)`` (the
         upper side up to :func:`hamiltonian_test`'s tolerance).
     fast : bool
-        For optimizers' inner loops: AB13DD (no equilibration) re-evaluated
-        at its peak, accepted only if the Hamiltonian test at
-        ``value (1 + 4 rtol)`` confirms it; otherwise the full two-method
-        computation. The certified value is the same kind, only the
-        bisection's own number is not computed (``bisection = nan``).
+        For optimizers' inner loops: one AB13DD call (no equilibration),
+        its peak refined locally, then the Hamiltonian bisection from that
+        value (with the scan of pole frequencies), accepted if the
+        Hamiltonian test at ``value (1 + 4 rtol)`` confirms it; otherwise
+        the full computation. (AB13DD alone has returned local peaks here,
+        and the Hamiltonian eigenvalues of stiff loops can be inaccurate
+        enough to miss a crossing, hence the scan.)
 
     Returns
     -------
@@ -269,10 +287,9 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool = False) -> NormR
         s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D, equils=("N",))
         if s_ab > 0:
             g, w = _refine_peak(A, B, C, D, s_ab, w_ab)
-            for _ in range(3):
-                if hamiltonian_test((A, B, C, D), g * (1 + 4 * rtol)):
-                    return NormResult(g, w, 4 * rtol, reported, float("nan"), alpha)
-                g, w = _bisection(A, B, C, D, g, w, rtol, scan=False)
+            g, w = _bisection(A, B, C, D, g, w, rtol, scan=True)
+            if hamiltonian_test((A, B, C, D), g * (1 + 4 * rtol)):
+                return NormResult(g, w, 4 * rtol, reported, float("nan"), alpha)
     s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D)
     g_bb, w_bb = _bisection(A, B, C, D, 0.0, 0.0, rtol)
     g, w = (s_ab, w_ab) if s_ab > g_bb else (g_bb, w_bb)

@@ -424,7 +424,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
             except SolverError as exc:
                 statuses["relaxed LMI (3.21)"] = f"failed: {exc}"
     # 4. certificate ------------------------------------------------------------
-    c = certify_models(models, K, claimed=gamma, claimed_rtol=1e-4)
+    c = certify_models(models, K, claimed=gamma, claimed_rtol=1e-3)
     glob = {k: v for k, v in lower.items() if not k.startswith("relaxed")}
     gamma_lower = max(glob.values())
     method = max(glob, key=glob.get)

@@ -299,7 +299,8 @@ class GeneralizedPlant:
         C = np.vstack([self.C1, self.C2])
         D = np.block([[self.D11, self.D12], [self.D21, self.D22]])
         return control.ss(self.A, B, C, D, inputs=list(self.w_names + self.u_names),
-                          outputs=list(self.z_names + self.y_names), name=self.name)
+                          outputs=list(self.z_names + self.y_names),
+                          name=self.name.replace(".", "_") or None)
 
     # ----- series filters ----------------------------------------------------
     def _index(self, channels, names: tuple[str, ...], what: str) -> list[int]:

@@ -1,0 +1,54 @@
+"""Certified H-infinity norms: known answers, cross-checks, tightness."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+
+from irod_mb.norms import hamiltonian_test, hinf_norm, hinf_norm_certified, sigma_max
+
+
+@pytest.mark.parametrize("a", [0.01, 1.0, 250.0])
+def test_first_order_known_answer(a):
+    # ||1/(s + a)||_inf = 1/a, at w = 0
+    assert hinf_norm(control.ss([[-a]], [[1.0]], [[1.0]], [[0.0]])) == pytest.approx(1 / a, rel=1e-9)
+
+
+@pytest.mark.parametrize("zeta", [0.01, 0.1, 0.5])
+def test_resonance_known_answer(zeta):
+    # ||w0^2/(s^2 + 2 zeta w0 s + w0^2)||_inf = 1/(2 zeta sqrt(1 - zeta^2)) for zeta < 1/sqrt(2)
+    w0 = 3.0
+    G = control.tf2ss(control.tf([w0 ** 2], [1, 2 * zeta * w0, w0 ** 2]))
+    r = hinf_norm_certified(G)
+    assert r.value == pytest.approx(1 / (2 * zeta * np.sqrt(1 - zeta ** 2)), rel=1e-7)
+    assert r.omega == pytest.approx(w0 * np.sqrt(1 - 2 * zeta ** 2), rel=1e-3)
+
+
+def test_unstable_is_inf():
+    assert hinf_norm(control.ss([[0.1]], [[1.0]], [[1.0]], [[0.0]])) == np.inf
+    assert not hamiltonian_test(control.ss([[0.1]], [[1.0]], [[1.0]], [[0.0]]), 1e9)
+
+
+def test_random_systems_against_grid_and_tightness():
+    """Both methods agree, a dense grid never exceeds the value, gamma (1 - 1e-3) is refused."""
+    rng = np.random.default_rng(3)
+    for _ in range(25):
+        n = int(rng.integers(1, 20))
+        s = control.rss(n, int(rng.integers(1, 4)), int(rng.integers(1, 4))) * 10.0 ** rng.uniform(-6, 6)
+        r = hinf_norm_certified(s)
+        A, B, C, D = (np.asarray(M) for M in (s.A, s.B, s.C, s.D))
+        grid = max(sigma_max(A, B, C, D, w) for w in np.logspace(-3, 4, 600))
+        assert grid <= r.value * (1 + 1e-9)
+        assert r.bisection == pytest.approx(r.value, rel=1e-6)
+        assert r.value == pytest.approx(hinf_norm_certified(s, fast=True).value, rel=1e-6)
+        assert hamiltonian_test(s, r.value * (1 + 1e-6))
+        assert not hamiltonian_test(s, r.value * (1 - 1e-3))
+
+
+def test_agrees_with_python_control_norm():
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        s = control.rss(6, 2, 2)
+        assert hinf_norm(s) == pytest.approx(control.norm(s, p="inf"), rel=1e-5)
+    _ = rng

@@ -35,7 +35,7 @@ __all__ = [
     "sigma_max",
 ]
 
-_IMAG_TOL = 1e-7  # relative real-part tolerance for "on the imaginary axis"
+_IMAG_TOL = 1e-5  # relative real-part tolerance for "near the imaginary axis" (candidates are then checked by direct evaluation)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,13 +100,20 @@ def sigma_max(A, B, C, D, omega: float) -> float:
 
 
 def _hamiltonian(A, B, C, D, gamma):
+    """Hamiltonian of ``G / gamma`` at level 1 (scaled so tiny or huge gamma stay well conditioned).
+
+    Its imaginary-axis eigenvalues ``j w`` are the frequencies where a
+    singular value of ``G(j w)`` equals gamma.
+    """
     m, p = B.shape[1], C.shape[0]
-    R = D.T @ D - gamma ** 2 * np.eye(m)
-    S = D @ D.T - gamma ** 2 * np.eye(p)
+    sg = np.sqrt(gamma)
+    B, C, D = B / sg, C / sg, D / gamma
+    R = D.T @ D - np.eye(m)
+    S = D @ D.T - np.eye(p)
     Ri = np.linalg.inv(R)
     H11 = A - B @ Ri @ D.T @ C
-    H12 = -gamma * B @ Ri @ B.T
-    H21 = gamma * C.T @ np.linalg.solve(S, C)
+    H12 = -B @ Ri @ B.T
+    H21 = C.T @ np.linalg.solve(S, C)
     H22 = -A.T + C.T @ D @ Ri @ B.T
     return np.block([[H11, H12], [H21, H22]])
 
@@ -121,14 +128,15 @@ def _crossings(A, B, C, D, gamma, imag_tol=_IMAG_TOL):
 
 
 def hamiltonian_test(sys, gamma: float, *, imag_tol: float = _IMAG_TOL,
-                     validate_rtol: float = 1e-6) -> bool:
+                     validate_rtol: float = 1e-10) -> bool:
     """``True`` if ``||G||_inf < gamma`` is proven by the Hamiltonian test.
 
     The system must be stable (else ``False``) and ``gamma > sigma_max(D)``;
     ``H(gamma)`` must have no imaginary-axis eigenvalue at which
-    ``sigma_max(G(jw)) >= gamma (1 - validate_rtol)`` (candidates off that
-    level are rounding artefacts of lightly damped modes and are checked by
-    direct evaluation, which is independent of the eigenvalue solver).
+    ``sigma_max(G(jw)) >= gamma (1 - validate_rtol)`` at ``w``, ``w (1 +- 1e-6)``,
+    the midpoints between candidates, 0, or just outside them (candidates
+    with sigma below the level are rounding artefacts of lightly damped
+    modes; the direct evaluation is independent of the eigenvalue solver).
 
     Parameters
     ----------
@@ -143,13 +151,23 @@ def hamiltonian_test(sys, gamma: float, *, imag_tol: float = _IMAG_TOL,
         return False
     if A.shape[0] == 0 or B.size == 0 or C.size == 0:
         return True
-    for w in _crossings(A, B, C, D, gamma, imag_tol):
+    ws = _crossings(A, B, C, D, gamma, imag_tol)
+    if ws.size == 0:
+        return True
+    # probe the candidates, their neighbours and the midpoints between them: a true
+    # crossing pair encloses frequencies where sigma_max > gamma even when rounding
+    # has moved the computed crossings slightly outward
+    probes = [0.0, 0.5 * ws[0], 2.0 * ws[-1]]
+    for w in ws:
+        probes += [w * (1 - 1e-6), w, w * (1 + 1e-6)]
+    probes += list(0.5 * (ws[:-1] + ws[1:]))
+    for w in probes:
         if sigma_max(A, B, C, D, w) >= gamma * (1 - validate_rtol):
             return False
     return True
 
 
-def _ab13dd_peak(A, B, C, D):
+def _ab13dd_peak(A, B, C, D, equils=("N", "S")):
     """Best re-evaluated AB13DD peak over equilibration on/off: (sigma, omega, reported)."""
     try:
         import slycot
@@ -157,7 +175,7 @@ def _ab13dd_peak(A, B, C, D):
         return 0.0, 0.0, float("nan")
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     best, wbest, reported = 0.0, 0.0, float("nan")
-    for equil in ("N", "S"):
+    for equil in equils:
         try:
             g, f = slycot.ab13dd("C", "I", equil, "D", n, m, p, A, np.eye(n), B, C, D)
         except Exception:  # noqa: BLE001 - slycot errors are diagnosed by the other method
@@ -172,11 +190,23 @@ def _ab13dd_peak(A, B, C, D):
     return best, wbest, float(reported)
 
 
-def _bisection(A, B, C, D, g0, w0, rtol, maxit=200):
+def _refine_peak(A, B, C, D, g, w):
+    """Local maximization of sigma_max(G(jw)) in log w around w (Brent, bounded)."""
+    import scipy.optimize as so
+    if not np.isfinite(w):
+        return g, w
+    lw = np.log(max(w, 1e-8))
+    r = so.minimize_scalar(lambda t: -sigma_max(A, B, C, D, np.exp(t)), bounds=(lw - 0.7, lw + 0.7),
+                           method="bounded", options={"xatol": 1e-10})
+    if -r.fun > g:
+        return float(-r.fun), float(np.exp(r.x))
+    return g, w
+
+
+def _bisection(A, B, C, D, g0, w0, rtol, maxit=200, scan=True):
     """Boyd-Balakrishnan / Bruinsma-Steinbuch iteration from the lower bound g0 at w0."""
-    n = A.shape[0]
-    ev = np.linalg.eigvals(A)
-    cands = [0.0] + [abs(l.imag) for l in ev] + [abs(l) for l in ev]
+    ev = np.linalg.eigvals(A) if scan else np.zeros(0)
+    cands = ([0.0] + [abs(l.imag) for l in ev] + [abs(l) for l in ev]) if scan else []
     g, wpk = g0, w0
     Dn = float(np.linalg.norm(D, 2)) if D.size else 0.0
     if Dn > g:
@@ -211,7 +241,7 @@ def _bisection(A, B, C, D, g0, w0, rtol, maxit=200):
     raise CertificateError(f"Hamiltonian bisection did not converge in {maxit} steps (norm >= {g:.6g})")
 
 
-def hinf_norm_certified(sys, *, rtol: float = 1e-7) -> NormResult:
+def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool = False) -> NormResult:
     """H-infinity norm by two methods, certified by the Hamiltonian test.
 
     Parameters
@@ -221,6 +251,14 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7) -> NormResult:
     rtol : float
         Relative accuracy: ``value <= ||G||_inf < value (1 + rtol)`` (the
         upper side up to :func:`hamiltonian_test`'s tolerance).
+    fast : bool
+        For optimizers' inner loops: one AB13DD call (no equilibration),
+        its peak refined locally, then the Hamiltonian bisection from that
+        value (with the scan of pole frequencies), accepted if the
+        Hamiltonian test at ``value (1 + 4 rtol)`` confirms it; otherwise
+        the full computation. (AB13DD alone has returned local peaks here,
+        and the Hamiltonian eigenvalues of stiff loops can be inaccurate
+        enough to miss a crossing, hence the scan.)
 
     Returns
     -------
@@ -245,9 +283,17 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7) -> NormResult:
         return NormResult(s, 0.0, rtol, s, s, alpha)
     if alpha >= 0:
         return NormResult(np.inf, 0.0, rtol, np.inf, np.inf, alpha)
+    if fast:
+        s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D, equils=("N",))
+        if s_ab > 0:
+            g, w = _refine_peak(A, B, C, D, s_ab, w_ab)
+            g, w = _bisection(A, B, C, D, g, w, rtol, scan=True)
+            if hamiltonian_test((A, B, C, D), g * (1 + 4 * rtol)):
+                return NormResult(g, w, 4 * rtol, reported, float("nan"), alpha)
     s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D)
     g_bb, w_bb = _bisection(A, B, C, D, 0.0, 0.0, rtol)
     g, w = (s_ab, w_ab) if s_ab > g_bb else (g_bb, w_bb)
+    g, w = _refine_peak(A, B, C, D, g, w)
     # confirm the upper side independently; refine if AB13DD and the bisection both fell short
     for _ in range(5):
         if hamiltonian_test((A, B, C, D), g * (1 + 4 * rtol)):
@@ -257,6 +303,6 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7) -> NormResult:
                            "the system may be nearly unstable or badly scaled")
 
 
-def hinf_norm(sys, *, rtol: float = 1e-7) -> float:
+def hinf_norm(sys, *, rtol: float = 1e-7, fast: bool = False) -> float:
     """Certified H-infinity norm (see :func:`hinf_norm_certified`); ``inf`` if unstable."""
-    return hinf_norm_certified(sys, rtol=rtol).value
+    return hinf_norm_certified(sys, rtol=rtol, fast=fast).value

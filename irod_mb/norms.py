@@ -252,8 +252,8 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool = False) -> NormR
         Relative accuracy: ``value <= ||G||_inf < value (1 + rtol)`` (the
         upper side up to :func:`hamiltonian_test`'s tolerance).
     fast : bool
-        For optimizers' inner loops: one AB13DD call (no equilibration),
-        its peak refined locally, then the Hamiltonian bisection from that
+        For optimizers' inner loops: AB13DD (with and without
+        equilibration), its peak refined locally, then the Hamiltonian bisection from that
         value (with the scan of pole frequencies), accepted if the
         Hamiltonian test at ``value (1 + 4 rtol)`` confirms it; otherwise
         the full computation. (AB13DD alone has returned local peaks here,
@@ -284,7 +284,7 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool = False) -> NormR
     if alpha >= 0:
         return NormResult(np.inf, 0.0, rtol, np.inf, np.inf, alpha)
     if fast:
-        s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D, equils=("N",))
+        s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D)
         if s_ab > 0:
             g, w = _refine_peak(A, B, C, D, s_ab, w_ab)
             g, w = _bisection(A, B, C, D, g, w, rtol, scan=True)

@@ -45,7 +45,9 @@ def dc_motor(J: float = 0.01, b: float = 0.1, rho: float = 0.1, noise: float = 0
     """DC motor position loop with torque input, uncertain inertia J (kg m^2).
 
     States (theta, omega); J omega' = -b omega + u + w0; y = theta + noise w1;
-    z = (theta, rho u).
+    z = (theta, rho u). The derivative returned is ``J dG/dJ``: the
+    sensitivity to a relative change of J (b = J/J0 - 1), which keeps the
+    numbers of the sensitivity block at the plant's scale.
     """
     A = np.array([[0, 1], [0, -b / J]])
     B1 = np.array([[0, 0], [1 / J, 0]])
@@ -55,10 +57,10 @@ def dc_motor(J: float = 0.01, b: float = 0.1, rho: float = 0.1, noise: float = 0
     C2 = np.array([[1.0, 0]])
     D21 = np.array([[0, noise]])
     pl = GeneralizedPlant(A, B1, B2, C1, C2, None, D12, D21, name=f"dc-motor J={J:g}")
-    dA = np.array([[0, 0], [0, b / J ** 2]])
-    dB1 = np.array([[0, 0], [-1 / J ** 2, 0]])
-    dB2 = np.array([[0], [-1 / J ** 2]])
-    d = GeneralizedPlant(dA, dB1, dB2, np.zeros((2, 2)), np.zeros((1, 2)), name="d motor / dJ")
+    dA = J * np.array([[0, 0], [0, b / J ** 2]])
+    dB1 = J * np.array([[0, 0], [-1 / J ** 2, 0]])
+    dB2 = J * np.array([[0], [-1 / J ** 2]])
+    d = GeneralizedPlant(dA, dB1, dB2, np.zeros((2, 2)), np.zeros((1, 2)), name="J d motor / dJ")
     return pl, d
 
 

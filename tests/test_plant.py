@@ -104,5 +104,5 @@ def test_filter_of_derivative_plant_matches_finite_differences():
     dp = filt(d, True)
     hi, lo = filt(dc_motor(J + h)[0]), filt(dc_motor(J - h)[0])
     for k in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21"):
-        fd = (getattr(hi, k) - getattr(lo, k)) / (2 * h)
+        fd = J * (getattr(hi, k) - getattr(lo, k)) / (2 * h)  # dc_motor returns J dG/dJ
         np.testing.assert_allclose(getattr(dp, k), fd, rtol=1e-5, atol=1e-6 * max(1, np.abs(fd).max()))

@@ -19,9 +19,12 @@ def _controller(nc, nu, ny, seed=0):
                       rng.standard_normal((nu, nc)), rng.standard_normal((nu, ny)))
 
 
-@pytest.mark.parametrize("make,b0", [(two_mass, 1.0), (dc_motor, 0.01)])
-def test_augmented_loop_is_eq_3_6_by_finite_differences(make, b0):
-    """A_hat = [[Acl, 0], [dAcl/db, Acl]] etc., dAcl/db by central differences of eq. 3.5."""
+@pytest.mark.parametrize("make,b0,scale", [(two_mass, 1.0, 1.0), (dc_motor, 0.01, 0.01)])
+def test_augmented_loop_is_eq_3_6_by_finite_differences(make, b0, scale):
+    """A_hat = [[Acl, 0], [dAcl/db, Acl]] etc., dAcl/db by central differences of eq. 3.5.
+
+    (dc_motor's derivative is J dG/dJ, hence ``scale``.)
+    """
     pl, d = make(b0)
     K = _controller(2, pl.nu, pl.ny)
     T = sensitivity_closed_loop(pl, [d], K)
@@ -29,7 +32,7 @@ def test_augmented_loop_is_eq_3_6_by_finite_differences(make, b0):
     cl_hi = closed_loop_matrices(make(b0 + h)[0], K)
     cl_lo = closed_loop_matrices(make(b0 - h)[0], K)
     cl0 = closed_loop_matrices(pl, K)
-    dcl = [(a - b) / (2 * h) for a, b in zip(cl_hi, cl_lo)]
+    dcl = [scale * (a - b) / (2 * h) for a, b in zip(cl_hi, cl_lo)]
     N = cl0[0].shape[0]
     A, B, C, D = (np.asarray(M) for M in (T.A, T.B, T.C, T.D))
     tol = dict(rtol=1e-6, atol=1e-6)

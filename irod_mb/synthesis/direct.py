@@ -26,11 +26,11 @@ from irod_mb.synthesis.bmi import LFTModel
 __all__ = ["direct_hinf"]
 
 
-def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray):
+def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray, stiff_limit: float = np.inf):
     best, grad = -np.inf, None
     for l in lfts:
         Acl, Bcl, Ccl, Dcl = l.closed_loop(theta)
-        if np.max(np.linalg.eigvals(Acl).real) >= 0:
+        if np.linalg.norm(Acl, 1) > stiff_limit or np.max(np.linalg.eigvals(Acl).real) >= 0:
             return np.inf, np.zeros(theta.shape)
         r = hinf_norm_certified((Acl, Bcl, Ccl, Dcl), fast=True)
         if r.value > best:
@@ -54,7 +54,7 @@ def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray):
 
 
 def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 500,
-                time_limit: float | None = None, free_mask=None):
+                time_limit: float | None = None, free_mask=None, stiffness: float = 1e3):
     """BFGS on the worst closed-loop H-infinity norm over the controller entries.
 
     Parameters
@@ -67,6 +67,11 @@ def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 
         Seconds.
     free_mask : bool array, optional
         Entries of theta that may change.
+    stiffness : float
+        Points whose closed-loop ``||A||_1`` exceeds ``stiffness`` times the
+        start's count as infeasible: the optimizer otherwise drives
+        controller poles towards -infinity, where the norm computations lose
+        accuracy and the optimizer learns to exploit their errors.
 
     Returns
     -------
@@ -83,6 +88,8 @@ def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 
     base = theta0.ravel().copy()
     scale = max(float(np.sqrt(np.mean(base[free] ** 2))) if free.any() else 1.0, 1e-6)
     best = {"f": np.inf, "x": base[free] / scale, "n": 0}
+    a0 = max(np.linalg.norm(l.closed_loop(theta0)[0], 1) for l in lfts)
+    limit = stiffness * max(a0, 1.0)
 
     def full(x):
         th = base.copy()
@@ -91,7 +98,7 @@ def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 
 
     def fun(x):
         best["n"] += 1
-        f, g = _value_grad(lfts, full(x))
+        f, g = _value_grad(lfts, full(x), limit)
         if f < best["f"]:
             best["f"], best["x"] = f, x.copy()
         if not np.isfinite(f):

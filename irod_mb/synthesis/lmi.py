@@ -182,7 +182,8 @@ def _solve(prob: cp.Problem, named: dict, what: str, solver_opts: dict | None, h
         prob.solve(**opts)
     except cp.error.SolverError as exc:
         raise LMISolverError(f"{what}: the LMI solver failed ({' '.join(str(exc).split())[:200]}); "
-                             "try rescaling the plant or a larger margin") from None
+                             "try rescaling the plant (states, inputs, parameter units) "
+                             "or a larger margin") from None
     status = prob.status
     if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
         return status
@@ -191,8 +192,11 @@ def _solve(prob: cp.Problem, named: dict, what: str, solver_opts: dict | None, h
     raise LMISolverError(f"{what}: the LMI solver returned status {status!r}; expected 'optimal'")
 
 
-def _culprits(named: dict, opts: dict) -> list[str]:
-    """Relax every named LMI by a slack; those needing a positive slack are the culprits."""
+def _culprits(named: dict, opts: dict, strict: bool = False) -> list[str]:
+    """Relax every named LMI by a slack; those needing a positive slack are the culprits.
+
+    ``strict``: return [] (not "all") when the diagnosis itself fails or finds none.
+    """
     slacks, cons = {}, []
     for name, (expr, kind) in named.items():
         s = cp.Variable(nonneg=True)
@@ -204,7 +208,7 @@ def _culprits(named: dict, opts: dict) -> list[str]:
         out = [k for k, s in slacks.items() if s.value is not None and s.value > 1e-6]
     except Exception:  # noqa: BLE001 - diagnosis only
         out = []
-    return out or list(named)
+    return out if (out or strict) else list(named)
 
 
 def _sym(X):
@@ -335,8 +339,14 @@ def output_feedback_lmi(plant, dplants=(), weights=None, *, F: np.ndarray, margi
     if F.shape != (nu, n):
         from irod_mb.errors import DimensionError
         raise DimensionError("state-feedback gain F", (nu, n), F.shape)
-    for pl, _, _ in models:
+    for m, (pl, _, _) in enumerate(models):
         check_detectable(pl)
+        a = float(np.max(np.linalg.eigvals(pl.A + pl.B2 @ F).real))
+        if a >= 0:
+            raise InfeasibleLMIError(
+                "output-feedback LMI (3.31)", [f"P (A + B2 F) + (A + B2 F)^T P < 0, block (1,1), model {m}"],
+                f"A + B2 F has spectral abscissa {a:.4g} >= 0 (expected < 0): F does not stabilize; "
+                "take F from state_feedback_lmi")
     Pc = cp.Variable((n, n), symmetric=True)
     Z = cp.Variable((n, n))
     G = cp.Variable((n, ny))

@@ -1,0 +1,71 @@
+"""``irod synthesize``: JSON output keys and one-line errors (exit 2)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from irod_mb.cli import main
+from irod_mb.norms import hinf_norm
+from irod_mb.plant import GeneralizedPlant
+from irod_mb.sensitivity import Controller, closed_loop, sensitivity_closed_loop
+
+from _synthesis_plants import dc_motor
+
+KEYS = {"gamma", "gamma_lower", "gamma_lower_method", "gamma_lmi_upper", "controller",
+        "spectral_abscissa", "seconds"}
+
+
+def _write(path, plant):
+    path.write_text(json.dumps(plant.to_dict()))
+    return str(path)
+
+
+def test_json_output_full_order(compleib_dir, capsys):
+    assert main(["synthesize", str(compleib_dir / "AC4.json"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == KEYS
+    assert set(out["controller"]) == {"Ac", "Bc", "Cc", "Dc"}
+    K = Controller(**{k: np.array(v) for k, v in out["controller"].items()})
+    pl = GeneralizedPlant.from_compleib(compleib_dir / "AC4.json")
+    assert out["gamma"] == pytest.approx(hinf_norm(closed_loop(pl, K)), rel=1e-9)
+    assert out["gamma_lower"] <= out["gamma"] and out["spectral_abscissa"] < 0
+
+
+def test_sensitivity_and_static_order(tmp_path, capsys):
+    pl, d = dc_motor()
+    args = ["synthesize", _write(tmp_path / "p.json", pl), "--sensitivity", _write(tmp_path / "d.json", d),
+            "--order", "0", "--json"]
+    assert main(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    K = Controller(**{k: np.array(v) for k, v in out["controller"].items()})
+    assert K.nc == 0
+    assert out["gamma"] == pytest.approx(hinf_norm(sensitivity_closed_loop(pl, [d], K)), rel=1e-9)
+
+
+def _err(capsys):
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1
+    return err
+
+
+def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
+    pl, d = dc_motor()
+    p = _write(tmp_path / "p.json", pl)
+    assert main(["synthesize", str(tmp_path / "missing.json")]) == 2
+    assert "does not exist" in _err(capsys)
+    bad = pl.to_dict()
+    bad["A"][0][0] = float("nan")
+    (tmp_path / "nan.json").write_text(json.dumps(bad).replace("NaN", "NaN"))
+    assert main(["synthesize", str(tmp_path / "nan.json")]) == 2
+    assert "non-finite" in _err(capsys)
+    d3 = GeneralizedPlant(np.eye(3), np.zeros((3, 2)), np.zeros((3, 1)), np.zeros((2, 3)), np.zeros((1, 3)))
+    assert main(["synthesize", p, "--sensitivity", _write(tmp_path / "d3.json", d3)]) == 2
+    assert "expected (2, 2)" in _err(capsys)
+    assert main(["synthesize", p, "--order", "two"]) == 2
+    assert "--order" in _err(capsys)
+    (tmp_path / "junk.json").write_text("{not json")
+    assert main(["synthesize", str(tmp_path / "junk.json")]) == 2
+    assert "cannot read" in _err(capsys)

@@ -6,6 +6,9 @@ Modules, in the order of the design flow (thesis section 3.3.1):
   with Cc = F (3.31), full-order LMI, relaxed lower bound (3.21);
 * :mod:`~irod_mb.synthesis.bmi` -- nu_gamma, its gradient, BFGS, bisection;
 * :mod:`~irod_mb.synthesis.core` -- :func:`synthesize`, the whole chain;
+* :mod:`~irod_mb.synthesis.direct` -- direct (HIFOO-style) minimization of
+  the certified norm over the controller entries: the local step before
+  the BMI, and the benchmark's baseline;
 * :mod:`~irod_mb.synthesis.comparators` -- nominal full-order and
   multi-model robust H-infinity designs;
 * :mod:`~irod_mb.synthesis.certificate` -- the independent check.
@@ -13,6 +16,7 @@ Modules, in the order of the design flow (thesis section 3.3.1):
 
 from irod_mb.synthesis.certificate import Certificate, certify, certify_models
 from irod_mb.synthesis.core import SynthesisResult, synthesize
+from irod_mb.synthesis.comparators import nominal_hinf, robust_hinf
 from irod_mb.synthesis.lmi import (InfeasibleLMIError, LMISolverError, UndetectableError,
                                    UnstabilizableError)
 
@@ -22,6 +26,8 @@ __all__ = [
     "certify_models",
     "SynthesisResult",
     "synthesize",
+    "nominal_hinf",
+    "robust_hinf",
     "InfeasibleLMIError",
     "LMISolverError",
     "UndetectableError",

@@ -190,7 +190,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
                warm_start: Controller | None = None, *, weights=None,
                models: Sequence[tuple] | None = None, bmi: bool | str = "auto", rtol: float = 2e-3,
                max_steps: int = 8, maxiter: int = 150, polish: bool = True,
-               polish_iter: int = 300, time_limit: float | None = None,
+               polish_iter: int = 1000, time_limit: float | None = None,
                relaxed_bound: bool | str = "auto", lower_bound: bool = True, lmi_starts: bool = True,
                solver_opts: dict | None = None) -> SynthesisResult:
     """Sensitivity H-infinity synthesis of a controller of any order (thesis chapter 3).
@@ -395,8 +395,9 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     if bmi and (gamma - gamma_lower) > rtol * gamma:
         gb = gamma
         res = bmi_bisection(lfts, theta, gamma, cert, gamma_lower=gamma_lower, rtol=rtol,
-                            max_steps=max_steps, maxiter=maxiter, time_limit=left(),
-                            first_step=0.01 if polish else 0.05, max_fails=2 if polish else 4,
+                            max_steps=max_steps, maxiter=min(maxiter, 100) if polish else maxiter,
+                            time_limit=left(),
+                            first_step=0.01 if polish else 0.05, max_fails=1 if polish else 4,
                             certify_one=lambda l, th: worst_norm([l], th))
         statuses["BMI"] = f"{res.status}, {len(res.history)} levels, gamma {gb:.6g} -> {res.gamma:.6g}"
         hist = res.history
@@ -429,8 +430,11 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     gamma_lower = max(glob.values())
     method = max(glob, key=glob.get)
     if gamma_lower > c.gamma * (1 + 1e-4):
-        raise CertificateError(f"lower bound {gamma_lower:.8g} ({method}) exceeds the certified "
-                               f"norm {c.gamma:.8g}: inconsistent numerics, design refused")
+        # the LMI bound is numerical; the design is certified independently, so keep the design
+        # and refuse the bound instead of reporting a number that is contradicted
+        statuses["lower bound"] = (f"{method} gave {gamma_lower:.8g} > certified {c.gamma:.8g}: "
+                                   "numerically inconsistent, not reported")
+        gamma_lower, method = 0.0, f"none ({method} inconsistent with the certified design)"
     return SynthesisResult(K, c.gamma, float(gamma_lower), method, float(lmi_upper),
                            c.spectral_abscissa, nc, dict(lower), statuses, hist,
                            time.perf_counter() - t0, c)

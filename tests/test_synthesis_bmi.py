@@ -73,3 +73,19 @@ def test_direct_gradient_matches_finite_differences():
         h = 1e-6
         fd = (hinf_norm(l.closed_loop(K.theta + h * D)) - hinf_norm(l.closed_loop(K.theta - h * D))) / (2 * h)
         assert np.sum(g * D) == pytest.approx(fd, rel=1e-4)
+
+
+def test_relaxed_lower_bound_is_below_a_design_in_its_box():
+    """(3.21) with McCormick envelopes: below the certified norm of any design inside the box,
+    and a larger box can only lower it."""
+    from irod_mb.synthesis.lmi import relaxed_lower_bound
+    pl, d = dc_motor()
+    K = Controller.static([[-3.0]])
+    l = LFTModel.build(pl, [d], None, 0)
+    g = hinf_norm(l.closed_loop(K.theta))
+    P = lyapunov_for(l, K.theta, 1.01 * g, g)
+    tb, pb = 2 * np.abs(K.theta).max(), 2 * np.abs(P).max()
+    lb = relaxed_lower_bound(l, tb, pb)
+    assert 0 <= lb <= g
+    assert relaxed_lower_bound(l, 4 * tb, 4 * pb) <= lb * (1 + 1e-6)
+    assert relaxed_lower_bound(l, tb, pb, max_products=5) is None  # too large: refused, not guessed

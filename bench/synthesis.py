@@ -38,7 +38,7 @@ from irod_mb.synthesis.bmi import LFTModel  # noqa: E402
 from irod_mb.synthesis.core import worst_norm  # noqa: E402
 from irod_mb.synthesis.direct import direct_hinf  # noqa: E402
 
-from _synthesis_plants import compleib_entry, dc_motor, two_mass  # noqa: E402
+from test_synthesis_plants import compleib_entry, dc_motor, two_mass  # noqa: E402
 
 DATA = ROOT / "irod_mb" / "data" / "compleib"
 HINFSYN = {"AC4": 0.557291, "AC8": 1.61648, "NN13": 10.1843}

@@ -12,7 +12,7 @@ from irod_mb.norms import hinf_norm
 from irod_mb.plant import GeneralizedPlant
 from irod_mb.sensitivity import Controller, closed_loop, sensitivity_closed_loop
 
-from _synthesis_plants import dc_motor
+from test_synthesis_plants import dc_motor
 
 KEYS = {"gamma", "gamma_lower", "gamma_lower_method", "gamma_lmi_upper", "controller",
         "spectral_abscissa", "seconds"}

@@ -11,7 +11,7 @@ import pytest
 from irod_mb.errors import DimensionError, ModelError
 from irod_mb.plant import GeneralizedPlant, PlantInputError, pade_delay
 
-from _synthesis_plants import dc_motor
+from test_synthesis_plants import dc_motor
 
 
 def _freq(sys, w):

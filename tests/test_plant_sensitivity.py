@@ -10,7 +10,7 @@ from irod_mb.plant import GeneralizedPlant
 from irod_mb.sensitivity import (Controller, closed_loop_matrices, sensitivity_augment,
                                  sensitivity_closed_loop)
 
-from _synthesis_plants import dc_motor, two_mass
+from test_synthesis_plants import dc_motor, two_mass
 
 
 def _controller(nc, nu, ny, seed=0):

@@ -18,7 +18,7 @@ from irod_mb.synthesis import (InfeasibleLMIError, LMISolverError, UndetectableE
 from irod_mb.synthesis.comparators import hinfsyn_reference, nominal_hinf, robust_hinf
 from irod_mb.synthesis.lmi import output_feedback_lmi, state_feedback_lmi
 
-from _synthesis_plants import dc_motor, two_mass
+from test_synthesis_plants import dc_motor, two_mass
 
 HINFSYN = {"AC4": 0.557291, "AC8": 1.61648, "NN13": 10.1843}
 

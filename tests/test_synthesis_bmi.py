@@ -11,7 +11,7 @@ from irod_mb.sensitivity import Controller, sensitivity_closed_loop
 from irod_mb.synthesis.bmi import LFTModel, lyapunov_for, nu_gamma
 from irod_mb.synthesis.direct import _value_grad
 
-from _synthesis_plants import dc_motor, two_mass
+from test_synthesis_plants import dc_motor, two_mass
 
 
 def _random_plant(rng, n=4, nw=2, nu=2, nz=3, ny=2):

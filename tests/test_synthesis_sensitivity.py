@@ -9,7 +9,7 @@ from irod_mb.norms import hamiltonian_test, hinf_norm
 from irod_mb.sensitivity import sensitivity_closed_loop
 from irod_mb.synthesis import synthesize
 
-from _synthesis_plants import compleib_entry, dc_motor, two_mass
+from test_synthesis_plants import compleib_entry, dc_motor, two_mass
 
 CASES = {
     "two-mass (stiffness k)": two_mass,

@@ -1,4 +1,4 @@
-"""Small plants with one uncertain parameter b, for the synthesis tests.
+"""Small plants with one uncertain parameter b, for the synthesis tests and bench (no tests here).
 
 Each function returns ``(plant, dplant)`` at the nominal b, with ``dplant``
 the analytic derivative dG/db; :func:`plant_at` rebuilds the plant at any b

@@ -602,7 +602,7 @@ def _null(M: np.ndarray, tol: float = 1e-10) -> np.ndarray:
     return vt[r:].T
 
 
-def full_order_bound(plant: GeneralizedPlant, *, upper: float, rtol: float = 1e-3,
+def full_order_bound(plant: GeneralizedPlant, *, upper: float, rtol: float = 5e-3,
                      threshold: float = 1e-2, max_steps: int = 30,
                      solver_opts: dict | None = None) -> tuple[float, str]:
     """Lower bound on the full-order H-infinity optimum by bisection on gamma.
@@ -628,7 +628,7 @@ def full_order_bound(plant: GeneralizedPlant, *, upper: float, rtol: float = 1e-
     upper : float
         An achievable level (e.g. a certified closed-loop norm).
     rtol : float
-        Bracket width at which to stop.
+        Bracket width at which to stop (finer than ``threshold`` buys nothing).
     threshold : float
         Relative margin a level must miss by to count as refuted.
 

@@ -46,6 +46,8 @@ class CaseModel:
     dplant : GeneralizedPlant
         ``dG/dp`` of the uncertain parameter.
     deriv : ParameterDerivative
+    transform : tuple of ndarray or None
+        ``(T, T_inv)`` of the state coordinates ``x = T x'`` of ``plant``.
     """
 
     params: dict
@@ -55,6 +57,7 @@ class CaseModel:
     plant: GeneralizedPlant
     dplant: GeneralizedPlant
     deriv: ParameterDerivative
+    transform: tuple | None = None
 
 
 class CaseStudy:
@@ -74,7 +77,6 @@ class CaseStudy:
     def __init__(self, spec: PipelineSpec, mech: Mechanism | None = None, balance: bool = True):
         self.spec = spec
         self.balance = balance
-        self._T = None
         self.mech = mech if mech is not None else load_mechanism(spec.mechanism_path)
         self.timing: dict[str, float] = defaultdict(float)
         self.counts: dict[str, int] = defaultdict(int)
@@ -91,8 +93,13 @@ class CaseStudy:
             m.set_parameter(k, float(v))
         return m
 
-    def model_at(self, params: dict | None = None) -> CaseModel:
-        """Operating point, linear model, plant and plant derivative at ``params``."""
+    def model_at(self, params: dict | None = None, transform: tuple | None = None) -> CaseModel:
+        """Operating point, linear model, plant and plant derivative at ``params``.
+
+        ``transform`` reuses given state coordinates ``(T, T_inv)`` (e.g. the
+        nominal plant's, so the models of a robust design share them);
+        default: the plant's own balanced coordinates.
+        """
         params = dict(params or {})
         t0 = time.perf_counter()
         m = self.mechanism_at(params)
@@ -104,9 +111,10 @@ class CaseStudy:
         plant = machine_plant(self.spec, lm)
         dplant = machine_plant_derivative(self.spec, lm, d)
         if self.balance:
-            T, Ti = balancing_transform(plant) if self._T is None else self._T
+            T, Ti = balancing_transform(plant) if transform is None else transform
             plant, dplant = transform_states(plant, T, Ti), transform_states(dplant, T, Ti)
-        return CaseModel(params, m, op, lm, plant, dplant, d)
+            transform = (T, Ti)
+        return CaseModel(params, m, op, lm, plant, dplant, d, transform)
 
     def uncertain_grid(self, n: int, center: dict | None = None) -> np.ndarray:
         """``n`` equally spaced values of the uncertain parameter around its value at ``center``."""

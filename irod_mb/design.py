@@ -105,15 +105,15 @@ def evaluate_design(plant_fn: Callable, b, synth_kw: dict | None = None,
 
 
 def _grid_task(args):
-    plant_fn, b, synth_kw = args
-    pt, res = evaluate_design(plant_fn, b, synth_kw)
+    plant_fn, b, synth_kw, warm_start = args
+    pt, res = evaluate_design(plant_fn, b, synth_kw, warm_start=warm_start)
     return pt, res
 
 
 def integrated_design(plant_fn: Callable, bounds: Sequence, x0=None, *, order="full",
                       grid: int | Sequence | None = None, executor=None, refine: bool = True,
                       xatol: float | None = None, maxiter: int = 40, synth_kw: dict | None = None,
-                      progress: bool = True) -> IntegratedDesign:
+                      progress: bool = True, warm_start=None) -> IntegratedDesign:
     """Minimize the certified gamma_min(b) over bounded mechanism parameters (eq. 3.35).
 
     Parameters
@@ -148,6 +148,10 @@ def integrated_design(plant_fn: Callable, bounds: Sequence, x0=None, *, order="f
         Extra keywords for :func:`~irod_mb.synthesis.synthesize`.
     progress : bool
         Show a :class:`~irod_mb.progress.Progress` line.
+    warm_start : Controller, optional
+        Start of the grid's inner designs and of the local search (e.g. a
+        robust design at the nominal parameters); afterwards each inner
+        design starts from the previous one.
 
     Returns
     -------
@@ -181,7 +185,7 @@ def integrated_design(plant_fn: Callable, bounds: Sequence, x0=None, *, order="f
         for b in pts:
             if len(b) != p or any(not (lo - 1e-12 <= v <= hi + 1e-12) for v, (lo, hi) in zip(b, B)):
                 raise InputError(f"grid point {b} is outside the bounds {B.tolist()}")
-        outs = map_ordered(_grid_task, [(plant_fn, b, kw) for b in pts], executor)
+        outs = map_ordered(_grid_task, [(plant_fn, b, kw, warm_start) for b in pts], executor)
         for pt, res in outs:
             record(pt, res)
     # local search -----------------------------------------------------------
@@ -191,7 +195,7 @@ def integrated_design(plant_fn: Callable, bounds: Sequence, x0=None, *, order="f
             x0 = np.array(min(ok, key=lambda h: h.gamma).b) if ok else B.mean(axis=1)
         x0 = np.clip(np.atleast_1d(np.asarray(x0, dtype=float)), B[:, 0], B[:, 1])
         state = {"K": results[min(results, key=lambda k: results[k].gamma)].controller
-                 if results else None}
+                 if results else warm_start}
         cache: dict[tuple, float] = {h.b: h.gamma for h in history}
 
         def f(b):

@@ -44,7 +44,9 @@ from irod_mb.progress import Progress
 from irod_mb.scenario import scenario_inputs
 from irod_mb.sensitivity import Controller
 from irod_mb.simulate import SimulationError, control_energy, rms, simulate_closed_loop
+from irod_mb.design import integrated_design
 from irod_mb.synthesis import certify, certify_models, synthesize
+from irod_mb.synthesis.comparators import nominal_hinf, robust_hinf
 
 __all__ = ["BUILTIN_PIPELINES", "CaseResult", "DesignOutcome", "ScenarioError", "pipeline_path",
            "run_case"]
@@ -127,20 +129,36 @@ def _outcome(study, label, params, res, objective, cm, grid_models) -> DesignOut
                          seconds=float(res.seconds), statuses=dict(res.statuses))
 
 
-def _irod_search(study: CaseStudy, order, warm: Controller, settings: dict, progress: Progress):
-    """Minimize gamma of the sensitivity-augmented loop over the design parameter (eq. 3.35)."""
-    from irod_mb.design import integrated_design
+def _irod_search(study: CaseStudy, settings: dict, synth_kw: dict, warm_start: Controller):
+    """IROD (eq. 3.35): minimize the certified gamma of the sensitivity-augmented loop over the
+    design parameter, then re-solve at the optimum with the lower bound (and BMI where asked).
 
+    The outer search is bounded (Brent) and starts with the nominal parameter
+    value; each inner design starts from the full-order LMI design at that
+    value and from the previous controller.
+    """
     spec = study.spec
     p = spec.design_parameter
     w = spec.sensitivity_weight
 
     def plant_fn(b):
         cm = study.model_at({p: float(np.atleast_1d(b)[0])})
-        return cm.plant, [cm.dplant]
+        return cm.plant, [cm.dplant], [w]
 
-    return integrated_design(plant_fn, bounds=[spec.design_bounds], x0=[study.nominal[p]], order=order,
-                             warm_start=warm, weights=[w], max_evaluations=settings["outer_iterations"])
+    inner = dict(synth_kw, lower_bound=False, lmi_starts=False, bmi=settings["irod_bmi"] == "all")
+    outer = integrated_design(plant_fn, bounds=[spec.design_bounds], grid=[[study.nominal[p]]],
+                              executor=SerialExecutor(), maxiter=settings["outer_iterations"],
+                              xatol=settings["outer_xatol"], synth_kw=inner, progress=False,
+                              warm_start=warm_start)
+    b_star = float(np.atleast_1d(outer.b)[0])
+    plant, dplants, weights = plant_fn(b_star)
+    final = synthesize(plant, dplants, weights=weights, warm_start=outer.result.controller,
+                       **dict(synth_kw, lmi_starts=False, lower_bound=settings["lower_bound"],
+                              bmi=settings["irod_bmi"] in ("all", "final")))
+    if final.gamma > outer.result.gamma:      # the re-solve only adds the bound; keep the better design
+        final = dataclasses.replace(outer.result, gamma_lower=final.gamma_lower,
+                                    gamma_lower_method=final.gamma_lower_method)
+    return b_star, final, outer.history
 
 
 # ---------------------------------------------------------------------------------------------
@@ -237,29 +255,40 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
     nominal = dict(study.nominal)
     order = spec.order
 
-    with Progress(f"{spec.name}: designs", total=3 + settings["outer_iterations"]) as bar:
+    synth_kw = {"order": order, "time_limit": settings["bmi_time_limit"], "polish_iter": settings["polish_iter"]}
+    with Progress(f"{spec.name}: designs", total=3) as bar:
         cm0 = study.model_at({})
-        grid_design = [study.model_at({p_unc: v}) for v in study.uncertain_grid(settings["grid_design"])]
+        grid_design = [study.model_at({p_unc: v})
+                       for v in study.uncertain_grid(settings["grid_design"])]
         grid_check = [study.model_at({p_unc: v}) for v in study.uncertain_grid(settings["grid_check"])]
         t0 = time.perf_counter()
-        res_nom = synthesize(cm0.plant, (), order=order)
+        # The full-order LMI's controller reconstruction is inaccurate on these plants, so the
+        # nominal design is also polished from the robust controller (any start is fair: the
+        # objective is the nominal loop's norm) and the better certified design is kept.
+        res_nom0 = nominal_hinf(cm0.plant, bmi=False, lmi_starts=False, polish_iter=settings["polish_iter"],
+                                lower_bound=settings["lower_bound"] is not False)
+        res_rob = robust_hinf([g.plant for g in grid_design], order=order, warm_start=res_nom0.controller,
+                              time_limit=settings["bmi_time_limit"], polish_iter=settings["polish_iter"],
+                              bmi=settings["robust_bmi"], lower_bound=settings["lower_bound"] is not False)
+        res_nom1 = synthesize(cm0.plant, (), order=order, warm_start=res_rob.controller, bmi=False,
+                              lmi_starts=False, polish_iter=settings["polish_iter"], lower_bound=False)
+        res_nom = res_nom0 if res_nom0.gamma <= res_nom1.gamma else dataclasses.replace(
+            res_nom1, gamma_lower=res_nom0.gamma_lower, gamma_lower_method=res_nom0.gamma_lower_method)
         nom = _outcome(study, "nominal", {p_des: nominal[p_des]}, res_nom, "nominal loop", cm0, grid_check)
         bar.update(note=f"nominal gamma={nom.gamma_objective:.4g}")
-        res_rob = synthesize(cm0.plant, (), order=order, warm_start=nom.controller,
-                             models=[(g.plant, [], None) for g in grid_design])
         rob = _outcome(study, "robust", {p_des: nominal[p_des]}, res_rob,
                        f"worst nominal loop over {len(grid_design)} {p_unc} values", cm0, grid_check)
         bar.update(note=f"robust gamma={rob.gamma_objective:.4g}")
         timing["synthesis (nominal, robust)"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        irod_res = _irod_search(study, order, nom.controller, settings, bar)
-        b_star = float(np.atleast_1d(irod_res.x)[0])
+        best_aug = min((nom, rob), key=lambda d: d.gamma_augmented)
+        b_star, irod_synth, irod_history = _irod_search(study, settings, synth_kw | {"order": settings["irod_order"]},
+                                                        best_aug.controller)
         cm_star = study.model_at({p_des: b_star})
-        grid_star = [study.model_at({p_des: b_star, p_unc: v})
-                     for v in study.uncertain_grid(settings["grid_check"], {p_des: b_star})] \
-            if p_des != p_unc else [study.model_at({p_unc: v})
-                                    for v in study.uncertain_grid(settings["grid_check"], {p_unc: b_star})]
-        irod = _outcome(study, "irod", {p_des: b_star}, irod_res.result, "sensitivity-augmented loop",
+        center = {p_des: b_star}
+        grid_star = [study.model_at({**center, p_unc: v})
+                     for v in study.uncertain_grid(settings["grid_check"], center)]
+        irod = _outcome(study, "irod", {p_des: b_star}, irod_synth, "sensitivity-augmented loop",
                         cm_star, grid_star)
         timing["IROD outer loop"] = time.perf_counter() - t0
         bar.update(note=f"IROD gamma={irod.gamma_objective:.4g} at {p_des}={b_star:.4g}")
@@ -319,16 +348,16 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
 
     timing["total"] = time.perf_counter() - t_start
     timing["linearizations"] = study.timing["linearize"]
-    results = _results_dict(spec, quick, settings, designs, metrics, irod_res, lin_err, timing, study, h)
+    results = _results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h)
     return CaseResult(spec=spec, results=results, designs=designs, simulations=sims,
-                      models={"nominal": cm0, "irod": cm_star}, history=list(irod_res.history), study=study)
+                      models={"nominal": cm0, "irod": cm_star}, history=list(irod_history), study=study)
 
 
 def _num(x):
     return None if x is None or not math.isfinite(float(x)) else float(x)
 
 
-def _results_dict(spec, quick, settings, designs, metrics, irod_res, lin_err, timing, study, h) -> dict:
+def _results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h) -> dict:
     p_des, p_unc = spec.design_parameter, spec.uncertain_parameter
     out: dict[str, Any] = {
         "case": spec.name, "title": spec.title, "quick": bool(quick), "settings": settings,
@@ -356,9 +385,9 @@ def _results_dict(spec, quick, settings, designs, metrics, irod_res, lin_err, ti
             "metrics": {k: _num(v) for k, v in metrics[key].items()},
         }
     out["irod_history"] = [
-        {"parameter": _num(np.atleast_1d(rec[0])[0]), "gamma": _num(rec[1]),
-         "gamma_lower": _num(rec[2]) if len(rec) > 2 else None}
-        for rec in irod_res.history]
+        {"parameter": _num(pt.b[0]), "gamma": _num(pt.gamma), "gamma_lower": _num(pt.gamma_lower),
+         "seconds": round(pt.seconds, 3), "error": pt.error}
+        for pt in irod_history]
     out["linear_check"] = {"amplitude_scale": 1e-3, "max_relative_error": lin_err}
     out["thesis"] = spec.raw.get("thesis", {})
     out["timing_seconds"] = {k: round(v, 3) for k, v in timing.items()}

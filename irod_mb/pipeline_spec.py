@@ -130,9 +130,14 @@ class PipelineSpec:
 
     def settings(self, quick: bool) -> dict:
         """Grid sizes and scenario durations, with ``[quick]`` overrides when ``quick``."""
+        d = self.raw.get("designs", {})
         s = {"grid_design": self.grid_design, "grid_check": self.grid_check,
              "duration": float(self.scenario["duration"]), "steady_after": float(self.scenario["steady_after"]),
-             "outer_iterations": int(self.scenario.get("outer_iterations", 12))}
+             "outer_grid": int(d.get("outer_grid", 5)), "outer_iterations": int(d.get("outer_iterations", 12)),
+             "irod_order": d.get("irod_order", self.order), "bmi_time_limit": float(d.get("bmi_time_limit", 20.0)),
+             "polish_iter": int(d.get("polish_iter", 200)), "outer_xatol": float(d.get("outer_xatol", 0.005)),
+             "irod_bmi": str(d.get("irod_bmi", "final")), "robust_bmi": bool(d.get("robust_bmi", False)),
+             "lower_bound": d.get("lower_bound", "nominal")}
         if quick:
             for k, v in self.quick.items():
                 s[k] = type(s[k])(v) if k in s else v

@@ -191,7 +191,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
                models: Sequence[tuple] | None = None, bmi: bool | str = "auto", rtol: float = 2e-3,
                max_steps: int = 8, maxiter: int = 150, polish: bool = True,
                polish_iter: int = 1000, time_limit: float | None = None,
-               relaxed_bound: bool | str = "auto", lower_bound: bool = True, lmi_starts: bool = True,
+               relaxed_bound: bool | str = "auto", lower_bound: bool | str = True, lmi_starts: bool = True,
                solver_opts: dict | None = None) -> SynthesisResult:
     """Sensitivity H-infinity synthesis of a controller of any order (thesis chapter 3).
 
@@ -239,8 +239,10 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     relaxed_bound : bool or "auto"
         Compute the relaxed LMI bound (3.21) in a box around the design
         ("auto": only when small enough).
-    lower_bound : bool
-        Compute the full-order lower bounds (nominal and augmented).
+    lower_bound : bool or "nominal"
+        Compute the full-order lower bounds (nominal and augmented); ``"nominal"``:
+        only the nominal one (valid for the augmented loop too, since its norm is
+        at least the nominal loop's; much cheaper on large augmented plants).
     lmi_starts : bool
         Use the LMI starts (False: only ``warm_start`` and trivial starts).
     solver_opts : dict, optional
@@ -358,7 +360,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
                           "reductions of the LMI controllers); try another order or a warm_start")
     g0, K0 = scored[0]
     statuses["start"] = f"best of {len(scored)} starts, gamma={g0:.6g}"
-    if lower_bound:
+    if lower_bound is True:
         for i, (pl, dps, ws) in enumerate(models):
             if len(dps):
                 aug = sensitivity_augment(pl, dps, ws)

@@ -36,7 +36,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from irod_mb.casestudy import CaseModel, CaseStudy
-from irod_mb.errors import InputError, IrodError
+from irod_mb.errors import InputError, IrodError, NumericalError
 from irod_mb.machine_plant import unscale_controller
 from irod_mb.parallel import SerialExecutor, default_executor
 from irod_mb.pipeline_spec import PipelineError, PipelineSpec, read_pipeline
@@ -107,9 +107,8 @@ class CaseResult:
 
 
 # ---------------------------------------------------------------------------------------------
-def _evaluate(study: CaseStudy, outcome_args: dict, cm: CaseModel, grid_models: list[CaseModel]):
+def _evaluate(study: CaseStudy, K: Controller, cm: CaseModel, grid_models: list[CaseModel]):
     """Certified norms of a controller: augmented loop, nominal loop, worst over the grid."""
-    K = outcome_args["controller"]
     w = study.spec.sensitivity_weight
     aug = certify(cm.plant, [cm.dplant], K, weights=[w]).gamma
     nom = certify(cm.plant, [], K).gamma
@@ -119,7 +118,7 @@ def _evaluate(study: CaseStudy, outcome_args: dict, cm: CaseModel, grid_models: 
 
 def _outcome(study, label, params, res, objective, cm, grid_models) -> DesignOutcome:
     K = res.controller
-    aug, nom, worst = _evaluate(study, {"controller": K}, cm, grid_models)
+    aug, nom, worst = _evaluate(study, K, cm, grid_models)
     return DesignOutcome(label=label, params=dict(params), controller=K,
                          controller_si=unscale_controller(study.spec, K),
                          gamma_objective=float(res.gamma), objective=objective, gamma_augmented=aug,
@@ -162,6 +161,13 @@ def _irod_search(study: CaseStudy, settings: dict, synth_kw: dict, warm_start: C
 
 
 # ---------------------------------------------------------------------------------------------
+def _job(spec: PipelineSpec, params: dict, K: Controller, duration: float) -> dict:
+    """A picklable simulation task (see :func:`_simulate_job`)."""
+    return {"pipeline": str(spec.path), "params": dict(params),
+            "controller": {k: getattr(K, k) for k in ("Ac", "Bc", "Cc", "Dc")},
+            "duration": float(duration), "n_out": int(duration * 50) + 1}
+
+
 def _simulate_job(job: dict) -> dict:
     """Worker: one nonlinear closed-loop run (picklable arguments, compact result)."""
     spec = read_pipeline(job["pipeline"])
@@ -173,8 +179,12 @@ def _simulate_job(job: dict) -> dict:
     exo, ref, _ = scenario_inputs(spec, mech.exogenous, job.get("amplitude_scale", 1.0))
     measured = [m.sensor for m in spec.measurements]
     K = Controller(**job["controller"])
-    res = simulate_closed_loop(mech, op, K, measured, list(spec.controls), exo, job["duration"],
-                               reference=ref, n_out=job["n_out"])
+    try:
+        res = simulate_closed_loop(mech, op, K, measured, list(spec.controls), exo, job["duration"],
+                                   reference=ref, n_out=job["n_out"])
+    except (SimulationError, NumericalError) as exc:
+        raise ScenarioError(f"{spec.path}: the scenario cannot be simulated ({exc}); the mechanism "
+                            "probably leaves its assembly range: reduce [scenario] amplitude") from None
     limits = spec.scenario.get("limits", {})
     for joint, (lo, hi) in limits.items():
         qj = res.q[:, mech.joint_index(joint)]
@@ -267,6 +277,9 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
         # objective is the nominal loop's norm) and the better certified design is kept.
         res_nom0 = nominal_hinf(cm0.plant, bmi=False, lmi_starts=False, polish_iter=settings["polish_iter"],
                                 lower_bound=settings["lower_bound"] is not False)
+        # pre-flight: the scenario under the first design must stay in the mechanism's range,
+        # so a bad scenario is refused before the long work
+        _simulate_job(_job(spec, {}, unscale_controller(spec, res_nom0.controller), settings["duration"]))
         res_rob = robust_hinf([g.plant for g in grid_design], order=order, warm_start=res_nom0.controller,
                               time_limit=settings["bmi_time_limit"], polish_iter=settings["polish_iter"],
                               bmi=settings["robust_bmi"], lower_bound=settings["lower_bound"] is not False)
@@ -302,9 +315,7 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
         for tag, dp in (("", 0.0), ("+", h), ("-", -h)):
             params = dict(base)
             params[p_unc] = base.get(p_unc, nominal[p_unc]) + dp
-            jobs[key + tag] = {"pipeline": str(spec.path), "params": params,
-                               "controller": {k: getattr(d.controller_si, k) for k in ("Ac", "Bc", "Cc", "Dc")},
-                               "duration": settings["duration"], "n_out": int(settings["duration"] * 50) + 1}
+            jobs[key + tag] = _job(spec, params, d.controller_si, settings["duration"])
     small = dict(jobs["irod"])
     small["amplitude_scale"] = 1e-3
     jobs["irod_small"] = small
@@ -317,10 +328,7 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
             futures = {ex.submit(_simulate_job, job): key for key, job in jobs.items()}
             for fut in cf.as_completed(futures):
                 key = futures[fut]
-                try:
-                    sims[key] = fut.result()
-                except SimulationError as exc:
-                    raise ScenarioError(f"{spec.path}: the {key} run failed: {exc}") from None
+                sims[key] = fut.result()
                 bar.update(note=key)
     finally:
         if own:
@@ -380,6 +388,8 @@ def _results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err
             "gamma_lmi_upper": _num(d.gamma_lmi_upper),
             "spectral_abscissa": _num(d.spectral_abscissa),
             "controller_order": d.controller.nc,
+            "controller": d.controller.to_dict(),
+            "controller_si": d.controller_si.to_dict(),
             "synthesis_seconds": d.seconds,
             "certified": True,
             "metrics": {k: _num(v) for k, v in metrics[key].items()},

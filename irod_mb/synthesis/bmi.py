@@ -1,0 +1,528 @@
+"""Local BMI solver for fixed-order H-infinity design (Kanev, Scherer, Verhaegen, De Schutter 2004).
+
+For a closed loop written as a linear fractional map of the controller
+``Theta = [[Ac, Bc], [Cc, Dc]]`` (sensitivity-augmented loops close
+``diag(K, ..., K)``, so ``Theta_a = kron(I, .)`` blockwise), the bounded-real
+BMI at level gamma is::
+
+    M(P, Theta) = [[He(P Acl), P Bcl, Ccl^T],
+                   [*,        -gamma I, Dcl^T],
+                   [*,         *,      -gamma I]] < 0,     P > 0,
+
+    Acl = A0 + B0 Theta_a C0,   Bcl = B0w + B0 Theta_a D0w,
+    Ccl = C0z + E0 Theta_a C0,  Dcl = D11 + E0 Theta_a D0w.
+
+Feasibility is found by minimizing ``nu_gamma = ||[M + eps I]_+||_F^2 +
+||[eps_P I - P]_+||_F^2`` (the sum of squared positive eigenvalues, thesis
+eq. 3.18 with its misprint fixed) with BFGS, using the analytic gradient
+``d nu = 2 <[M]_+, dM>``::
+
+    d nu / d Theta_a = 4 U [M]_+ V^T,  U = [B0^T P, 0, E0^T], V = [C0, D0w, 0]
+    d nu / d P       = 4 sym(E1 [M]_+ Psi^T),  Psi = [Acl, Bcl, 0]
+
+and gamma is bisected (thesis section 3.3.1, steps 3-6). Several models
+(multi-model robust design) add their nu's with one Lyapunov matrix each.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Sequence
+
+import cvxpy as cp
+import numpy as np
+import scipy.optimize as so
+from scipy.linalg import block_diag
+
+from irod_mb.plant import GeneralizedPlant
+from irod_mb.sensitivity import Controller, sensitivity_augment
+
+__all__ = [
+    "LFTModel",
+    "BMIResult",
+    "nu_gamma",
+    "bmi_feasibility",
+    "bmi_bisection",
+    "lyapunov_for",
+    "stabilize",
+]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class LFTModel:
+    """Closed-loop structure of one (augmented) plant for a controller of order nc.
+
+    Build with :meth:`LFTModel.build`. ``k`` is the number of controller
+    copies (1 + number of sensitivity parameters).
+    """
+
+    A0: np.ndarray
+    B0: np.ndarray
+    C0: np.ndarray
+    B0w: np.ndarray
+    D0w: np.ndarray
+    C0z: np.ndarray
+    E0: np.ndarray
+    D11: np.ndarray
+    k: int
+    nc: int
+    nu: int
+    ny: int
+
+    @classmethod
+    def build(cls, plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = (),
+              weights=None, nc: int = 0) -> "LFTModel":
+        aug = sensitivity_augment(plant, dplants, weights) if len(dplants) else plant
+        k = 1 + len(dplants)
+        na, m = aug.n, k * nc
+        A0 = block_diag(aug.A, np.zeros((m, m)))
+        B0 = np.block([[np.zeros((na, m)), aug.B2], [np.eye(m), np.zeros((m, aug.nu))]])
+        C0 = np.block([[np.zeros((m, na)), np.eye(m)], [aug.C2, np.zeros((aug.ny, m))]])
+        B0w = np.vstack([aug.B1, np.zeros((m, aug.nw))])
+        D0w = np.vstack([np.zeros((m, aug.nw)), aug.D21])
+        C0z = np.hstack([aug.C1, np.zeros((aug.nz, m))])
+        E0 = np.hstack([np.zeros((aug.nz, m)), aug.D12])
+        return cls(A0, B0, C0, B0w, D0w, C0z, E0, aug.D11, k, nc, plant.nu, plant.ny)
+
+    @property
+    def N(self) -> int:
+        """Closed-loop order."""
+        return self.A0.shape[0]
+
+    @property
+    def n_theta(self) -> int:
+        return (self.nc + self.nu) * (self.nc + self.ny)
+
+    def theta_a(self, theta: np.ndarray) -> np.ndarray:
+        """``[[kron(I,Ac), kron(I,Bc)], [kron(I,Cc), kron(I,Dc)]]``."""
+        nc, k = self.nc, self.k
+        Ac, Bc, Cc, Dc = theta[:nc, :nc], theta[:nc, nc:], theta[nc:, :nc], theta[nc:, nc:]
+        if k == 1:
+            return theta
+        I = np.eye(k)
+        return np.block([[np.kron(I, Ac), np.kron(I, Bc)], [np.kron(I, Cc), np.kron(I, Dc)]])
+
+    def theta_grad(self, G: np.ndarray) -> np.ndarray:
+        """Pull a gradient w.r.t. ``Theta_a`` back to ``Theta`` (sum over copies)."""
+        nc, k, nu, ny = self.nc, self.k, self.nu, self.ny
+        if k == 1:
+            return G
+        out = np.zeros((nc + nu, nc + ny))
+        for i in range(k):
+            r1, c1 = slice(i * nc, (i + 1) * nc), slice(i * nc, (i + 1) * nc)
+            r2 = slice(k * nc + i * nu, k * nc + (i + 1) * nu)
+            c2 = slice(k * nc + i * ny, k * nc + (i + 1) * ny)
+            out[:nc, :nc] += G[r1, c1]
+            out[:nc, nc:] += G[r1, c2]
+            out[nc:, :nc] += G[r2, c1]
+            out[nc:, nc:] += G[r2, c2]
+        return out
+
+    def theta_basis(self) -> np.ndarray:
+        """Basis ``T_b`` with ``Theta_a = sum_b theta_b T_b`` (row-major theta), shape (n_theta, r, c)."""
+        r, c = self.nc + self.nu, self.nc + self.ny
+        out = []
+        for b in range(r * c):
+            e = np.zeros(r * c)
+            e[b] = 1.0
+            out.append(self.theta_a(e.reshape(r, c)))
+        return np.array(out)
+
+    def closed_loop(self, theta: np.ndarray):
+        """``(Acl, Bcl, Ccl, Dcl)`` for ``theta`` (LFT coordinates ``[x_aug; x_c copies]``)."""
+        Ta = self.theta_a(theta)
+        BT = self.B0 @ Ta
+        ET = self.E0 @ Ta
+        return (self.A0 + BT @ self.C0, self.B0w + BT @ self.D0w,
+                self.C0z + ET @ self.C0, self.D11 + ET @ self.D0w)
+
+
+@dataclasses.dataclass(frozen=True)
+class BMIResult:
+    """Outcome of the BMI bisection.
+
+    Attributes
+    ----------
+    theta : ndarray
+        Best controller found, ``[[Ac, Bc], [Cc, Dc]]``.
+    gamma : float
+        Certified closed-loop norm of ``theta`` (worst over models).
+    gamma_start : float
+        Certified norm of the starting controller.
+    history : tuple of (gamma_trial, feasible, nu, seconds)
+    status : str
+    """
+
+    theta: np.ndarray
+    gamma: float
+    gamma_start: float
+    history: tuple
+    status: str
+
+
+class _Found(Exception):
+    def __init__(self, x):
+        self.x = x
+
+
+def _vech_index(N):
+    return np.triu_indices(N)
+
+
+def nu_gamma(lft: LFTModel, theta: np.ndarray, P: np.ndarray, gamma: float, *,
+             eps: float = 0.0, eps_p: float = 0.0, grad: bool = True):
+    """``nu_gamma`` of one model and its gradient.
+
+    Parameters
+    ----------
+    lft : LFTModel
+    theta : (nc + nu, nc + ny) array
+    P : (N, N) symmetric array
+    gamma : float
+    eps, eps_p : float
+        Margins: ``M + eps I`` and ``eps_p I - P`` are penalized.
+
+    Returns
+    -------
+    nu : float
+    g_theta : ndarray (shape of theta) or None
+    g_P : (N, N) symmetric ndarray or None
+        Gradient with respect to a symmetric perturbation: ``d nu = <g_P, dP>``.
+    lam_max : float
+        Largest eigenvalue of M (no margin); feasibility means ``< 0``.
+    p_min : float
+        Smallest eigenvalue of P.
+    """
+    N = lft.N
+    Acl, Bcl, Ccl, Dcl = lft.closed_loop(theta)
+    nw, nz = Bcl.shape[1], Ccl.shape[0]
+    PA = P @ Acl
+    M = np.block([[PA + PA.T, P @ Bcl, Ccl.T],
+                  [Bcl.T @ P, -gamma * np.eye(nw), Dcl.T],
+                  [Ccl, Dcl, -gamma * np.eye(nz)]])
+    lam, V = np.linalg.eigh(M)
+    lamm = lam + eps
+    pos = lamm > 0
+    nu = float(np.sum(lamm[pos] ** 2))
+    lp, Vp = np.linalg.eigh(P)
+    lpp = eps_p - lp
+    posp = lpp > 0
+    nu += float(np.sum(lpp[posp] ** 2))
+    if not grad:
+        return nu, None, None, float(lam[-1]), float(lp[0])
+    S = (V[:, pos] * lamm[pos]) @ V[:, pos].T
+    m = lft.B0.shape[1]
+    # U = [B0^T P, 0, E0^T] ; V = [C0, D0w, 0]
+    S11, S12, S13 = S[:N, :N], S[:N, N:N + nw], S[:N, N + nw:]
+    S31, S32 = S[N + nw:, :N], S[N + nw:, N:N + nw]
+    PB0 = P @ lft.B0
+    # U S V^T = B0^T P (S11 C0^T + S12 D0w^T) + E0^T (S31 C0^T + S32 D0w^T)
+    USV = PB0.T @ (S11 @ lft.C0.T + S12 @ lft.D0w.T) + lft.E0.T @ (S31 @ lft.C0.T + S32 @ lft.D0w.T)
+    g_theta = lft.theta_grad(4.0 * USV)
+    # E1 S Psi^T = S11 Acl^T + S12 Bcl^T
+    GP = S11 @ Acl.T + S12 @ Bcl.T
+    g_P = 2.0 * (GP + GP.T)
+    if np.any(posp):
+        SP = (Vp[:, posp] * lpp[posp]) @ Vp[:, posp].T
+        g_P -= 2.0 * SP
+    _ = m
+    return nu, g_theta, g_P, float(lam[-1]), float(lp[0])
+
+
+def lyapunov_for(lft: LFTModel, theta: np.ndarray, gamma: float,
+                 gamma_now: float | None = None) -> np.ndarray | None:
+    """A Lyapunov matrix P with ``M(P, theta) < 0`` at level ``gamma`` for a fixed controller.
+
+    First from the H-infinity Riccati equation of the closed loop at a level
+    ``gamma1`` between its norm ``gamma_now`` and ``gamma`` (``X`` solves
+    ``A^T X + X A + C^T C + delta I + (X B + C^T D) R^-1 (B^T X + D^T C) = 0``
+    with ``R = gamma1^2 I - D^T D``; then ``P = X / gamma``, the Schur
+    complement of (3.7)); if that fails, from an LMI maximizing the margin.
+    Returns None when neither gives a strictly feasible P.
+    """
+    import scipy.linalg as sla
+    Acl, Bcl, Ccl, Dcl = lft.closed_loop(theta)
+    N, nw, nz = lft.N, Bcl.shape[1], Ccl.shape[0]
+    if gamma_now is not None and np.isfinite(gamma_now) and gamma_now < gamma:
+        g1 = np.sqrt(gamma_now * gamma)
+        R = g1 ** 2 * np.eye(nw) - Dcl.T @ Dcl
+        Q0 = Ccl.T @ Ccl
+        for dlt in (1e-6, 1e-9, 1e-3):
+            try:
+                X = sla.solve_continuous_are(Acl, Bcl, Q0 + dlt * max(1.0, np.linalg.norm(Q0, 2)) * np.eye(N),
+                                             -R, s=Ccl.T @ Dcl)
+            except (np.linalg.LinAlgError, ValueError):
+                continue
+            P = 0.5 * (X + X.T) / gamma
+            if not np.all(np.isfinite(P)):
+                continue
+            _, _, _, lmax, pmin = nu_gamma(lft, theta, P, gamma, grad=False)
+            if lmax < 0 and pmin > 0:
+                return P
+    P = cp.Variable((N, N), symmetric=True)
+    t = cp.Variable()
+    PA = P @ Acl
+    M = cp.bmat([[PA + PA.T, P @ Bcl, Ccl.T], [Bcl.T @ P, -gamma * np.eye(nw), Dcl.T],
+                 [Ccl, Dcl, -gamma * np.eye(nz)]])
+    M = 0.5 * (M + M.T)
+    prob = cp.Problem(cp.Maximize(t), [M << -t * np.eye(M.shape[0]), P >> 1e-9 * np.eye(N), t <= 1])
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError:
+        return None
+    if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or P.value is None:
+        return None
+    Pv = 0.5 * (P.value + P.value.T)
+    _, _, _, lmax, pmin = nu_gamma(lft, theta, Pv, gamma, grad=False)
+    return Pv if (lmax < 0 and pmin > 0) else None
+
+
+class _Packer:
+    """Map (theta free entries, P_1..P_m) <-> one scaled vector.
+
+    ``P_m = L_m S_m L_m^T`` with ``L_m`` the Cholesky factor of the start
+    ``P_m``, so the variables ``S_m`` start at ``I`` (a congruence
+    preconditioner: Lyapunov matrices of lightly damped loops spread over
+    many decades); theta entries are divided by their RMS.
+    """
+
+    def __init__(self, lfts, theta0, free_mask, P0s):
+        self.lfts = lfts
+        self.shape = theta0.shape
+        self.free = np.asarray(free_mask, dtype=bool).ravel()
+        self.nth = int(self.free.sum())
+        self.iu = [_vech_index(l.N) for l in lfts]
+        rms = float(np.sqrt(np.mean(theta0.ravel()[self.free] ** 2))) if self.nth else 1.0
+        self.theta_scale = max(rms, 1e-6)
+        self.L = []
+        for P in P0s:
+            P = 0.5 * (P + P.T)
+            try:
+                self.L.append(np.linalg.cholesky(P))
+            except np.linalg.LinAlgError:
+                w, V = np.linalg.eigh(P)
+                self.L.append(V * np.sqrt(np.maximum(w, 1e-12 * max(w.max(), 1e-300))))
+        self.Linv = [np.linalg.inv(L) for L in self.L]
+        self.sizes = [len(iu[0]) for iu in self.iu]
+        self.theta_fixed = theta0.ravel().copy()
+
+    def pack(self, theta, Ps):
+        parts = [theta.ravel()[self.free] / self.theta_scale]
+        for P, iu, Li in zip(Ps, self.iu, self.Linv):
+            parts.append((Li @ P @ Li.T)[iu])
+        return np.concatenate(parts)
+
+    def unpack(self, x):
+        th = self.theta_fixed.copy()
+        th[self.free] = x[:self.nth] * self.theta_scale
+        theta = th.reshape(self.shape)
+        Ps = []
+        off = self.nth
+        for l, iu, L, sz in zip(self.lfts, self.iu, self.L, self.sizes):
+            S = np.zeros((l.N, l.N))
+            S[iu] = x[off:off + sz]
+            S = S + np.triu(S, 1).T
+            Ps.append(L @ S @ L.T)
+            off += sz
+        return theta, Ps
+
+    def pack_grad(self, gth, gPs):
+        parts = [gth.ravel()[self.free] * self.theta_scale]
+        for G, iu, L in zip(gPs, self.iu, self.L):
+            GS = L.T @ G @ L
+            # d/ds_ij for i<j sees both (i,j) and (j,i)
+            Gv = 2.0 * GS[iu]
+            diag = iu[0] == iu[1]
+            Gv[diag] = GS[iu][diag]
+            parts.append(Gv)
+        return np.concatenate(parts)
+
+
+def bmi_feasibility(lfts: Sequence[LFTModel], theta0: np.ndarray, P0s: Sequence[np.ndarray],
+                    gamma: float, *, free_mask=None, eps_rel: float = 1e-6, maxiter: int = 300,
+                    deadline: float | None = None):
+    """Minimize ``sum_m nu_gamma`` from ``(theta0, P0s)``; stop at the first strictly feasible point.
+
+    Returns
+    -------
+    feasible : bool
+    theta : ndarray
+    Ps : list of ndarray
+    nu : float
+        Final value (0 when feasible up to the margin).
+    """
+    if free_mask is None:
+        free_mask = np.ones(theta0.shape, dtype=bool)
+    pk = _Packer(lfts, theta0, free_mask, P0s)
+    eps = eps_rel * gamma
+    eps_ps = [1e-3 * max(float(np.min(np.linalg.eigvalsh(0.5 * (P + P.T)))), 0.0) for P in P0s]
+    best = {"nu": np.inf, "x": pk.pack(theta0, P0s)}
+
+    def fun(x):
+        theta, Ps = pk.unpack(x)
+        nu = 0.0
+        gth = np.zeros(theta.shape)
+        gPs = []
+        ok = True
+        for l, P, ep in zip(lfts, Ps, eps_ps):
+            v, gt, gp, lmax, pmin = nu_gamma(l, theta, P, gamma, eps=eps, eps_p=ep)
+            nu += v
+            gth += gt
+            gPs.append(gp)
+            ok = ok and lmax < -0.5 * eps and pmin > 0.5 * ep
+        if ok:
+            raise _Found(x.copy())
+        if nu < best["nu"]:
+            best["nu"], best["x"] = nu, x.copy()
+        if deadline is not None and time.perf_counter() > deadline:
+            raise _Found(None)
+        return nu, pk.pack_grad(gth, gPs)
+
+    x0 = pk.pack(theta0, P0s)
+    try:
+        so.minimize(fun, x0, jac=True, method="BFGS" if x0.size <= 120 else "L-BFGS-B",
+                    options={"maxiter": maxiter, "gtol": 1e-14} if x0.size <= 120 else
+                    {"maxiter": maxiter, "gtol": 1e-14, "ftol": 1e-12, "maxcor": 30})
+    except _Found as f:
+        if f.x is not None:
+            theta, Ps = pk.unpack(f.x)
+            return True, theta, Ps, 0.0
+    theta, Ps = pk.unpack(best["x"])
+    return False, theta, Ps, best["nu"]
+
+
+def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
+                  certify, *, gamma_lower: float = 0.0, P0s=None, free_mask=None,
+                  rtol: float = 2e-3, max_steps: int = 14, maxiter: int = 300,
+                  first_step: float = 0.05, time_limit: float | None = None,
+                  eps_rel: float = 1e-6, certify_one=None, max_fails: int = 4) -> BMIResult:
+    """Bisection on gamma (thesis 3.3.1) with the nu_gamma feasibility step.
+
+    Parameters
+    ----------
+    lfts : sequence of LFTModel
+        One per model (the worst norm over models is minimized).
+    theta0 : ndarray
+        Stabilizing start controller ``[[Ac, Bc], [Cc, Dc]]``.
+    gamma0 : float
+        Certified norm of ``theta0`` (worst over models).
+    certify : callable
+        ``certify(theta) -> float``: certified worst closed-loop norm (inf if unstable).
+    certify_one : callable, optional
+        ``certify_one(lft, theta) -> float``: one model's norm (for the Riccati start of P).
+    gamma_lower : float
+        A valid lower bound (the bisection never tests below it).
+    P0s : sequence of ndarray, optional
+        Lyapunov matrices for ``theta0`` at ``gamma0``-ish (computed if missing).
+    rtol : float
+        Stop when ``(hi - lo) <= rtol hi``.
+    first_step : float
+        Until a level fails, trial levels are ``hi (1 - step)`` with the step
+        doubling after each success (up to 0.5); after a failure, plain
+        bisection between the failed level and ``hi``.
+    time_limit : float, optional
+        Seconds; the best certified controller so far is returned when it runs out.
+    max_fails : int
+        Stop after this many levels without a feasible point.
+    """
+    t0 = time.perf_counter()
+    deadline = None if time_limit is None else t0 + time_limit
+    hi, best = float(gamma0), np.array(theta0, dtype=float)
+    if P0s is None:
+        norms = [certify_one(l, best) for l in lfts] if certify_one is not None else [None] * len(lfts)
+        P0s = [lyapunov_for(l, best, hi * (1 + 1e-3), g) for l, g in zip(lfts, norms)]
+        if any(P is None for P in P0s):
+            P0s = [lyapunov_for(l, best, hi * 1.05, g) for l, g in zip(lfts, norms)]
+    if any(P is None for P in P0s):
+        return BMIResult(best, hi, float(gamma0), (), "no Lyapunov matrix for the start")
+    Ps = list(P0s)
+    lo_fail = None
+    hist = []
+    status = "converged"
+    step = first_step
+    fails = 0
+    for _ in range(max_steps):
+        floor = max(gamma_lower, lo_fail if lo_fail is not None else 0.0)
+        if hi - floor <= rtol * hi:
+            break
+        if deadline is not None and time.perf_counter() > deadline:
+            status = "time limit"
+            break
+        if lo_fail is None:
+            g = max(hi * (1 - step), 0.5 * (gamma_lower + hi))
+        else:
+            g = 0.5 * (lo_fail + hi)
+        ts = time.perf_counter()
+        ok, th, Pn, nu = bmi_feasibility(lfts, best, Ps, g, free_mask=free_mask, maxiter=maxiter,
+                                         deadline=deadline, eps_rel=eps_rel)
+        gc = certify(th)
+        hist.append((g, bool(ok and gc < hi), float(nu), time.perf_counter() - ts))
+        if ok and gc < hi:
+            hi, best, Ps = float(gc), th, Pn
+            step = min(2 * step, 0.5)
+        else:
+            if gc < hi * (1 - 0.1 * rtol):
+                # not feasible at g, but the controller improved: keep it, restart P from it
+                Pr = [lyapunov_for(l, th, gc * 1.05, certify_one(l, th) if certify_one else None)
+                      for l in lfts]
+                if all(P is not None for P in Pr):
+                    hi, best, Ps = float(gc), th, Pr
+                    continue
+            lo_fail = g
+            fails += 1
+            if fails >= max_fails:
+                status = f"stopped after {fails} failed levels"
+                break
+    else:
+        status = "step limit"
+    return BMIResult(best, hi, float(gamma0), tuple(hist), status)
+
+
+def stabilize(lfts: Sequence[LFTModel], theta0: np.ndarray, *, free_mask=None, target: float = -1e-3,
+              maxiter: int = 500, deadline: float | None = None):
+    """Minimize the worst closed-loop spectral abscissa over ``theta`` (BFGS, HIFOO-style).
+
+    Stops at the first ``theta`` with abscissa ``< target`` (1/s).
+
+    Returns
+    -------
+    theta : ndarray
+    alpha : float
+        Worst spectral abscissa reached.
+    """
+    import scipy.linalg as sla
+    if free_mask is None:
+        free_mask = np.ones(theta0.shape, dtype=bool)
+    free = np.asarray(free_mask, dtype=bool).ravel()
+    base = theta0.ravel().copy()
+    best = {"a": np.inf, "x": base[free].copy()}
+
+    def full(x):
+        th = base.copy()
+        th[free] = x
+        return th.reshape(theta0.shape)
+
+    def fun(x):
+        th = full(x)
+        amax, gbest = -np.inf, None
+        for l in lfts:
+            Acl = l.closed_loop(th)[0]
+            ev, W, V = sla.eig(Acl, left=True, right=True)
+            i = int(np.argmax(ev.real))
+            if ev[i].real > amax:
+                w, v = W[:, i], V[:, i]
+                G = np.real(np.outer(np.conj(w), v) / (np.conj(w) @ v))
+                gbest = l.theta_grad(l.B0.T @ G @ l.C0.T)
+                amax = ev[i].real
+        if amax < best["a"]:
+            best["a"], best["x"] = amax, x.copy()
+        if amax < target or (deadline is not None and time.perf_counter() > deadline):
+            raise _Found(x.copy())
+        return amax, gbest.ravel()[free]
+
+    try:
+        so.minimize(fun, base[free], jac=True, method="BFGS", options={"maxiter": maxiter, "gtol": 1e-12})
+    except _Found:
+        pass
+    return full(best["x"]), float(best["a"])

@@ -265,7 +265,8 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
     nominal = dict(study.nominal)
     order = spec.order
 
-    synth_kw = {"order": order, "time_limit": settings["bmi_time_limit"], "polish_iter": settings["polish_iter"]}
+    # no wall-clock limits anywhere: iteration counts only, so a run is reproducible
+    synth_kw = {"order": order, "polish_iter": settings["polish_iter"], "max_steps": settings["bmi_steps"]}
     with Progress(f"{spec.name}: designs", total=3) as bar:
         cm0 = study.model_at({})
         grid_design = [study.model_at({p_unc: v})
@@ -281,7 +282,7 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
         # so a bad scenario is refused before the long work
         _simulate_job(_job(spec, {}, unscale_controller(spec, res_nom0.controller), settings["duration"]))
         res_rob = robust_hinf([g.plant for g in grid_design], order=order, warm_start=res_nom0.controller,
-                              time_limit=settings["bmi_time_limit"], polish_iter=settings["polish_iter"],
+                              polish_iter=settings["polish_iter"], max_steps=settings["bmi_steps"],
                               bmi=settings["robust_bmi"], lower_bound=settings["lower_bound"] is not False)
         res_nom1 = synthesize(cm0.plant, (), order=order, warm_start=res_rob.controller, bmi=False,
                               lmi_starts=False, polish_iter=settings["polish_iter"], lower_bound=False)

@@ -134,7 +134,7 @@ class PipelineSpec:
         s = {"grid_design": self.grid_design, "grid_check": self.grid_check,
              "duration": float(self.scenario["duration"]), "steady_after": float(self.scenario["steady_after"]),
              "outer_grid": int(d.get("outer_grid", 5)), "outer_iterations": int(d.get("outer_iterations", 12)),
-             "irod_order": d.get("irod_order", self.order), "bmi_time_limit": float(d.get("bmi_time_limit", 20.0)),
+             "irod_order": d.get("irod_order", self.order), "bmi_steps": int(d.get("bmi_steps", 6)),
              "polish_iter": int(d.get("polish_iter", 200)), "outer_xatol": float(d.get("outer_xatol", 0.005)),
              "irod_bmi": str(d.get("irod_bmi", "final")), "robust_bmi": bool(d.get("robust_bmi", False)),
              "lower_bound": d.get("lower_bound", "nominal")}

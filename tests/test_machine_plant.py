@@ -90,7 +90,9 @@ def test_plant_derivative_matches_central_differences(harvester):
     p0 = study.nominal[p]
     h = 1e-3
     cm = study.model_at({})
-    Pp, Pm = study.model_at({p: p0 + h}).plant, study.model_at({p: p0 - h}).plant
+    # the same state coordinates at p +- h (each plant's own balancing would add dT/dp terms)
+    Pp = study.model_at({p: p0 + h}, transform=cm.transform).plant
+    Pm = study.model_at({p: p0 - h}, transform=cm.transform).plant
     for key, val in cm.dplant.matrices().items():
         fd = (Pp.matrices()[key] - Pm.matrices()[key]) / (2 * h)
         scale = max(np.abs(fd).max(), 1e-12)

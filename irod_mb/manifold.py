@@ -11,7 +11,6 @@ checked against, and what the bench compares its speed with.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 

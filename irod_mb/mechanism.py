@@ -36,7 +36,7 @@ import pinocchio as pin
 import scipy.linalg
 
 from irod_mb.errors import DimensionError, NumericalError
-from irod_mb.kinematics import force_hessian, point_jacobian, symmetrize_upper
+from irod_mb.kinematics import force_hessian, symmetrize_upper
 from irod_mb.mechanism_errors import (
     AssemblyError,
     EquilibriumError,

@@ -36,7 +36,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from irod_mb.casestudy import CaseModel, CaseStudy
-from irod_mb.errors import InputError, IrodError, NumericalError
+from irod_mb.errors import NumericalError
 from irod_mb.machine_plant import unscale_controller
 from irod_mb.parallel import SerialExecutor, default_executor
 from irod_mb.pipeline_spec import PipelineError, PipelineSpec, read_pipeline

@@ -48,7 +48,6 @@ import json
 import math
 import os
 import re
-import tempfile
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -56,6 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
+from viz._files import write_text_atomic
 from viz.errors import VizInputError
 
 __all__ = ["AnimationInfo", "build_animation_html", "write_animation"]
@@ -379,17 +379,7 @@ def write_animation(
         model, visual_model, trajectories, offsets=offsets, fps=fps, speed=speed, loop=loop,
         colors=colors, models=models, title=title, caption=caption, max_frames=max_frames,
     )
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".animation-", suffix=".html", dir=out.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(doc)
-        os.replace(tmp, out)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    out = write_text_atomic(path, doc)
     return AnimationInfo(out, info.labels, info.offsets, info.t0, info.duration, info.fps,
                          info.n_frames, info.n_bytes)
 

@@ -33,13 +33,13 @@ import io
 import math
 import numbers
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from viz._files import write_text_atomic
 from viz.errors import VizInputError
 
 __all__ = [
@@ -314,18 +314,7 @@ def write_report(
     out = Path(path)
     if out.is_dir():
         out = out / "report.html"
-    doc = render_report(title, sections, intro=intro, footer=footer)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".report-", suffix=".html", dir=out.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(doc)
-        os.replace(tmp, out)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return out
+    return write_text_atomic(out, render_report(title, sections, intro=intro, footer=footer))
 
 
 def time_plot(

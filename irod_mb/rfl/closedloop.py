@@ -86,7 +86,6 @@ class ClosedLoop:
         args = (self.t, X, self.b)
         argsv = (self.t, X, self.b, V)
         fns = {}
-        n, m = len(X), len(V)
         lam = lambda a, mat: sp.lambdify(a, list(mat), "math", cse=True)  # noqa: E731
         for s, F in self.F.items():
             v = sp.Matrix(self.v[s])

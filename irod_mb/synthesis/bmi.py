@@ -36,7 +36,7 @@ import scipy.optimize as so
 from scipy.linalg import block_diag
 
 from irod_mb.plant import GeneralizedPlant
-from irod_mb.sensitivity import Controller, sensitivity_augment
+from irod_mb.sensitivity import sensitivity_augment
 
 __all__ = [
     "LFTModel",
@@ -214,7 +214,7 @@ def nu_gamma(lft: LFTModel, theta: np.ndarray, P: np.ndarray, gamma: float, *,
     S = (V[:, pos] * lamm[pos]) @ V[:, pos].T
     m = lft.B0.shape[1]
     # U = [B0^T P, 0, E0^T] ; V = [C0, D0w, 0]
-    S11, S12, S13 = S[:N, :N], S[:N, N:N + nw], S[:N, N + nw:]
+    S11, S12 = S[:N, :N], S[:N, N:N + nw]
     S31, S32 = S[N + nw:, :N], S[N + nw:, N:N + nw]
     PB0 = P @ lft.B0
     # U S V^T = B0^T P (S11 C0^T + S12 D0w^T) + E0^T (S31 C0^T + S32 D0w^T)

@@ -396,7 +396,9 @@ def _results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err
             "metrics": {k: _num(v) for k, v in metrics[key].items()},
         }
     out["irod_history"] = [
-        {"parameter": _num(pt.b[0]), "gamma": _num(pt.gamma), "gamma_lower": _num(pt.gamma_lower),
+        {"parameter": _num(pt.b[0]), "gamma": _num(pt.gamma),
+         # the outer loop computes no bounds (lower_bound=False): none is reported, not a 0
+         "gamma_lower": _num(pt.gamma_lower) if pt.gamma_lower > 0 else None,
          "seconds": round(pt.seconds, 3), "error": pt.error}
         for pt in irod_history]
     out["linear_check"] = {"amplitude_scale": 1e-3, "max_relative_error": lin_err}

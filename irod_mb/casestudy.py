@@ -26,7 +26,7 @@ from irod_mb.operating import OperatingPoint, find_operating_point
 from irod_mb.pipeline_spec import PipelineSpec
 from irod_mb.plant import GeneralizedPlant
 
-__all__ = ["CaseModel", "CaseStudy"]
+__all__ = ["CaseModel", "CaseStudy", "with_parameters"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,6 +60,14 @@ class CaseModel:
     transform: tuple | None = None
 
 
+def with_parameters(mech: Mechanism, params: dict) -> Mechanism:
+    """A copy of ``mech`` with ``params`` (``name -> value``) set; each value is validated."""
+    m = mech.copy()
+    for k, v in params.items():
+        m.set_parameter(k, float(v))
+    return m
+
+
 class CaseStudy:
     """Models of a pipeline's machine (see the module docstring).
 
@@ -79,7 +87,6 @@ class CaseStudy:
         self.balance = balance
         self.mech = mech if mech is not None else load_mechanism(spec.mechanism_path)
         self.timing: dict[str, float] = defaultdict(float)
-        self.counts: dict[str, int] = defaultdict(int)
         self.nominal = dict(self.mech.parameters)
         t0 = time.perf_counter()
         op = find_operating_point(self.mech)
@@ -88,10 +95,7 @@ class CaseStudy:
 
     def mechanism_at(self, params: dict) -> Mechanism:
         """A copy of the mechanism with ``params`` applied (validated by the mechanism)."""
-        m = self.mech.copy()
-        for k, v in params.items():
-            m.set_parameter(k, float(v))
-        return m
+        return with_parameters(self.mech, params)
 
     def model_at(self, params: dict | None = None, transform: tuple | None = None) -> CaseModel:
         """Operating point, linear model, plant and plant derivative at ``params``.
@@ -107,7 +111,6 @@ class CaseStudy:
         lm = linearize(m, op, partition=self.partition)
         d = parameter_derivative(m, self.spec.uncertain_parameter, op=op, partition=self.partition)
         self.timing["linearize"] += time.perf_counter() - t0
-        self.counts["linearize"] += 1
         plant = machine_plant(self.spec, lm)
         dplant = machine_plant_derivative(self.spec, lm, d)
         if self.balance:

@@ -35,16 +35,18 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from irod_mb.casestudy import CaseModel, CaseStudy
-from irod_mb.errors import NumericalError
+from irod_mb.casestudy import CaseModel, CaseStudy, with_parameters
+from irod_mb.design import integrated_design
+from irod_mb.errors import InputError, NumericalError
 from irod_mb.machine_plant import unscale_controller
+from irod_mb.mechanism import load_mechanism
+from irod_mb.operating import find_operating_point
 from irod_mb.parallel import SerialExecutor, default_executor
 from irod_mb.pipeline_spec import PipelineError, PipelineSpec, read_pipeline
 from irod_mb.progress import Progress
 from irod_mb.scenario import scenario_inputs
 from irod_mb.sensitivity import Controller
 from irod_mb.simulate import SimulationError, control_energy, rms, simulate_closed_loop
-from irod_mb.design import integrated_design
 from irod_mb.synthesis import certify, certify_models, synthesize
 from irod_mb.synthesis.comparators import nominal_hinf, robust_hinf
 
@@ -89,6 +91,7 @@ class DesignOutcome:
     gamma_lower_method: str
     gamma_lmi_upper: float
     spectral_abscissa: float
+    tightness_refused: bool
     seconds: float
     statuses: dict
 
@@ -125,6 +128,7 @@ def _outcome(study, label, params, res, objective, cm, grid_models) -> DesignOut
                          gamma_nominal_loop=nom, gamma_worst_grid=worst, gamma_lower=float(res.gamma_lower),
                          gamma_lower_method=str(res.gamma_lower_method),
                          gamma_lmi_upper=float(res.gamma_lmi_upper), spectral_abscissa=float(res.spectral_abscissa),
+                         tightness_refused=bool(res.certificate.refused_below),
                          seconds=float(res.seconds), statuses=dict(res.statuses))
 
 
@@ -171,10 +175,7 @@ def _job(spec: PipelineSpec, params: dict, K: Controller, duration: float) -> di
 def _simulate_job(job: dict) -> dict:
     """Worker: one nonlinear closed-loop run (picklable arguments, compact result)."""
     spec = read_pipeline(job["pipeline"])
-    study_mech = CaseStudy(spec)
-    mech = study_mech.mechanism_at(job["params"])
-    from irod_mb.operating import find_operating_point
-
+    mech = with_parameters(load_mechanism(spec.mechanism_path), job["params"])
     op = find_operating_point(mech)
     exo, ref, _ = scenario_inputs(spec, mech.exogenous, job.get("amplitude_scale", 1.0))
     measured = [m.sensor for m in spec.measurements]
@@ -209,17 +210,17 @@ def _linear_response(cm: CaseModel, spec: PipelineSpec, K: Controller, t: np.nda
                  if f"{n}_rate" in names]
     tracked = [m.name for m in spec.measurements].index(spec.scenario["tracked"])
     n, nc = lm.order, K.nc
+    if np.any(lm.D[np.ix_(iy, iu)]):
+        raise InputError(f"{spec.name}: a measured sensor feeds through from a control input "
+                         "(D22 != 0), which the synthesis does not support")
 
     def inputs(tt, x, xc):
         w, wd = exo(tt)
         uin = np.zeros(len(names))
         for col, k, is_rate in exo_cols:
             uin[col] = wd[k] if is_rate else w[k]
-        # measured deviations depend on u only through D (zero for position sensors)
-        dy = lm.C[iy] @ x + lm.D[iy] @ uin - ref(tt)
-        du = K.Cc @ xc + K.Dc @ dy
-        uin[iu] = du
-        dy = lm.C[iy] @ x + lm.D[iy] @ uin - ref(tt)
+        dy = lm.C[iy] @ x + lm.D[iy] @ uin - ref(tt)     # no control feedthrough (checked above)
+        uin[iu] = K.Cc @ xc + K.Dc @ dy
         return uin, dy
 
     def rhs(tt, s):
@@ -280,7 +281,9 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
                                 lower_bound=settings["lower_bound"] is not False)
         # pre-flight: the scenario under the first design must stay in the mechanism's range,
         # so a bad scenario is refused before the long work
+        t1 = time.perf_counter()
         _simulate_job(_job(spec, {}, unscale_controller(spec, res_nom0.controller), settings["duration"]))
+        preflight = time.perf_counter() - t1
         res_rob = robust_hinf([g.plant for g in grid_design], order=order, warm_start=res_nom0.controller,
                               polish_iter=settings["polish_iter"], max_steps=settings["bmi_steps"],
                               bmi=settings["robust_bmi"], lower_bound=settings["lower_bound"] is not False)
@@ -293,7 +296,8 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
         rob = _outcome(study, "robust", {p_des: nominal[p_des]}, res_rob,
                        f"worst nominal loop over {len(grid_design)} {p_unc} values", cm0, grid_check)
         bar.update(note=f"robust gamma={rob.gamma_objective:.4g}")
-        timing["synthesis (nominal, robust)"] = time.perf_counter() - t0
+        timing["synthesis (nominal, robust)"] = time.perf_counter() - t0 - preflight
+        timing["pre-flight simulation"] = preflight
         t0 = time.perf_counter()
         best_aug = min((nom, rob), key=lambda d: d.gamma_augmented)
         b_star, irod_synth, irod_history = _irod_search(study, settings, synth_kw | {"order": settings["irod_order"]},
@@ -392,7 +396,8 @@ def _results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err
             "controller": d.controller.to_dict(),
             "controller_si": d.controller_si.to_dict(),
             "synthesis_seconds": d.seconds,
-            "certified": True,
+            # from the certificate: stable, and gamma (1 - 1e-3) refused by the Hamiltonian test
+            "certified": bool(d.spectral_abscissa < 0 and d.tightness_refused),
             "metrics": {k: _num(v) for k, v in metrics[key].items()},
         }
     out["irod_history"] = [

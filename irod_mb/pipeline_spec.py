@@ -140,7 +140,9 @@ class PipelineSpec:
              "lower_bound": d.get("lower_bound", "nominal")}
         if quick:
             for k, v in self.quick.items():
-                s[k] = type(s[k])(v) if k in s else v
+                # numbers take the type of the default (duration 25 -> 25.0); anything else as given
+                numeric = k in s and isinstance(s[k], (int, float)) and not isinstance(s[k], bool)
+                s[k] = type(s[k])(v) if numeric and isinstance(v, (int, float)) else v
         return s
 
 

@@ -46,3 +46,12 @@ def test_cli_refuses_bad_pipeline_and_writes_nothing(tmp_path, root, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and "exclude the nominal" in err[0]
     assert not out.exists()
+
+
+def test_quick_overrides_keep_their_types(root):
+    spec = read_pipeline(root / "pipelines" / "harvester.toml")
+    full, quick = spec.settings(False), spec.settings(True)
+    assert quick["duration"] == 25.0 and isinstance(quick["duration"], float)
+    assert quick["grid_check"] == 9 and isinstance(quick["grid_check"], int)
+    assert full["irod_bmi"] == "final" and quick["irod_bmi"] == "none"
+    assert full["lower_bound"] == "nominal"      # a string setting is not turned into a bool

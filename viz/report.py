@@ -349,13 +349,7 @@ def time_plot(
         else:
             for k in range(yi.shape[1]):
                 ax.plot(ti, yi[:, k], lw=1.3, label=f"{label}[{k}]")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    if title:
-        ax.set_title(title)
-    ax.grid(True, alpha=0.35)
-    ax.legend(loc="best", fontsize="small")
-    return Figure(fig, caption)
+    return _finish(fig, ax, xlabel, ylabel, title, caption)
 
 
 def sensitivity_plot(
@@ -412,13 +406,7 @@ def gamma_plot(
         ax.plot(p, lo, ":", lw=1.2, label="lower bound")
     for i, (label, (pi, gi)) in enumerate((marks or {}).items()):
         ax.plot([pi], [gi], marker="D", ms=7, ls="none", color=f"C{i + 1}", label=label)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    if title:
-        ax.set_title(title)
-    ax.grid(True, alpha=0.35)
-    ax.legend(loc="best", fontsize="small")
-    return Figure(fig, caption)
+    return _finish(fig, ax, xlabel, ylabel, title, caption)
 
 
 def frequency_response(sys, omega) -> np.ndarray:
@@ -568,6 +556,17 @@ def _normalize_sections(sections) -> list[Section]:
             items = [items]
         out.append(Section(str(s.heading), list(items)))
     return out
+
+
+def _finish(fig, ax, xlabel: str, ylabel: str, title: str, caption: str) -> Figure:
+    """Labels, grid and legend of a single-axes plot, wrapped as a :class:`Figure`."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.grid(True, alpha=0.35)
+    ax.legend(loc="best", fontsize="small")
+    return Figure(fig, caption)
 
 
 def _new_figure(nrows: int = 1, figsize=FIGSIZE, sharex: bool = False):

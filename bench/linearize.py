@@ -34,11 +34,11 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))          # the sympy oracle lives with the tests
 
-from irod_mb.derivatives import parameter_derivative  # noqa: E402
-from irod_mb.linearize import linearize  # noqa: E402
-from irod_mb.manifold import linearize_fd  # noqa: E402
-from irod_mb.mechanism import load_mechanism  # noqa: E402
-from irod_mb.operating import find_operating_point  # noqa: E402
+from irod_mb.multibody.derivatives import parameter_derivative  # noqa: E402
+from irod_mb.multibody.linearize import linearize  # noqa: E402
+from manifold_oracle import linearize_fd  # noqa: E402
+from irod_mb.multibody.mechanism import load_mechanism  # noqa: E402
+from irod_mb.multibody.operating import find_operating_point  # noqa: E402
 
 MODELS = ["fourbar", "fourbar_floating", "harvester", "excavator"]
 

@@ -1,13 +1,13 @@
 """Benchmark of the synthesis: our local optimizer vs a HIFOO-style baseline, same start.
 
 For every problem the start controller is the best certified start of
-:func:`irod_mb.synthesis.synthesize` (LMI steps (3.25)/(3.31), the nominal
+:func:`irod_mb.control.synthesis.synthesize` (LMI steps (3.25)/(3.31), the nominal
 full-order LMI controller, reductions for lower orders). From that start:
 
 * ours: ``synthesize(..., warm_start=start, lmi_starts=False)`` -- direct
   nonsmooth BFGS step + local BMI (nu_gamma, bisection) + certificate;
 * baseline: BFGS on the closed-loop H-infinity norm over the controller
-  entries (HIFOO-style, :func:`irod_mb.synthesis.direct.direct_hinf`) run
+  entries (HIFOO-style, :func:`irod_mb.control.synthesis.direct.direct_hinf`) run
   to convergence (1000 iterations or 120 s).
 
 Targets (issue 3): gamma <= 1.01 x baseline at <= its time. Also reported:
@@ -32,11 +32,11 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from irod_mb.plant import GeneralizedPlant  # noqa: E402
-from irod_mb.synthesis import synthesize  # noqa: E402
-from irod_mb.synthesis.bmi import LFTModel  # noqa: E402
-from irod_mb.synthesis.core import worst_norm  # noqa: E402
-from irod_mb.synthesis.direct import direct_hinf  # noqa: E402
+from irod_mb.control.plant import GeneralizedPlant  # noqa: E402
+from irod_mb.control.synthesis import synthesize  # noqa: E402
+from irod_mb.control.synthesis.bmi import LFTModel  # noqa: E402
+from irod_mb.control.synthesis.core import worst_norm  # noqa: E402
+from irod_mb.control.synthesis.direct import direct_hinf  # noqa: E402
 
 from test_synthesis_plants import compleib_entry, dc_motor, two_mass  # noqa: E402
 

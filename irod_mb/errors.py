@@ -8,7 +8,7 @@ command-line interface prints it as one line ``error: ...`` and exits with
 status 2.
 
 Area-specific exceptions live next to the code that raises them (for
-example ``irod_mb.mechanism``), but always derive from one of the classes
+example ``irod_mb.multibody.mechanism``), but always derive from one of the classes
 here.
 """
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from irod_mb.cli import main
-from irod_mb.linearize import linearize
-from irod_mb.mechanism import load_mechanism
-from irod_mb.operating import find_operating_point
+from irod_mb.multibody.linearize import linearize
+from irod_mb.multibody.mechanism import load_mechanism
+from irod_mb.multibody.operating import find_operating_point
 from mech_helpers import FOURBAR, FOURBAR_FLOATING, ROOT, fourbar_variant
 
 KEYS = {"order", "A", "B", "C", "D", "state_names", "input_names", "output_names", "eigenvalues",

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from irod_mb.cli import main
-from irod_mb.norms import hinf_norm
-from irod_mb.plant import GeneralizedPlant
-from irod_mb.sensitivity import Controller, closed_loop, sensitivity_closed_loop
+from irod_mb.control.norms import hinf_norm
+from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.sensitivity import Controller, closed_loop, sensitivity_closed_loop
 
 from test_synthesis_plants import dc_motor
 

@@ -14,10 +14,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from irod_mb.linearize import LinearModel, linearize
-from irod_mb.manifold import linearize_fd
-from irod_mb.mechanism import NotEquilibriumError, load_mechanism
-from irod_mb.operating import find_operating_point
+from irod_mb.multibody.linearize import LinearModel, linearize
+from manifold_oracle import linearize_fd
+from irod_mb.multibody.mechanism import NotEquilibriumError, load_mechanism
+from irod_mb.multibody.operating import find_operating_point
 from mech_helpers import ALL_SPECS, FOURBAR, FOURBAR_FLOATING, spec_ids, write
 
 ERD = pathlib.Path(pin.__file__).resolve()
@@ -99,7 +99,7 @@ def test_frozen_R_error_on_the_fourbars_is_large(spec, least):
 
 def test_C_matches_finite_differences(model):
     mech, op, lm = model
-    from irod_mb.manifold import ManifoldChart
+    from manifold_oracle import ManifoldChart
 
     chart = ManifoldChart(mech, lm.partition, op.q)
     n = lm.order // 2
@@ -121,7 +121,7 @@ def test_equilibrium_means_only_the_dQ_term_survives():
     op = find_operating_point(mech)
     lm = linearize(mech, op)
     st = mech.static_terms(op.q, op.u_vector(mech), op.w_vector(mech))
-    from irod_mb.linearize import _R_matrix
+    from irod_mb.multibody.linearize import _R_matrix
 
     R = _R_matrix(st.J, lm.partition)
     assert np.max(np.abs(R.T @ st.F)) <= 1e-10 * np.max(np.abs(st.F))

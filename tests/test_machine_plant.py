@@ -1,4 +1,4 @@
-"""Generalized-plant assembly from a machine's linear model (irod_mb.machine_plant).
+"""Generalized-plant assembly from a machine's linear model (irod_mb.cases.machine_plant).
 
 Cross-checks: the assembled plant's frequency response against the same
 block diagram built independently with python-control (``interconnect`` of
@@ -12,9 +12,9 @@ import control
 import numpy as np
 import pytest
 
-from irod_mb.casestudy import CaseStudy
-from irod_mb.machine_plant import control_scales, machine_plant, machine_plant_derivative
-from irod_mb.pipeline_spec import read_pipeline
+from irod_mb.cases.casestudy import CaseStudy
+from irod_mb.cases.machine_plant import control_scales, machine_plant, machine_plant_derivative
+from irod_mb.cases.pipeline_spec import read_pipeline
 
 
 @pytest.fixture(scope="module")

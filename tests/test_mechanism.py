@@ -15,8 +15,8 @@ import pinocchio as pin
 import pytest
 
 from irod_mb.errors import IrodError
-from irod_mb.kinematics import force_hessian, point_jacobian
-from irod_mb.mechanism import (
+from irod_mb.multibody.kinematics import force_hessian, point_jacobian
+from irod_mb.multibody.mechanism import (
     InconsistentConstraintError,
     ParameterError,
     RedundantConstraintError,
@@ -26,7 +26,7 @@ from irod_mb.mechanism import (
     URDFError,
     load_mechanism,
 )
-from irod_mb.operating import find_operating_point
+from irod_mb.multibody.operating import find_operating_point
 from mech_helpers import ALL_SPECS, FOURBAR, FOURBAR_FLOATING, drop_blocks, fourbar_variant, spec_ids
 
 RNG = np.random.default_rng(7)
@@ -282,7 +282,7 @@ def test_massless_mechanism_is_singular(tmp_path):
     p.write_text(drop_blocks(p.read_text(), "[[parameter]]", "m_coupler"))
     m = load_mechanism(p)
     op = find_operating_point(m)
-    from irod_mb.linearize import linearize
+    from irod_mb.multibody.linearize import linearize
     with pytest.raises(SingularMassError, match="lacks mass"):
         linearize(m, op)
     with pytest.raises(SingularMassError, match="singular"):

@@ -19,10 +19,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from irod_mb.linearize import linearize
-from irod_mb.manifold import linearize_fd
-from irod_mb.mechanism import ParameterError, load_mechanism
-from irod_mb.operating import assemble, find_operating_point
+from irod_mb.multibody.linearize import linearize
+from manifold_oracle import linearize_fd
+from irod_mb.multibody.mechanism import ParameterError, load_mechanism
+from irod_mb.multibody.operating import assemble, find_operating_point
 
 G0 = 9.81
 FEEDER_NOMINAL = math.radians(-40.0)

@@ -19,11 +19,11 @@ import sys
 import numpy as np
 import pytest
 
-from irod_mb.casestudy import CaseStudy
+from irod_mb.cases.casestudy import CaseStudy
 from irod_mb.cli import main
-from irod_mb.norms import hinf_norm
-from irod_mb.pipeline_spec import read_pipeline
-from irod_mb.sensitivity import Controller, closed_loop, sensitivity_closed_loop
+from irod_mb.control.norms import hinf_norm
+from irod_mb.cases.pipeline_spec import read_pipeline
+from irod_mb.control.sensitivity import Controller, closed_loop, sensitivity_closed_loop
 
 CASES = ("harvester", "excavator")
 
@@ -144,8 +144,8 @@ def test_pages_render_in_chromium(run, tmp_path):
 
 
 def test_library_never_imports_viz():
-    code = ("import sys, irod_mb.pipeline, irod_mb.casestudy, irod_mb.simulate, irod_mb.design, "
-            "irod_mb.commands.run; bad = [m for m in sys.modules if m == 'viz' or m.startswith('viz.')]; "
+    code = ("import sys, irod_mb.cases.pipeline, irod_mb.cases.casestudy, irod_mb.cases.simulate, irod_mb.control.design, "
+            "irod_mb.cli.run; bad = [m for m in sys.modules if m == 'viz' or m.startswith('viz.')]; "
             "sys.exit(1 if bad else 0)")
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from irod_mb.errors import DimensionError
-from irod_mb.plant import GeneralizedPlant
-from irod_mb.sensitivity import (Controller, closed_loop_matrices, sensitivity_augment,
+from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.sensitivity import (Controller, closed_loop_matrices, sensitivity_augment,
                                  sensitivity_closed_loop)
 
 from test_synthesis_plants import dc_motor, two_mass

@@ -1,15 +1,15 @@
-"""Nonlinear closed-loop simulation on the Pinocchio model (irod_mb.simulate)."""
+"""Nonlinear closed-loop simulation on the Pinocchio model (irod_mb.cases.simulate)."""
 
 import numpy as np
 import pytest
 
 from irod_mb.errors import InputError
-from irod_mb.linearize import linearize
-from irod_mb.mechanism import load_mechanism
-from irod_mb.operating import find_operating_point
-from irod_mb.scenario import FadedSine
-from irod_mb.sensitivity import Controller
-from irod_mb.simulate import control_energy, rms, simulate_closed_loop
+from irod_mb.multibody.linearize import linearize
+from irod_mb.multibody.mechanism import load_mechanism
+from irod_mb.multibody.operating import find_operating_point
+from irod_mb.cases.scenario import FadedSine
+from irod_mb.control.sensitivity import Controller
+from irod_mb.cases.simulate import control_energy, rms, simulate_closed_loop
 from scipy.integrate import solve_ivp
 
 

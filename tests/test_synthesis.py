@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from irod_mb.errors import CertificateError, DimensionError, InputError
-from irod_mb.norms import hamiltonian_test, hinf_norm
-from irod_mb.plant import GeneralizedPlant, PlantInputError
-from irod_mb.sensitivity import Controller, closed_loop, sensitivity_closed_loop
-from irod_mb.synthesis import (InfeasibleLMIError, LMISolverError, UndetectableError,
+from irod_mb.control.norms import hamiltonian_test, hinf_norm
+from irod_mb.control.plant import GeneralizedPlant, PlantInputError
+from irod_mb.control.sensitivity import Controller, closed_loop, sensitivity_closed_loop
+from irod_mb.control.synthesis import (InfeasibleLMIError, LMISolverError, UndetectableError,
                                UnstabilizableError, certify, synthesize)
-from irod_mb.synthesis.comparators import hinfsyn_reference, nominal_hinf, robust_hinf
-from irod_mb.synthesis.lmi import output_feedback_lmi, state_feedback_lmi
+from irod_mb.control.synthesis.comparators import hinfsyn_reference, nominal_hinf, robust_hinf
+from irod_mb.control.synthesis.lmi import output_feedback_lmi, state_feedback_lmi
 
 from test_synthesis_plants import dc_motor, two_mass
 

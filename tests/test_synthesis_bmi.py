@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from irod_mb.norms import hinf_norm
-from irod_mb.plant import GeneralizedPlant
-from irod_mb.sensitivity import Controller, sensitivity_closed_loop
-from irod_mb.synthesis.bmi import LFTModel, lyapunov_for, nu_gamma
-from irod_mb.synthesis.direct import _value_grad
+from irod_mb.control.norms import hinf_norm
+from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.sensitivity import Controller, sensitivity_closed_loop
+from irod_mb.control.synthesis.bmi import LFTModel, lyapunov_for, nu_gamma
+from irod_mb.control.synthesis.direct import _value_grad
 
 from test_synthesis_plants import dc_motor, two_mass
 
@@ -78,7 +78,7 @@ def test_direct_gradient_matches_finite_differences():
 def test_relaxed_lower_bound_is_below_a_design_in_its_box():
     """(3.21) with McCormick envelopes: below the certified norm of any design inside the box,
     and a larger box can only lower it."""
-    from irod_mb.synthesis.lmi import relaxed_lower_bound
+    from irod_mb.control.synthesis.lmi import relaxed_lower_bound
     pl, d = dc_motor()
     K = Controller.static([[-3.0]])
     l = LFTModel.build(pl, [d], None, 0)

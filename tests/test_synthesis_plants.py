@@ -12,7 +12,7 @@ import pathlib
 
 import numpy as np
 
-from irod_mb.plant import GeneralizedPlant
+from irod_mb.control.plant import GeneralizedPlant
 
 DATA = pathlib.Path(__file__).resolve().parents[1] / "irod_mb" / "data" / "compleib"
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from irod_mb.norms import hamiltonian_test, hinf_norm
-from irod_mb.sensitivity import sensitivity_closed_loop
-from irod_mb.synthesis import synthesize
+from irod_mb.control.norms import hamiltonian_test, hinf_norm
+from irod_mb.control.sensitivity import sensitivity_closed_loop
+from irod_mb.control.synthesis import synthesize
 
 from test_synthesis_plants import compleib_entry, dc_motor, two_mass
 

@@ -1,6 +1,6 @@
 """Write a case study's outputs: results.json, report.html, animation.html.
 
-Takes the :class:`irod_mb.pipeline.CaseResult` of a design run and writes
+Takes the :class:`irod_mb.cases.pipeline.CaseResult` of a design run and writes
 the whole output directory atomically: everything goes into a temporary
 sibling directory first, which replaces ``out_dir`` only when complete, so
 a failure never leaves partial results.
@@ -45,7 +45,7 @@ def _design_table(res: dict) -> dict:
 
 
 def _report_sections(result) -> list:
-    from irod_mb.sensitivity import closed_loop
+    from irod_mb.control.sensitivity import closed_loop
 
     res, sims, spec = result.results, result.simulations, result.spec
     tracked = spec.scenario["tracked"]
@@ -113,7 +113,7 @@ def write_case_outputs(result, out_dir: str | os.PathLike, *, animation: bool = 
 
     Parameters
     ----------
-    result : irod_mb.pipeline.CaseResult
+    result : irod_mb.cases.pipeline.CaseResult
     out_dir : path
         Replaced as a whole when everything is written.
     animation : bool

@@ -44,8 +44,8 @@ def _order(text: str):
 
 def run(args: argparse.Namespace) -> int:
     """Run the synthesis and print the result."""
-    from irod_mb.plant import GeneralizedPlant
-    from irod_mb.synthesis import synthesize
+    from irod_mb.control.plant import GeneralizedPlant
+    from irod_mb.control.synthesis import synthesize
 
     order = _order(args.order)
     plant = GeneralizedPlant.from_compleib(args.plant)

@@ -3,7 +3,7 @@
 The format is documented in ``docs_draft/spec_format.md`` (README section
 "Mechanism spec format"). This module only reads TOML into plain, frozen
 records and checks keys and types; resolving frame and joint names against
-the URDF is done by :mod:`irod_mb.mechanism`.
+the URDF is done by :mod:`irod_mb.multibody.mechanism`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import tomllib
 from dataclasses import dataclass, field
 from typing import Any
 
-from irod_mb.mechanism_errors import SpecError
+from irod_mb.multibody.errors import SpecError
 
 __all__ = [
     "LoopSpec",
@@ -123,7 +123,7 @@ class ParameterSpec:
 
 @dataclass(frozen=True)
 class OperatingPointSpec:
-    """Defaults of :func:`irod_mb.operating.find_operating_point`."""
+    """Defaults of :func:`irod_mb.multibody.operating.find_operating_point`."""
 
     targets: dict[str, float] = field(default_factory=dict)
     free_inputs: tuple[str, ...] = ()

@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from irod_mb.linearize import LinearModel, Partition, constraint_rows
-from irod_mb.mechanism import Mechanism
-from irod_mb.mechanism_errors import AssemblyError
+from irod_mb.multibody.linearize import LinearModel, Partition, constraint_rows
+from irod_mb.multibody.mechanism import Mechanism
+from irod_mb.multibody.errors import AssemblyError
 
 __all__ = ["ManifoldChart", "linearize_fd"]
 

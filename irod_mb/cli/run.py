@@ -37,9 +37,9 @@ def run_pipeline(case: str, out: pathlib.Path, quick: bool) -> int:
     """Run a pipeline case and write its outputs (results.json, report.html, animation.html).
 
     The pictures come from :mod:`viz`, imported here in the command layer
-    only: the library (:mod:`irod_mb.pipeline` and below) never imports it.
+    only: the library (:mod:`irod_mb.cases.pipeline` and below) never imports it.
     """
-    from irod_mb.pipeline import run_case
+    from irod_mb.cases.pipeline import run_case
 
     result = run_case(case, quick=quick)
     writer = importlib.import_module("viz.case_report")

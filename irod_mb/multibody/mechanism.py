@@ -36,8 +36,8 @@ import pinocchio as pin
 import scipy.linalg
 
 from irod_mb.errors import DimensionError, NumericalError
-from irod_mb.kinematics import force_hessian, symmetrize_upper
-from irod_mb.mechanism_errors import (
+from irod_mb.multibody.kinematics import force_hessian, symmetrize_upper
+from irod_mb.multibody.errors import (
     AssemblyError,
     EquilibriumError,
     InconsistentConstraintError,
@@ -49,7 +49,7 @@ from irod_mb.mechanism_errors import (
     UnknownFrameError,
     URDFError,
 )
-from irod_mb.spec import AXES, MechanismSpec, ParameterSpec, read_spec
+from irod_mb.multibody.spec import AXES, MechanismSpec, ParameterSpec, read_spec
 
 __all__ = [
     "Mechanism",
@@ -118,7 +118,7 @@ class Mechanism:
     Attributes
     ----------
     name : str
-    spec : irod_mb.spec.MechanismSpec
+    spec : irod_mb.multibody.spec.MechanismSpec
     model : pinocchio.Model
         The tree (edited in place by :meth:`set_parameter`).
     visual_model : pinocchio.GeometryModel

@@ -1,7 +1,7 @@
 """Nonlinear closed-loop simulation on the Pinocchio model.
 
 The mechanism runs its full constrained dynamics (KKT forward dynamics with
-Baumgarte stabilization, :meth:`irod_mb.mechanism.Mechanism.forward_dynamics`);
+Baumgarte stabilization, :meth:`irod_mb.multibody.mechanism.Mechanism.forward_dynamics`);
 a linear controller (thesis eq. 3.5)
 
     x_c' = Ac x_c + Bc dy,     du = Cc x_c + Dc dy,
@@ -25,9 +25,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from irod_mb.errors import InputError, NumericalError
-from irod_mb.mechanism import Mechanism
-from irod_mb.operating import OperatingPoint
-from irod_mb.sensitivity import Controller
+from irod_mb.multibody.mechanism import Mechanism
+from irod_mb.multibody.operating import OperatingPoint
+from irod_mb.control.sensitivity import Controller
 
 __all__ = [
     "SimulationError",
@@ -112,7 +112,7 @@ def simulate_closed_loop(mech: Mechanism, op: OperatingPoint, controller,
         At the parameter values of ``op`` (the plant being simulated).
     op : OperatingPoint
         The equilibrium the controller regulates about; the run starts there.
-    controller : irod_mb.sensitivity.Controller (or an object with Ac, Bc, Cc, Dc)
+    controller : irod_mb.control.sensitivity.Controller (or an object with Ac, Bc, Cc, Dc)
         Inputs ``dy`` (``len(measured)``), outputs ``du`` (``len(controls)``).
     measured : sequence of str
         Sensor names forming ``y`` (in controller input order).

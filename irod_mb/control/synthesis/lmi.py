@@ -34,8 +34,8 @@ import cvxpy as cp
 import numpy as np
 
 from irod_mb.errors import InputError, ModelError, SolverError
-from irod_mb.plant import GeneralizedPlant
-from irod_mb.sensitivity import Controller, _check_dplants
+from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.sensitivity import Controller, _check_dplants
 
 __all__ = [
     "LMIResult",
@@ -329,7 +329,7 @@ def output_feedback_lmi(plant, dplants=(), weights=None, *, F: np.ndarray, margi
     LMIResult
         Controller ``(Pc^-1 Z, Pc^-1 G, F, 0)`` and the LMI bound; ``lyapunov``
         holds each model's P1 mapped back to the coordinates
-        ``[x; x_c; x_b1; x_cb1; ...]`` of :func:`~irod_mb.sensitivity.sensitivity_closed_loop`.
+        ``[x; x_c; x_b1; x_cb1; ...]`` of :func:`~irod_mb.control.sensitivity.sensitivity_closed_loop`.
     """
     t0 = time.perf_counter()
     models = as_models(plant, dplants, weights)
@@ -526,7 +526,7 @@ def relaxed_lower_bound(lft, theta_box: float, p_box: float, *, theta_free=None,
 
     Parameters
     ----------
-    lft : irod_mb.synthesis.bmi.LFTModel
+    lft : irod_mb.control.synthesis.bmi.LFTModel
         The closed-loop structure (one model).
     theta_box, p_box : float
         Box half-widths.

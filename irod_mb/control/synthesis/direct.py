@@ -19,9 +19,9 @@ from typing import Sequence
 
 import numpy as np
 
-from irod_mb.norms import hinf_norm_certified
-from irod_mb.synthesis._bfgs import bfgs
-from irod_mb.synthesis.bmi import LFTModel
+from irod_mb.control.norms import hinf_norm_certified
+from irod_mb.control.synthesis._bfgs import bfgs
+from irod_mb.control.synthesis.bmi import LFTModel
 
 __all__ = ["direct_hinf"]
 

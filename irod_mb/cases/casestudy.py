@@ -17,14 +17,14 @@ from collections import defaultdict
 
 import numpy as np
 
-from irod_mb.derivatives import ParameterDerivative, parameter_derivative
-from irod_mb.linearize import LinearModel, linearize
-from irod_mb.machine_plant import (balancing_transform, machine_plant, machine_plant_derivative,
+from irod_mb.multibody.derivatives import ParameterDerivative, parameter_derivative
+from irod_mb.multibody.linearize import LinearModel, linearize
+from irod_mb.cases.machine_plant import (balancing_transform, machine_plant, machine_plant_derivative,
                                    transform_states)
-from irod_mb.mechanism import Mechanism, load_mechanism
-from irod_mb.operating import OperatingPoint, find_operating_point
-from irod_mb.pipeline_spec import PipelineSpec
-from irod_mb.plant import GeneralizedPlant
+from irod_mb.multibody.mechanism import Mechanism, load_mechanism
+from irod_mb.multibody.operating import OperatingPoint, find_operating_point
+from irod_mb.cases.pipeline_spec import PipelineSpec
+from irod_mb.control.plant import GeneralizedPlant
 
 __all__ = ["CaseModel", "CaseStudy", "with_parameters"]
 
@@ -42,7 +42,7 @@ class CaseModel:
     op : OperatingPoint
     lm : LinearModel
     plant : GeneralizedPlant
-        Scaled controls (see :func:`irod_mb.machine_plant.control_scales`).
+        Scaled controls (see :func:`irod_mb.cases.machine_plant.control_scales`).
     dplant : GeneralizedPlant
         ``dG/dp`` of the uncertain parameter.
     deriv : ParameterDerivative
@@ -78,7 +78,7 @@ class CaseStudy:
         Default: loaded from ``spec.mechanism_path``.
     balance : bool
         Return plants in balanced state coordinates
-        (:func:`irod_mb.machine_plant.balancing_transform`), each with its own
+        (:func:`irod_mb.cases.machine_plant.balancing_transform`), each with its own
         transformation (plant and derivative share it).
     """
 

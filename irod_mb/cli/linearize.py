@@ -53,7 +53,7 @@ def _mat(X):
 
 
 def model_to_dict(lm, mech) -> dict:
-    """The JSON document of a :class:`~irod_mb.linearize.LinearModel`."""
+    """The JSON document of a :class:`~irod_mb.multibody.linearize.LinearModel`."""
     ev = lm.eigenvalues()
     op = lm.op
     return {
@@ -73,10 +73,10 @@ def model_to_dict(lm, mech) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    from irod_mb.derivatives import parameter_derivative
-    from irod_mb.linearize import linearize
-    from irod_mb.mechanism import load_mechanism
-    from irod_mb.operating import find_operating_point
+    from irod_mb.multibody.derivatives import parameter_derivative
+    from irod_mb.multibody.linearize import linearize
+    from irod_mb.multibody.mechanism import load_mechanism
+    from irod_mb.multibody.operating import find_operating_point
 
     mech = load_mechanism(args.spec)
     for name, value in _parse_set(args.set).items():

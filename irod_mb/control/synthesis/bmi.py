@@ -35,8 +35,8 @@ import numpy as np
 import scipy.optimize as so
 from scipy.linalg import block_diag
 
-from irod_mb.plant import GeneralizedPlant
-from irod_mb.sensitivity import sensitivity_augment
+from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.sensitivity import sensitivity_augment
 
 __all__ = [
     "LFTModel",

@@ -18,9 +18,9 @@ from typing import Sequence
 
 import numpy as np
 
-from irod_mb.linearize import LinearModel, Partition, linearize
-from irod_mb.mechanism import Mechanism
-from irod_mb.operating import OperatingPoint, find_operating_point
+from irod_mb.multibody.linearize import LinearModel, Partition, linearize
+from irod_mb.multibody.mechanism import Mechanism
+from irod_mb.multibody.operating import OperatingPoint, find_operating_point
 
 __all__ = ["ParameterDerivative", "StepResult", "parameter_derivative", "default_step"]
 
@@ -119,7 +119,7 @@ def parameter_derivative(mech: Mechanism, name: str, h: float | None = None,
     op : OperatingPoint, optional
         Nominal operating point; default ``find_operating_point(mech, targets, free_inputs)``.
     lock, partition
-        As for :func:`irod_mb.linearize.linearize`; the nominal partition is
+        As for :func:`irod_mb.multibody.linearize.linearize`; the nominal partition is
         reused at every perturbed point.
     targets, free_inputs : optional
         Operating-point definition (default: the spec's), held at every ``p``.
@@ -137,7 +137,7 @@ def parameter_derivative(mech: Mechanism, name: str, h: float | None = None,
     p0 = mech.parameters[name]
     h = default_step(mech, name) if h is None else float(h)
     if not h > 0.0:
-        from irod_mb.mechanism_errors import ParameterError
+        from irod_mb.multibody.errors import ParameterError
         raise ParameterError(f"parameter '{name}': step h must be positive, found {h}")
     if op is None:
         op = find_operating_point(mech, targets, free_inputs)
@@ -153,7 +153,7 @@ def parameter_derivative(mech: Mechanism, name: str, h: float | None = None,
     elif p0 - 2 * h >= lo:
         scheme, offsets = "backward", (-0.5, -1.0, -2.0)
     else:
-        from irod_mb.mechanism_errors import ParameterError
+        from irod_mb.multibody.errors import ParameterError
         raise ParameterError(f"parameter '{name}' = {p0:g}: a step h = {h:g} does not fit in its bounds "
                              f"[{lo:g}, {hi:g}]; give a smaller h")
     tasks = [(mech, name, p0 + o * h, op_args, model.partition) for o in offsets]

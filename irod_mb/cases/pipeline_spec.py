@@ -17,7 +17,7 @@ import tomllib
 from typing import Any
 
 from irod_mb.errors import InputError
-from irod_mb.mechanism import Mechanism, load_mechanism
+from irod_mb.multibody.mechanism import Mechanism, load_mechanism
 
 __all__ = [
     "PipelineError",

@@ -31,9 +31,9 @@ import numpy as np
 import scipy.linalg
 
 from irod_mb.errors import ModelError
-from irod_mb.mechanism import Mechanism
-from irod_mb.mechanism_errors import NotEquilibriumError, RedundantConstraintError, SingularMassError
-from irod_mb.operating import OperatingPoint
+from irod_mb.multibody.mechanism import Mechanism
+from irod_mb.multibody.errors import NotEquilibriumError, RedundantConstraintError, SingularMassError
+from irod_mb.multibody.operating import OperatingPoint
 
 __all__ = ["Partition", "LinearModel", "linearize", "choose_partition", "constraint_rows"]
 
@@ -201,7 +201,7 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
     mech : Mechanism
         With the parameter values of ``op``.
     op : OperatingPoint
-        From :func:`irod_mb.operating.find_operating_point`.
+        From :func:`irod_mb.multibody.operating.find_operating_point`.
     lock : sequence of str, optional
         Joints held at their operating values (default ``[linearize] lock``).
         Ignored when ``partition`` is given (the partition carries its locks).

@@ -1,7 +1,7 @@
 """From a machine's linear model to a generalized plant (channels, weights, delays).
 
-:func:`machine_plant` wires a :class:`~irod_mb.linearize.LinearModel` into the
-generalized plant of a pipeline file (:mod:`irod_mb.pipeline_spec`)::
+:func:`machine_plant` wires a :class:`~irod_mb.multibody.linearize.LinearModel` into the
+generalized plant of a pipeline file (:mod:`irod_mb.cases.pipeline_spec`)::
 
     w_s --W_s--> r_s --Pade(T_f)--> mechanism exogenous input f
                                \\--s/(tau s + 1)--> its rate input "f_rate"
@@ -26,9 +26,9 @@ from __future__ import annotations
 import numpy as np
 
 from irod_mb.errors import InputError
-from irod_mb.pipeline_spec import PipelineSpec, Weight
-from irod_mb.plant import GeneralizedPlant
-from irod_mb.sensitivity import Controller
+from irod_mb.cases.pipeline_spec import PipelineSpec, Weight
+from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.sensitivity import Controller
 
 __all__ = ["machine_plant", "machine_plant_derivative", "control_scales", "unscale_controller",
            "balancing_transform", "transform_states"]

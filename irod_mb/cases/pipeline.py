@@ -1,7 +1,7 @@
 """End-to-end design runs of the case studies (thesis chapter 4).
 
 ``irod run harvester|excavator|PATH.toml`` runs, for one pipeline file
-(:mod:`irod_mb.pipeline_spec`):
+(:mod:`irod_mb.cases.pipeline_spec`):
 
 1. **Three designs**, as in Tables 4.1/4.2:
    *nominal* H-infinity at the nominal parameters; *robust* H-infinity, one
@@ -9,9 +9,9 @@
    parameter (checked afterwards on a finer grid); *IROD*, the mechanism
    parameter and the controller designed together by minimizing the norm of
    the sensitivity-augmented closed loop (eq. 3.35). Every gamma is
-   certified from the returned controller (:mod:`irod_mb.synthesis`).
+   certified from the returned controller (:mod:`irod_mb.control.synthesis`).
 2. **Nonlinear closed-loop runs** of each design on the Pinocchio model
-   (:mod:`irod_mb.simulate`) in the spec's scenario, plus runs at the uncertain
+   (:mod:`irod_mb.cases.simulate`) in the spec's scenario, plus runs at the uncertain
    parameter +- a step for the sensitivity of the tracked output.
 3. **Metrics** at steady state: RMS tracking error, maximum absolute
    sensitivity, total control energy ``integral |F v| dt``.
@@ -35,26 +35,26 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from irod_mb.casestudy import CaseModel, CaseStudy, with_parameters
-from irod_mb.design import integrated_design
+from irod_mb.cases.casestudy import CaseModel, CaseStudy, with_parameters
+from irod_mb.control.design import integrated_design
 from irod_mb.errors import InputError, NumericalError
-from irod_mb.machine_plant import unscale_controller
-from irod_mb.mechanism import load_mechanism
-from irod_mb.operating import find_operating_point
+from irod_mb.cases.machine_plant import unscale_controller
+from irod_mb.multibody.mechanism import load_mechanism
+from irod_mb.multibody.operating import find_operating_point
 from irod_mb.parallel import SerialExecutor, default_executor
-from irod_mb.pipeline_spec import PipelineError, PipelineSpec, read_pipeline
+from irod_mb.cases.pipeline_spec import PipelineError, PipelineSpec, read_pipeline
 from irod_mb.progress import Progress
-from irod_mb.scenario import scenario_inputs
-from irod_mb.sensitivity import Controller
-from irod_mb.simulate import SimulationError, control_energy, rms, simulate_closed_loop
-from irod_mb.synthesis import certify, certify_models, synthesize
-from irod_mb.synthesis.comparators import nominal_hinf, robust_hinf
+from irod_mb.cases.scenario import scenario_inputs
+from irod_mb.control.sensitivity import Controller
+from irod_mb.cases.simulate import SimulationError, control_energy, rms, simulate_closed_loop
+from irod_mb.control.synthesis import certify, certify_models, synthesize
+from irod_mb.control.synthesis.comparators import nominal_hinf, robust_hinf
 
 __all__ = ["BUILTIN_PIPELINES", "CaseResult", "DesignOutcome", "ScenarioError", "pipeline_path",
            "run_case"]
 
 #: Directory of the shipped pipeline files.
-PIPELINE_DIR = pathlib.Path(__file__).resolve().parents[1] / "pipelines"
+PIPELINE_DIR = pathlib.Path(__file__).resolve().parents[2] / "pipelines"
 BUILTIN_PIPELINES = ("harvester", "excavator")
 
 

@@ -20,8 +20,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from irod_mb.mechanism import Mechanism
-from irod_mb.mechanism_errors import AssemblyError, EquilibriumError, RedundantConstraintError, SpecError
+from irod_mb.multibody.mechanism import Mechanism
+from irod_mb.multibody.errors import AssemblyError, EquilibriumError, RedundantConstraintError, SpecError
 
 __all__ = ["OperatingPoint", "find_operating_point", "assemble", "AssemblyError", "EquilibriumError"]
 

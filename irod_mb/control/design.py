@@ -2,7 +2,7 @@
 
 The outer problem ``min_{lo <= b <= hi} gamma_min(b)`` over mechanism
 parameters b, where ``gamma_min(b)`` is the certified optimum of
-:func:`irod_mb.synthesis.synthesize` on the plant (and its sensitivity
+:func:`irod_mb.control.synthesis.synthesize` on the plant (and its sensitivity
 blocks) that a user callable returns at b. Each inner solve is warm-started
 from the previous controller; a grid of b values can be evaluated in
 parallel on any :class:`concurrent.futures.Executor` first. The history of
@@ -22,9 +22,9 @@ import scipy.optimize as so
 
 from irod_mb.errors import InputError, NumericalError
 from irod_mb.parallel import map_ordered
-from irod_mb.plant import GeneralizedPlant
+from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.progress import Progress
-from irod_mb.synthesis.core import SynthesisResult, synthesize
+from irod_mb.control.synthesis.core import SynthesisResult, synthesize
 
 __all__ = ["DesignPoint", "IntegratedDesign", "integrated_design", "evaluate_design"]
 
@@ -145,7 +145,7 @@ def integrated_design(plant_fn: Callable, bounds: Sequence, x0=None, *, order="f
     maxiter : int
         Outer iterations of the local search.
     synth_kw : dict, optional
-        Extra keywords for :func:`~irod_mb.synthesis.synthesize`.
+        Extra keywords for :func:`~irod_mb.control.synthesis.synthesize`.
     progress : bool
         Show a :class:`~irod_mb.progress.Progress` line.
     warm_start : Controller, optional

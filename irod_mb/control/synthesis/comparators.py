@@ -20,10 +20,10 @@ from typing import Sequence
 import numpy as np
 
 from irod_mb.errors import InputError
-from irod_mb.norms import hinf_norm
-from irod_mb.plant import GeneralizedPlant
-from irod_mb.sensitivity import Controller, closed_loop
-from irod_mb.synthesis.core import SynthesisResult, synthesize
+from irod_mb.control.norms import hinf_norm
+from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.sensitivity import Controller, closed_loop
+from irod_mb.control.synthesis.core import SynthesisResult, synthesize
 
 __all__ = ["HinfsynCheck", "hinfsyn_reference", "nominal_hinf", "robust_hinf"]
 
@@ -87,7 +87,7 @@ def nominal_hinf(plant: GeneralizedPlant, *, hinfsyn_check: bool = False, **kw) 
         Also run SB10AD where it applies and record the comparison in
         ``statuses["hinfsyn"]`` (gamma and relative difference).
     **kw
-        Passed to :func:`~irod_mb.synthesis.synthesize`.
+        Passed to :func:`~irod_mb.control.synthesis.synthesize`.
     """
     res = synthesize(plant, (), order="full", **kw)
     if hinfsyn_check:
@@ -121,7 +121,7 @@ def robust_hinf(plants: Sequence, order="full", *, dplants: Sequence | None = No
     weights : optional
         Sensitivity weights, shared by all plants.
     **kw
-        Passed to :func:`~irod_mb.synthesis.synthesize`.
+        Passed to :func:`~irod_mb.control.synthesis.synthesize`.
 
     Returns
     -------

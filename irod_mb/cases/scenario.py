@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from irod_mb.pipeline_spec import PipelineSpec
+from irod_mb.cases.pipeline_spec import PipelineSpec
 
 __all__ = ["FadedSine", "scenario_inputs"]
 

@@ -1,6 +1,6 @@
 """The ``irod`` command-line interface.
 
-Each subcommand lives in its own module under :mod:`irod_mb.commands` and
+Each subcommand lives in its own module under :mod:`irod_mb.cli` and
 provides ``add_parser(subparsers)``, which registers the parser and sets
 ``func`` (a callable taking the parsed namespace and returning an exit
 status). Errors derived from :class:`irod_mb.errors.IrodError`, and argument
@@ -20,9 +20,9 @@ __all__ = ["main", "build_parser"]
 
 #: Subcommand modules, imported when the parser is built.
 COMMAND_MODULES = (
-    "irod_mb.commands.linearize",
-    "irod_mb.commands.synthesize",
-    "irod_mb.commands.run",
+    "irod_mb.cli.linearize",
+    "irod_mb.cli.synthesize",
+    "irod_mb.cli.run",
 )
 
 

@@ -1,9 +1,9 @@
 """Certificates of designs: the closed loop rebuilt from the returned controller.
 
 The closed loop is built independently of the optimizer's own LFT (through
-:func:`irod_mb.sensitivity.sensitivity_closed_loop`), its stability checked
+:func:`irod_mb.control.sensitivity.sensitivity_closed_loop`), its stability checked
 (spectral abscissa < 0) and its H-infinity norm computed by two methods and
-confirmed by the Hamiltonian test (:mod:`irod_mb.norms`). A design whose
+confirmed by the Hamiltonian test (:mod:`irod_mb.control.norms`). A design whose
 certificate fails is refused with :class:`~irod_mb.errors.CertificateError`.
 """
 
@@ -15,9 +15,9 @@ from typing import Sequence
 import numpy as np
 
 from irod_mb.errors import CertificateError
-from irod_mb.norms import NormResult, hamiltonian_test, hinf_norm_certified
-from irod_mb.plant import GeneralizedPlant
-from irod_mb.sensitivity import (Controller, closed_loop, sensitivity_closed_loop,
+from irod_mb.control.norms import NormResult, hamiltonian_test, hinf_norm_certified
+from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.sensitivity import (Controller, closed_loop, sensitivity_closed_loop,
                                  spectral_abscissa)
 
 __all__ = ["Certificate", "certify", "certify_models"]

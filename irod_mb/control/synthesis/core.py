@@ -10,7 +10,7 @@ Steps (thesis 3.3.1, with the lower bounds of DESIGN.md):
    ``Cc = F`` (3.31); the nominal full-order controller is a second start.
    For another order the starts are reduced (balanced/modal truncation),
    padded, or (order 0) least-squares fits of F.
-3. Local BMI with bisection on gamma (:mod:`irod_mb.synthesis.bmi`).
+3. Local BMI with bisection on gamma (:mod:`irod_mb.control.synthesis.bmi`).
 4. Certificate on the closed loop rebuilt from the returned controller.
 """
 
@@ -24,12 +24,12 @@ import control
 import numpy as np
 
 from irod_mb.errors import CertificateError, InputError, SolverError
-from irod_mb.norms import hinf_norm
-from irod_mb.plant import GeneralizedPlant
-from irod_mb.sensitivity import Controller, sensitivity_augment
-from irod_mb.synthesis.bmi import LFTModel, bmi_bisection
-from irod_mb.synthesis.certificate import Certificate, certify_models
-from irod_mb.synthesis.lmi import (as_models, check_detectable, check_stabilizable, full_order_bound, full_order_lmi,
+from irod_mb.control.norms import hinf_norm
+from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.sensitivity import Controller, sensitivity_augment
+from irod_mb.control.synthesis.bmi import LFTModel, bmi_bisection
+from irod_mb.control.synthesis.certificate import Certificate, certify_models
+from irod_mb.control.synthesis.lmi import (as_models, check_detectable, check_stabilizable, full_order_bound, full_order_lmi,
                                    output_feedback_lmi, relaxed_lower_bound, state_feedback_lmi)
 
 __all__ = ["SynthesisResult", "synthesize", "candidate_starts", "worst_norm"]
@@ -97,7 +97,7 @@ def worst_norm(lfts: Sequence[LFTModel], theta: np.ndarray, fast: bool = True) -
     """Worst certified H-infinity norm over the LFT models for ``theta`` (inf if unstable).
 
     ``fast`` uses AB13DD confirmed by the Hamiltonian test (see
-    :func:`irod_mb.norms.hinf_norm_certified`); the final certificate always
+    :func:`irod_mb.control.norms.hinf_norm_certified`); the final certificate always
     runs both methods.
     """
     g = 0.0
@@ -215,7 +215,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     models : sequence of (plant, dplants, weights), optional
         Multi-model robust design: minimize the worst norm over these models
         (``plant``/``dplants`` then only name the first); see
-        :func:`irod_mb.synthesis.comparators.robust_hinf`.
+        :func:`irod_mb.control.synthesis.comparators.robust_hinf`.
     bmi : bool or "auto"
         Run the local BMI after the LMI start (``False``: LMI upper bound
         only; ``"auto"``: skip it for full order without sensitivity blocks,
@@ -226,7 +226,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         Bisection steps; BFGS iterations per step.
     polish : bool
         Before the BMI, minimize the certified closed-loop norm directly over
-        the controller entries (nonsmooth BFGS, :mod:`irod_mb.synthesis.direct`)
+        the controller entries (nonsmooth BFGS, :mod:`irod_mb.control.synthesis.direct`)
         from the start; the BMI then continues from there (it is smooth in
         (P, Theta), so it passes the multi-peak kinks where the direct BFGS
         stalls), and the direct step runs again if the BMI gained. The
@@ -338,7 +338,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     scored.sort(key=lambda t: t[0])
     if scored and not np.isfinite(scored[0][0]):
         # no stabilizing start: minimize the spectral abscissa from the least unstable ones
-        from irod_mb.synthesis.bmi import stabilize
+        from irod_mb.control.synthesis.bmi import stabilize
 
         def alpha(K):
             return max(np.max(np.linalg.eigvals(l.closed_loop(K.theta)[0]).real) for l in lfts)
@@ -388,7 +388,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         return None if deadline is None else max(0.5, deadline - time.perf_counter())
 
     if polish and (gamma - gamma_lower) > rtol * gamma:
-        from irod_mb.synthesis.direct import direct_hinf
+        from irod_mb.control.synthesis.direct import direct_hinf
         th2, g2, nfev, sec = direct_hinf(lfts, theta, maxiter=polish_iter, time_limit=left())
         g2c = cert(th2)
         statuses["direct"] = f"nonsmooth BFGS on the norm, {nfev} evaluations, gamma {gamma:.6g} -> {g2c:.6g}"
@@ -417,7 +417,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         small = lfts[0].N * (lfts[0].N + 1) // 2 * lfts[0].n_theta <= 6000
         if relaxed_bound is True or small:
             try:
-                from irod_mb.synthesis.bmi import lyapunov_for
+                from irod_mb.control.synthesis.bmi import lyapunov_for
                 P = lyapunov_for(lfts[0], theta, gamma * 1.01)
                 tb = 2.0 * max(1e-6, float(np.max(np.abs(theta))))
                 pb = 2.0 * max(1e-6, float(np.max(np.abs(P)))) if P is not None else 1.0

@@ -28,7 +28,7 @@ import control
 import numpy as np
 
 from irod_mb.errors import DimensionError, InputError, NumericalError
-from irod_mb.plant import GeneralizedPlant, as_matrix
+from irod_mb.control.plant import GeneralizedPlant, as_matrix
 
 __all__ = [
     "Controller",

@@ -1,1 +1,0 @@
-"""Subcommands of the ``irod`` command line, one module each."""

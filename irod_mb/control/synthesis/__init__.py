@@ -1,0 +1,35 @@
+"""H-infinity synthesis: LMI steps, the local BMI, comparators and certificates.
+
+Modules, in the order of the design flow (thesis section 3.3.1):
+
+* :mod:`~irod_mb.control.synthesis.lmi` -- state feedback (3.25), output feedback
+  with Cc = F (3.31), full-order LMI, relaxed lower bound (3.21);
+* :mod:`~irod_mb.control.synthesis.bmi` -- nu_gamma, its gradient, BFGS, bisection;
+* :mod:`~irod_mb.control.synthesis.core` -- :func:`synthesize`, the whole chain;
+* :mod:`~irod_mb.control.synthesis.direct` -- direct (HIFOO-style) minimization of
+  the certified norm over the controller entries: the local step before
+  the BMI, and the benchmark's baseline;
+* :mod:`~irod_mb.control.synthesis.comparators` -- nominal full-order and
+  multi-model robust H-infinity designs;
+* :mod:`~irod_mb.control.synthesis.certificate` -- the independent check.
+"""
+
+from irod_mb.control.synthesis.certificate import Certificate, certify, certify_models
+from irod_mb.control.synthesis.core import SynthesisResult, synthesize
+from irod_mb.control.synthesis.comparators import nominal_hinf, robust_hinf
+from irod_mb.control.synthesis.lmi import (InfeasibleLMIError, LMISolverError, UndetectableError,
+                                   UnstabilizableError)
+
+__all__ = [
+    "Certificate",
+    "certify",
+    "certify_models",
+    "SynthesisResult",
+    "synthesize",
+    "nominal_hinf",
+    "robust_hinf",
+    "InfeasibleLMIError",
+    "LMISolverError",
+    "UndetectableError",
+    "UnstabilizableError",
+]

@@ -39,7 +39,7 @@ __all__ = ["AffineLoop", "H2FixedOrder", "affine_loop", "h2_cost", "h2_fixed_ord
 
 @dataclasses.dataclass(frozen=True)
 class AffineLoop:
-    """Closed-loop ``(A, B, C)`` as an affine function of the controller entries ``theta``.
+    """Closed-loop ``(A, B, C, D)`` as an affine function of the controller entries ``theta``.
 
     Attributes
     ----------
@@ -49,60 +49,80 @@ class AffineLoop:
         Controller order ``nc``.
     repeat : int
         How many copies of the controller close the plant (``1 + p``).
-    A0, B0, C0 : ndarray
+    proper : bool
+        ``theta`` includes ``Dc`` (else ``Dc = 0``: strictly proper controllers).
+    A0, B0, C0, D0 : ndarray
         The loop at ``theta = 0``.
-    JA, JB, JC : ndarray
+    JA, JB, JC, JD : ndarray
         ``(ntheta, ...)`` derivative of each matrix with respect to each entry.
     """
 
     plant: GeneralizedPlant
     order: int
     repeat: int
+    proper: bool
     A0: np.ndarray
     B0: np.ndarray
     C0: np.ndarray
+    D0: np.ndarray
     JA: np.ndarray
     JB: np.ndarray
     JC: np.ndarray
+    JD: np.ndarray
 
     @property
     def ntheta(self) -> int:
         """Number of free controller entries."""
         return self.JA.shape[0]
 
+    def _sizes(self) -> tuple[int, int, int]:
+        return self.order, self.plant.nu // self.repeat, self.plant.ny // self.repeat
+
     def controller(self, theta: np.ndarray) -> Controller:
-        """The controller with entries ``theta`` (``Ac``, ``Bc``, ``Cc`` row-major; ``Dc = 0``)."""
-        nc, nu, ny = self.order, self.plant.nu // self.repeat, self.plant.ny // self.repeat
-        a, b = nc * nc, nc * nc + nc * ny
-        return Controller(theta[:a].reshape(nc, nc), theta[a:b].reshape(nc, ny),
-                          theta[b:].reshape(nu, nc), np.zeros((nu, ny)))
+        """The controller with entries ``theta`` (``Ac``, ``Bc``, ``Cc`` [, ``Dc``] row-major)."""
+        nc, nu, ny = self._sizes()
+        a, b, c = nc * nc, nc * nc + nc * ny, nc * nc + nc * ny + nu * nc
+        Dc = theta[c:].reshape(nu, ny) if self.proper else np.zeros((nu, ny))
+        return Controller(theta[:a].reshape(nc, nc), theta[a:b].reshape(nc, ny), theta[b:c].reshape(nu, nc), Dc)
 
     def theta(self, controller: Controller) -> np.ndarray:
-        """Entries of a strictly proper controller of this order."""
-        if controller.nc != self.order or np.any(controller.Dc):
-            raise InputError(f"a start must be a strictly proper controller of order {self.order}")
-        return np.concatenate([controller.Ac.ravel(), controller.Bc.ravel(), controller.Cc.ravel()])
+        """Entries of a controller of this order (strictly proper unless ``proper``)."""
+        if controller.nc != self.order or (np.any(controller.Dc) and not self.proper):
+            kind = "a" if self.proper else "a strictly proper"
+            raise InputError(f"a start must be {kind} controller of order {self.order}")
+        parts = [controller.Ac.ravel(), controller.Bc.ravel(), controller.Cc.ravel()]
+        return np.concatenate(parts + ([controller.Dc.ravel()] if self.proper else []))
 
     def matrices(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(A_cl, B_cl, C_cl)`` at ``theta``."""
         return (self.A0 + np.tensordot(theta, self.JA, 1), self.B0 + np.tensordot(theta, self.JB, 1),
                 self.C0 + np.tensordot(theta, self.JC, 1))
 
+    def feedthrough(self, theta: np.ndarray) -> np.ndarray:
+        """``D_cl`` at ``theta``."""
+        return self.D0 + np.tensordot(theta, self.JD, 1)
+
+    def has_feedthrough(self) -> bool:
+        """``True`` if ``D_cl`` is not identically zero over all ``theta``."""
+        return bool(np.any(self.D0) or np.any(self.JD))
+
 
 def affine_loop(plant: GeneralizedPlant, order: int, dplants: Sequence[GeneralizedPlant] = (),
-                weights: Sequence | None = None) -> AffineLoop:
-    """Build the affine map ``theta -> (A_cl, B_cl, C_cl)`` (exact: the map is affine).
+                weights: Sequence | None = None, *, proper: bool = False) -> AffineLoop:
+    """Build the affine map ``theta -> (A_cl, B_cl, C_cl, D_cl)`` (exact: the map is affine).
 
     Parameters
     ----------
     plant : GeneralizedPlant
-        Nominal plant, ``D11 = 0``, ``D22 = 0``.
+        Nominal plant, ``D22 = 0``.
     order : int
-        Controller order, ``1 <= order``.
+        Controller order, ``0 <= order`` (0 only with ``proper``).
     dplants : sequence of GeneralizedPlant
         ``dG/db_i`` for the sensitivity augmentation (eq. 3.6); empty: the nominal loop.
     weights : sequence, optional
         Sensitivity weights, as :func:`~irod_mb.control.sensitivity.sensitivity_augment`.
+    proper : bool
+        Include ``Dc`` among the free entries.
 
     Returns
     -------
@@ -110,23 +130,21 @@ def affine_loop(plant: GeneralizedPlant, order: int, dplants: Sequence[Generaliz
     """
     dplants = list(dplants)
     aug = sensitivity_augment(plant, dplants, weights) if dplants else plant
-    if np.any(aug.D11) or np.any(aug.D22):
-        raise InputError(f"{plant.name}: H2 design needs D11 = 0 (finite norm) and D22 = 0")
+    if np.any(aug.D22):
+        raise InputError(f"{plant.name}: H2 and mixed designs need D22 = 0 (no feedthrough from u to y)")
     k = 1 + len(dplants)
     nu, ny = plant.nu, plant.ny
-    ntheta = order * order + order * ny + nu * order
-    probe = AffineLoop(aug, order, k, *(np.zeros(0),) * 6)
+    ntheta = order * order + order * ny + nu * order + (nu * ny if proper else 0)
+    empty = np.zeros(0)
+    probe = AffineLoop(aug, order, k, proper, *(empty,) * 8)
 
     def cl(theta):
-        A, B, C, _ = closed_loop_matrices(aug, probe.controller(theta).repeated(k))
-        return A, B, C
+        return closed_loop_matrices(aug, probe.controller(theta).repeated(k))
 
-    A0, B0, C0 = cl(np.zeros(ntheta))
+    base = cl(np.zeros(ntheta))
     cols = [cl(e) for e in np.eye(ntheta)]
-    JA = np.array([c[0] - A0 for c in cols]).reshape(ntheta, *A0.shape)
-    JB = np.array([c[1] - B0 for c in cols]).reshape(ntheta, *B0.shape)
-    JC = np.array([c[2] - C0 for c in cols]).reshape(ntheta, *C0.shape)
-    return AffineLoop(aug, order, k, A0, B0, C0, JA, JB, JC)
+    J = [np.array([c[i] - base[i] for c in cols]).reshape(ntheta, *base[i].shape) for i in range(4)]
+    return AffineLoop(aug, order, k, proper, *base, *J)
 
 
 def h2_cost(loop: AffineLoop, theta: np.ndarray, min_decay: float) -> tuple[float, np.ndarray | None]:
@@ -345,6 +363,9 @@ def h2_fixed_order(plant: GeneralizedPlant, order: int, *, dplants: Sequence[Gen
         raise InputError(f"{plant.name}: H2 controller order must be an integer in 1..{plant.n}, got {order!r}")
     min_decay = default_min_decay(plant) if min_decay is None else float(min_decay)
     loop = affine_loop(plant, int(order), dplants, weights)
+    if loop.has_feedthrough():
+        raise InputError(f"{plant.name}: D11 != 0: the loop's H2 norm is infinite for every controller; "
+                         "choose performance outputs z with no direct term from w")
     first = _structured_starts(plant, int(order)) + list(starts)
     if 1 < order < plant.n:  # the padded order-(n-1) design: order n is never worse than order n-1
         lower = h2_fixed_order(plant, int(order) - 1, dplants=dplants, weights=weights, n_random=n_random,

@@ -11,7 +11,9 @@ Two forms, on channel subsets of the closed loop ``T(theta)`` from ``w`` to
   level is above its gamma).
 - ``weighted``: minimize ``||T_2||_2^2 + weight ||T_inf||_inf^2``.
 
-``T_2`` must have no feedthrough (controllers are strictly proper). The
+``T_2`` must have no feedthrough for any controller: with ``proper=True``
+(``Dc`` free) the H2 channels must be ones that ``D12 Dc D21`` does not
+reach (e.g. a disturbance that no sensor sees directly). The
 H-infinity part is nonsmooth; its gradient at the peak frequency ``w*`` with
 singular vectors ``(u, v)`` is ``Re(u^H dG(j w*) v)``, ``dG = C R dA R B +
 dC R B + C R dB``, ``R = (j w* I - A)^-1`` (HIFOO's approach: BFGS still
@@ -46,23 +48,24 @@ class Channels:
     w: tuple[int, ...] | None = None
     z: tuple[int, ...] | None = None
 
-    def select(self, B: np.ndarray, C: np.ndarray, JB: np.ndarray, JC: np.ndarray):
-        """The columns of ``B`` (and ``JB``) and the rows of ``C`` (and ``JC``) of this subset."""
-        w = list(range(B.shape[1])) if self.w is None else list(self.w)
-        z = list(range(C.shape[0])) if self.z is None else list(self.z)
-        if not w or not z or max(w) >= B.shape[1] or max(z) >= C.shape[0] or min(w + z) < 0:
+    def indices(self, nw: int, nz: int) -> tuple[list[int], list[int]]:
+        """The input and output indices of this subset in a loop with ``nw`` inputs and ``nz`` outputs."""
+        w = list(range(nw)) if self.w is None else [int(i) for i in self.w]
+        z = list(range(nz)) if self.z is None else [int(i) for i in self.z]
+        if not w or not z or max(w) >= nw or max(z) >= nz or min(w + z) < 0:
             raise InputError(f"channel subset w={self.w}, z={self.z} is out of range: the loop has "
-                             f"{B.shape[1]} inputs and {C.shape[0]} outputs (indices from 0)")
-        return B[:, w], C[z, :], JB[:, :, w], JC[:, z, :]
+                             f"{nw} inputs and {nz} outputs (indices from 0)")
+        return w, z
 
 
 def _subloop(loop: AffineLoop, ch: Channels) -> AffineLoop:
-    B0, C0, JB, JC = ch.select(loop.B0, loop.C0, loop.JB, loop.JC)
-    return dataclasses.replace(loop, B0=B0, C0=C0, JB=JB, JC=JC)
+    w, z = ch.indices(loop.B0.shape[1], loop.C0.shape[0])
+    return dataclasses.replace(loop, B0=loop.B0[:, w], C0=loop.C0[z, :], D0=loop.D0[np.ix_(z, w)],
+                               JB=loop.JB[:, :, w], JC=loop.JC[:, z, :], JD=loop.JD[:, z][:, :, w])
 
 
 def hinf_cost(loop: AffineLoop, theta: np.ndarray, min_decay: float) -> tuple[float, np.ndarray | None]:
-    """``||T||_inf`` (no feedthrough) and its gradient at the peak; ``(inf, None)`` without the margin.
+    """``||T||_inf`` and its gradient at the peak; ``(inf, None)`` without the margin.
 
     Parameters
     ----------
@@ -78,17 +81,20 @@ def hinf_cost(loop: AffineLoop, theta: np.ndarray, min_decay: float) -> tuple[fl
     A, B, C = loop.matrices(theta)
     if not np.all(np.isfinite(A)) or np.max(np.linalg.eigvals(A).real) > -min_decay:
         return math.inf, None
-    D = np.zeros((C.shape[0], B.shape[1]))
+    D = loop.feedthrough(theta)
     try:
         res = hinf_norm_certified((A, B, C, D), fast=True)
     except CertificateError:
         return math.inf, None
-    R = np.linalg.inv(1j * res.omega * np.eye(A.shape[0]) - A)
-    U, _, Vh = np.linalg.svd(C @ R @ B)
+    if not math.isfinite(res.omega):  # the peak is at infinite frequency: only D matters
+        R = np.zeros((A.shape[0], A.shape[0]), dtype=complex)
+    else:
+        R = np.linalg.inv(1j * res.omega * np.eye(A.shape[0]) - A)
+    U, _, Vh = np.linalg.svd(C @ R @ B + D)
     u, v = U[:, 0], Vh[0].conj()
     a, b = u.conj() @ C @ R, R @ B @ v
     grad = (np.einsum("i,kij,j->k", a, loop.JA, b) + np.einsum("i,kij,j->k", u.conj(), loop.JC, b)
-            + np.einsum("i,kij,j->k", a, loop.JB, v)).real
+            + np.einsum("i,kij,j->k", a, loop.JB, v) + np.einsum("i,kij,j->k", u.conj(), loop.JD, v)).real
     return float(res.value), grad
 
 
@@ -203,7 +209,8 @@ def mixed_design(plant: GeneralizedPlant, order: int, starts: Sequence[Controlle
                  dplants: Sequence[GeneralizedPlant] = (), weights: Sequence | None = None,
                  h2_channels: Channels = Channels(), hinf_channels: Channels = Channels(),
                  mode: str = "constrained", level: float | None = None, weight: float | None = None,
-                 min_decay: float | None = None, maxiter: int = 200, executor=None) -> MixedDesign:
+                 proper: bool = False, min_decay: float | None = None, maxiter: int = 200,
+                 executor=None) -> MixedDesign:
     """Fixed-order mixed H2/H-infinity design from the given starts (best kept, certified).
 
     Parameters
@@ -213,7 +220,7 @@ def mixed_design(plant: GeneralizedPlant, order: int, starts: Sequence[Controlle
     order : int
         Controller order (``1 <= order``).
     starts : sequence of Controller
-        Strictly proper starts of this order; in constrained mode at least one must meet the level
+        Starts of this order (strictly proper unless ``proper``); in constrained mode at least one must meet the level
         (e.g. the H-infinity design, with :func:`~irod_mb.control.synthesis.h2_local.h2_fixed_order`'s
         controller as a second start).
     dplants, weights
@@ -226,6 +233,8 @@ def mixed_design(plant: GeneralizedPlant, order: int, starts: Sequence[Controlle
         H-infinity level (constrained mode).
     weight : float, optional
         Weight of ``||T_inf||_inf^2`` (weighted mode).
+    proper : bool
+        Let ``Dc`` vary too (starts may then have ``Dc != 0``).
     min_decay : float, optional
         Stability margin, 1/s (default 1e-6 of the plant's fastest mode).
     maxiter : int
@@ -248,8 +257,13 @@ def mixed_design(plant: GeneralizedPlant, order: int, starts: Sequence[Controlle
     if not starts:
         raise InputError("a mixed design needs at least one strictly proper start of the requested order")
     min_decay = default_min_decay(plant) if min_decay is None else float(min_decay)
-    loop = affine_loop(plant, int(order), dplants, weights)
-    prob = _Problem(_subloop(loop, h2_channels), _subloop(loop, hinf_channels), mode, level_, weight_, min_decay)
+    loop = affine_loop(plant, int(order), dplants, weights, proper=proper)
+    h2_loop = _subloop(loop, h2_channels)
+    if h2_loop.has_feedthrough():
+        raise InputError(f"{plant.name}: the H2 channels have a direct term from w to z (D11, or D12 Dc D21 "
+                         "with a proper controller): their H2 norm is infinite; choose other channels or "
+                         "proper=False")
+    prob = _Problem(h2_loop, _subloop(loop, hinf_channels), mode, level_, weight_, min_decay)
     results = map_ordered(_run_start, [(prob, loop.theta(K), maxiter) for K in starts], executor)
     fs = [r[1] for r in results]
     k = int(np.argmin(fs))
@@ -263,7 +277,7 @@ def _certify(prob: _Problem, K: Controller, theta: np.ndarray, fs: tuple[float, 
     A, B, C = prob.h2.matrices(theta)
     h2 = h2_norm_certified((A, B, C, np.zeros((C.shape[0], B.shape[1]))), rtol=1e-6, min_decay=prob.min_decay)
     A, B, C = prob.hinf.matrices(theta)
-    hinf = hinf_norm_certified((A, B, C, np.zeros((C.shape[0], B.shape[1]))))
+    hinf = hinf_norm_certified((A, B, C, prob.hinf.feedthrough(theta)))
     if prob.mode == "constrained" and hinf.value * (1 - hinf.rtol) > prob.level:
         raise SolverError(f"mixed design: certified H-infinity norm {hinf.value:.6g} is above the level "
                           f"{prob.level:.6g}")

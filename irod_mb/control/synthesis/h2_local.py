@@ -79,14 +79,34 @@ class AffineLoop:
         return self.order, self.plant.nu // self.repeat, self.plant.ny // self.repeat
 
     def controller(self, theta: np.ndarray) -> Controller:
-        """The controller with entries ``theta`` (``Ac``, ``Bc``, ``Cc`` [, ``Dc``] row-major)."""
+        """The controller with entries ``theta``.
+
+        Parameters
+        ----------
+        theta : ndarray, shape (ntheta,)
+            ``Ac``, ``Bc``, ``Cc`` (and ``Dc`` if ``proper``), each row-major.
+
+        Returns
+        -------
+        Controller
+        """
         nc, nu, ny = self._sizes()
         a, b, c = nc * nc, nc * nc + nc * ny, nc * nc + nc * ny + nu * nc
         Dc = theta[c:].reshape(nu, ny) if self.proper else np.zeros((nu, ny))
         return Controller(theta[:a].reshape(nc, nc), theta[a:b].reshape(nc, ny), theta[b:c].reshape(nu, nc), Dc)
 
     def theta(self, controller: Controller) -> np.ndarray:
-        """Entries of a controller of this order (strictly proper unless ``proper``)."""
+        """Entries of a controller of this order (strictly proper unless ``proper``).
+
+        Parameters
+        ----------
+        controller : Controller
+            Of order :attr:`order`.
+
+        Returns
+        -------
+        ndarray, shape (ntheta,)
+        """
         if controller.nc != self.order or (np.any(controller.Dc) and not self.proper):
             kind = "a" if self.proper else "a strictly proper"
             raise InputError(f"a start must be {kind} controller of order {self.order}")
@@ -94,12 +114,32 @@ class AffineLoop:
         return np.concatenate(parts + ([controller.Dc.ravel()] if self.proper else []))
 
     def matrices(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(A_cl, B_cl, C_cl)`` at ``theta``."""
+        """``(A_cl, B_cl, C_cl)`` at ``theta``.
+
+        Parameters
+        ----------
+        theta : ndarray, shape (ntheta,)
+            Controller entries.
+
+        Returns
+        -------
+        tuple of ndarray
+        """
         return (self.A0 + np.tensordot(theta, self.JA, 1), self.B0 + np.tensordot(theta, self.JB, 1),
                 self.C0 + np.tensordot(theta, self.JC, 1))
 
     def feedthrough(self, theta: np.ndarray) -> np.ndarray:
-        """``D_cl`` at ``theta``."""
+        """``D_cl`` at ``theta``.
+
+        Parameters
+        ----------
+        theta : ndarray, shape (ntheta,)
+            Controller entries.
+
+        Returns
+        -------
+        ndarray
+        """
         return self.D0 + np.tensordot(theta, self.JD, 1)
 
     def has_feedthrough(self) -> bool:

@@ -43,13 +43,33 @@ __all__ = ["Channels", "MixedDesign", "mixed_design"]
 
 @dataclasses.dataclass(frozen=True)
 class Channels:
-    """A channel subset of the closed loop: input indices ``w`` and output indices ``z`` (``None``: all)."""
+    """A channel subset of the closed loop.
+
+    Attributes
+    ----------
+    w : tuple of int or None
+        Input indices (from 0); ``None``: all inputs.
+    z : tuple of int or None
+        Output indices (from 0); ``None``: all outputs.
+    """
 
     w: tuple[int, ...] | None = None
     z: tuple[int, ...] | None = None
 
     def indices(self, nw: int, nz: int) -> tuple[list[int], list[int]]:
-        """The input and output indices of this subset in a loop with ``nw`` inputs and ``nz`` outputs."""
+        """The input and output indices of this subset.
+
+        Parameters
+        ----------
+        nw : int
+            Number of loop inputs.
+        nz : int
+            Number of loop outputs.
+
+        Returns
+        -------
+        tuple of (list of int, list of int)
+        """
         w = list(range(nw)) if self.w is None else [int(i) for i in self.w]
         z = list(range(nz)) if self.z is None else [int(i) for i in self.z]
         if not w or not z or max(w) >= nw or max(z) >= nz or min(w + z) < 0:

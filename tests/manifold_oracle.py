@@ -43,10 +43,10 @@ class ManifoldChart:
 
     def _residual(self, q):
         m = self.mech
-        m._kinematics(q)
-        Phi = m._Phi_current()
+        m.update_kinematics(q)
+        Phi = m.get_constraint_residual()
         lockr = q[self.lock_idx] - self.q_ref[self.lock_idx]
-        return np.concatenate([Phi, lockr]), constraint_rows(m, m._J_current(), self.part.lock)
+        return np.concatenate([Phi, lockr]), constraint_rows(m, m.get_constraint_jacobian(), self.part.lock)
 
     def q_full(self, q_i: np.ndarray, *, tol: float = 1e-14, max_iter: int = 30) -> np.ndarray:
         """Full configuration with the given independent coordinates."""

@@ -15,6 +15,7 @@ import pinocchio as pin
 import pytest
 
 from irod_mb.multibody.linearize import LinearModel, linearize
+from frozen_r_oracle import linearize_frozen_R
 from manifold_oracle import linearize_fd
 from irod_mb.multibody.mechanism import NotEquilibriumError, load_mechanism
 from irod_mb.multibody.operating import find_operating_point
@@ -74,7 +75,7 @@ def test_frozen_R_is_wrong(model):
     mech, op, lm = model
     if mech.n_constraints == 0 or np.max(np.abs(op.lam)) == 0.0:
         pytest.skip("no loop forces at this point: frozen R is exact here")
-    frozen = linearize(mech, op, partition=lm.partition, frozen_R=True)
+    frozen = linearize_frozen_R(mech, op, partition=lm.partition)
     Afd, _, tolA, _ = fd_reference(mech, lm, h=1e-5)
     n = lm.order // 2
     err = np.max(np.abs(frozen.A[n:, :n] - Afd[n:, :n]))
@@ -89,7 +90,7 @@ def test_frozen_R_error_on_the_fourbars_is_large(spec, least):
     mech = load_mechanism(spec)
     op = find_operating_point(mech)
     lm = linearize(mech, op)
-    frozen = linearize(mech, op, partition=lm.partition, frozen_R=True)
+    frozen = linearize_frozen_R(mech, op, partition=lm.partition)
     n = lm.order // 2
     # relative error of the coupler-angle stiffness entry (measured 28 % and 13 %)
     j = lm.partition.names.index("coupler")
@@ -293,7 +294,7 @@ def test_point_force_and_two_frame_springs_match_fd(tmp_path):
     assert np.max(np.abs(lm.A - Afd)) <= tolA
     assert np.max(np.abs(lm.B - Bfd)) <= tolB
     y = mech.sensor_values(op.q)
-    assert y["strut_length"] == pytest.approx(np.linalg.norm(mech.data.oMf[mech._frame("coupler_mid", "")].translation))
+    assert y["strut_length"] == pytest.approx(np.linalg.norm(mech.data.oMf[mech.frame_id("coupler_mid")].translation))
     assert y["rocker_angle_ccw"] == pytest.approx(-y["rocker_angle"])
     # the strut force does work at the strut's extension rate
     v = np.array([0.1, -0.2, 0.3])

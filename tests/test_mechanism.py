@@ -61,22 +61,22 @@ def test_joint_order_by_name(floating):
 def test_force_hessian_matches_finite_differences(floating):
     m = floating
     for fid_name in ("coupler_end", "rocker_tip", "spring_mount"):
-        fid = m._frame(fid_name, "test")
+        fid = m.frame_id(fid_name)
         f = RNG.normal(size=3)
         q = RNG.normal(size=m.nq)
 
         def grad(qq):
             pin.computeJointJacobians(m.model, m.data, qq)
             pin.updateFramePlacements(m.model, m.data)
-            return point_jacobian(m.data.J, m.data.oMf[fid].translation, m._support[fid], m.nv).T @ f
+            return point_jacobian(m.data.J, m.data.oMf[fid].translation, m.frame_support(fid), m.nv).T @ f
 
         pin.computeJointJacobians(m.model, m.data, q)
         pin.updateFramePlacements(m.model, m.data)
         # our point Jacobian (used by the Hessian) equals Pinocchio's frame Jacobian
-        Jp = point_jacobian(m.data.J, m.data.oMf[fid].translation, m._support[fid], m.nv)
+        Jp = point_jacobian(m.data.J, m.data.oMf[fid].translation, m.frame_support(fid), m.nv)
         ref = pin.getFrameJacobian(m.model, m.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
         assert np.allclose(Jp, ref, atol=1e-14)
-        H = force_hessian(m.data.J, m.data.oMf[fid].translation, m._support[fid], m.nv, f)
+        H = force_hessian(m.data.J, m.data.oMf[fid].translation, m.frame_support(fid), m.nv, f)
         h = 1e-6
         Hfd = np.column_stack([(grad(q + h * e) - grad(q - h * e)) / (2 * h) for e in np.eye(m.nv)])
         assert np.allclose(H, H.T, atol=1e-14)

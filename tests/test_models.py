@@ -20,6 +20,7 @@ import pinocchio as pin
 import pytest
 
 from irod_mb.multibody.linearize import linearize
+from frozen_r_oracle import linearize_frozen_R
 from manifold_oracle import linearize_fd
 from irod_mb.multibody.mechanism import ParameterError, load_mechanism
 from irod_mb.multibody.operating import assemble, find_operating_point
@@ -311,7 +312,7 @@ def test_excavator_frozen_R_is_wrong(excavator, excavator_op):
     """Dropping dR/dq (the loop constraint-force stiffness) visibly changes the
     excavator's stiffness block, so the FD agreement above is not trivial."""
     lm = linearize(excavator, excavator_op)
-    bad = linearize(excavator, excavator_op, frozen_R=True)
+    bad = linearize_frozen_R(excavator, excavator_op)
     A_fd, _ = linearize_fd(excavator, lm, h=1e-6)
     n = lm.order // 2
     err = np.max(np.abs(bad.A[n:, :n] - A_fd[n:, :n])) / np.max(np.abs(A_fd[n:, :n]))

@@ -10,15 +10,30 @@ For one-DoF joints with world-frame twists ``S_j = (v_j, w_j)`` (columns of
 the point's support chain, ``d P_b / d q_a = w_a x P_b`` while
 ``d P_a / d q_b = w_a x P_b`` as well (the Jacobi identity makes the two
 orders agree). Hence ``H[a, b] = f . (w_a x P_b)`` for ``a <= b``.
+
+:class:`KinematicsMixin` is the mechanism's public kinematics API, in the
+style of Pinocchio (compute into ``data``, then read): call
+:meth:`~KinematicsMixin.update_kinematics` once at ``q``, then read the
+loop-closure residual, its Jacobian, the constraint-force stiffness and the
+sensor outputs at that pose with the ``get_*`` methods, without recomputing
+the kinematics for each. The methods taking ``q`` (``constraint_residual``,
+``constraint_jacobian``) do both steps.
 """
 
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import Mapping, Sequence
 
 import numpy as np
+import pinocchio as pin
 
-__all__ = ["point_jacobian", "force_hessian", "symmetrize_upper"]
+from irod_mb.errors import DimensionError
+from irod_mb.multibody.errors import SpecError
+
+__all__ = ["point_jacobian", "force_hessian", "symmetrize_upper", "KinematicsMixin"]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 @lru_cache(maxsize=64)
@@ -97,3 +112,265 @@ def force_hessian(J6: np.ndarray, p: np.ndarray, cols: np.ndarray, nv: int, f: n
             return Hs
         H[np.ix_(cols, cols)] = Hs
     return H
+
+
+class KinematicsMixin:
+    """Kinematics of a :class:`~irod_mb.multibody.mechanism.Mechanism` (public API).
+
+    The mechanism holds one Pinocchio ``data``; :meth:`update_kinematics`
+    fills it at a configuration and the ``get_*`` methods read it. Every
+    ``get_*`` result refers to the configuration of the last
+    :meth:`update_kinematics` call (or of any method that computes the
+    kinematics, such as :meth:`static_terms`).
+    """
+
+    def update_kinematics(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        """Compute frame placements and joint Jacobians at ``q`` (and velocities at ``v``).
+
+        Parameters
+        ----------
+        q : ndarray, shape (nq,)
+            Configuration (m, rad), not checked (use a vector from this mechanism).
+        v : ndarray, shape (nv,), optional
+            Velocity (m/s, rad/s); when given, frame velocities and the
+            classical accelerations at zero joint acceleration are computed too.
+        """
+        m, d = self.model, self.data
+        if v is None:
+            pin.computeJointJacobians(m, d, q)
+        else:
+            pin.forwardKinematics(m, d, q, v, np.zeros(self.nv))
+            pin.computeJointJacobians(m, d)
+        pin.updateFramePlacements(m, d)
+
+    def get_constraint_residual(self) -> np.ndarray:
+        """Loop-closure residual ``Phi = p_a - p_b`` at the current kinematics.
+
+        Returns
+        -------
+        ndarray, shape (n_constraints,)
+            In meters, :attr:`rows_per_loop` rows per loop in :attr:`loop_names` order.
+        """
+        rows = list(self._rows)
+        if not self._loops:
+            return np.zeros(0)
+        return np.concatenate([(self._p(ia) - self._p(ib))[rows] for _, ia, ib in self._loops])
+
+    def get_constraint_jacobian(self) -> np.ndarray:
+        """Loop-closure Jacobian ``Phi_q`` at the current kinematics.
+
+        Returns
+        -------
+        ndarray, shape (n_constraints, nv)
+            Meters per unit coordinate.
+        """
+        rows = list(self._rows)
+        if not self._loops:
+            return np.zeros((0, self.nv))
+        return np.vstack([(self._Jp(ia) - self._Jp(ib))[rows] for _, ia, ib in self._loops])
+
+    def get_constraint_stiffness(self, lam: np.ndarray) -> np.ndarray:
+        """``d(Phi_q^T lam)/dq`` with the multipliers held fixed, at the current kinematics.
+
+        Parameters
+        ----------
+        lam : ndarray, shape (n_constraints,)
+            Loop-closure multipliers (N).
+
+        Returns
+        -------
+        ndarray, shape (nv, nv)
+            Symmetric (N per unit coordinate).
+        """
+        H = np.zeros((self.nv, self.nv))
+        r = len(self._rows)
+        for k, (_, ia, ib) in enumerate(self._loops):
+            f = np.zeros(3)
+            f[list(self._rows)] = lam[r * k:r * (k + 1)]
+            H += self._Hf(ia, f) - self._Hf(ib, f)
+        return H
+
+    @property
+    def loop_names(self) -> tuple[str, ...]:
+        """Names of the loop closures, in constraint-row order."""
+        return tuple(name for name, _, _ in self._loops)
+
+    @property
+    def rows_per_loop(self) -> int:
+        """Constraint rows per loop: 2 for a planar spec, 3 otherwise."""
+        return len(self._rows)
+
+    def constraint_residual(self, q: np.ndarray) -> np.ndarray:
+        """Loop-closure residual ``Phi(q) = p_a - p_b``.
+
+        Parameters
+        ----------
+        q : ndarray, shape (nq,)
+            Configuration (m, rad).
+
+        Returns
+        -------
+        ndarray, shape (n_constraints,)
+            In meters.
+        """
+        q = self._check_q(q)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        rows = list(self._rows)
+        return np.concatenate([(self._p(ia) - self._p(ib))[rows] for _, ia, ib in self._loops]) \
+            if self._loops else np.zeros(0)
+
+    def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Loop-closure Jacobian ``Phi_q(q)``.
+
+        Parameters
+        ----------
+        q : ndarray, shape (nq,)
+            Configuration (m, rad).
+
+        Returns
+        -------
+        ndarray, shape (n_constraints, nv)
+            Meters per unit coordinate.
+        """
+        q = self._check_q(q)
+        self.update_kinematics(q)
+        return self.get_constraint_jacobian()
+
+    def frame_id(self, name: str) -> int:
+        """Pinocchio frame index of a link or frame (``"world"`` is ground, 0).
+
+        Parameters
+        ----------
+        name : str
+            A URDF link name, or a frame added by the spec.
+
+        Returns
+        -------
+        int
+            Index into ``model.frames`` and ``data.oMf``.
+
+        Raises
+        ------
+        UnknownFrameError
+            The URDF has no such frame.
+        """
+        return self._frame(name, "frame_id")
+
+    def frame_support(self, fid: int) -> np.ndarray:
+        """Velocity indices of the joints that move frame ``fid``, root first.
+
+        Parameters
+        ----------
+        fid : int
+            A frame index (see :meth:`frame_id`).
+
+        Returns
+        -------
+        ndarray of int
+            The ``cols`` argument of :func:`point_jacobian` and :func:`force_hessian`.
+        """
+        return self._support[fid]
+
+    def joint_index(self, name: str) -> int:
+        """Velocity (= configuration) index of the named joint.
+
+        Parameters
+        ----------
+        name : str
+            A moving joint of the URDF.
+
+        Returns
+        -------
+        int
+            Index into ``q`` and ``v``.
+        """
+        return self._joint_lookup(name, "joint_index")[2]
+
+    def q_from_dict(self, values: Mapping[str, float], base: np.ndarray | None = None) -> np.ndarray:
+        """A configuration vector from ``joint name -> value`` (others from ``base`` or 0).
+
+        Parameters
+        ----------
+        values : dict
+            ``joint name -> value`` (m, rad).
+        base : ndarray, shape (nq,), optional
+            Values of the joints not named; default zeros.
+
+        Returns
+        -------
+        ndarray, shape (nq,)
+            The configuration.
+        """
+        q = np.zeros(self.nq) if base is None else np.array(base, dtype=float)
+        for k, v in values.items():
+            q[self._joint_lookup(k, "configuration")[1]] = v
+        return q
+
+    def actuator_vector(self, u) -> np.ndarray:
+        """Actuator inputs as an array in :attr:`actuators` order.
+
+        Parameters
+        ----------
+        u : dict, array_like or None
+            ``name -> value`` (missing ones 0), a full vector, or ``None`` (all 0); N or N m.
+
+        Returns
+        -------
+        ndarray, shape (n_u,)
+            The inputs.
+        """
+        return self._as_vector(u, self.actuators, "actuator input u")
+
+    def exogenous_vector(self, w) -> np.ndarray:
+        """Exogenous inputs as an array in :attr:`exogenous` order.
+
+        Parameters
+        ----------
+        w : dict, array_like or None
+            ``name -> value`` (missing ones 0), a full vector, or ``None`` (all 0); m or rad.
+
+        Returns
+        -------
+        ndarray, shape (n_w,)
+            The inputs.
+        """
+        return self._as_vector(w, self.exogenous, "exogenous input w")
+
+    # private helpers shared by the mechanism modules (current kinematics)
+    def _p(self, fid):
+        return self.data.oMf[fid].translation
+
+    def _J6(self):
+        # Pinocchio returns data.J as a 6-vector when nv == 1
+        return np.asarray(self.data.J).reshape(6, self.nv)
+
+    def _Jp(self, fid):
+        # same as point_jacobian(self._J6(), p, support, nv); Pinocchio's C++ is faster
+        return pin.getFrameJacobian(self.model, self.data, fid, _LWA)[:3].reshape(3, self.nv)
+
+    def _Hf(self, fid, f):
+        cols = self._support[fid]
+        return force_hessian(self._J6(), self.data.oMf[fid].translation, cols, self.nv, f,
+                             full=cols.size == self.nv)
+
+    def _as_vector(self, x, names: Sequence[str], what: str) -> np.ndarray:
+        n = len(names)
+        if x is None:
+            return np.zeros(n)
+        if isinstance(x, Mapping):
+            out = np.zeros(n)
+            for k, val in x.items():
+                if k not in names:
+                    raise SpecError(f"{self.name}: unknown {what} '{k}' (known: {names})")
+                out[names.index(k)] = val
+            return out
+        arr = np.asarray(x, dtype=float).reshape(-1)
+        if arr.size != n:
+            raise DimensionError(what, (n,), arr.shape, hint=f"order: {names}")
+        return arr
+
+    def _check_q(self, q):
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if q.size != self.nq:
+            raise DimensionError("q", (self.nq,), q.shape, hint=f"order: {self.joint_names}")
+        return q

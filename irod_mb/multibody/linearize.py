@@ -166,8 +166,8 @@ def choose_partition(mech: Mechanism, J: np.ndarray, lock: Sequence[str] = (),
             if d[-1] <= rtol * d[0]:
                 _, Rr, prow = scipy.linalg.qr(J.T, mode="economic", pivoting=True)
                 bad = prow[-1]
-                r = len(mech._rows)
-                what = (f"loop '{mech._loops[bad // r][0]}'" if bad < mech.n_constraints
+                r = mech.rows_per_loop
+                what = (f"loop '{mech.loop_names[bad // r]}'" if bad < mech.n_constraints
                         else f"lock '{lock[bad - mech.n_constraints]}'")
                 raise RedundantConstraintError(
                     f"{mech.name}: the constraint rows are linearly dependent (pivoted-QR diagonal "
@@ -193,7 +193,7 @@ def _R_matrix(J: np.ndarray, part: Partition) -> np.ndarray:
 
 def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = None,
               partition: Partition | None = None, *, rtol_equilibrium: float = 1e-7,
-              atol_constraint: float = 1e-8, frozen_R: bool = False) -> LinearModel:
+              atol_constraint: float = 1e-8) -> LinearModel:
     """Linearize the constrained dynamics at a static equilibrium.
 
     Parameters
@@ -212,9 +212,6 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
         force scale (N or N m).
     atol_constraint : float
         Refuse the point if ``max |Phi| > atol_constraint`` (m).
-    frozen_R : bool
-        For demonstration only: drop the ``dR/dq`` (constraint stiffness) term.
-        The result is WRONG for closed chains; a test shows it.
 
     Returns
     -------
@@ -234,7 +231,7 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
     u = op.u_vector(mech)
     w = op.w_vector(mech)
     st = mech.static_terms(op.q, u, w)
-    Phi = mech._Phi_current()
+    Phi = mech.get_constraint_residual()
     if Phi.size and np.abs(Phi).max() > atol_constraint:
         raise NotEquilibriumError(f"{mech.name}: the point violates the loop closures (max |Phi| = "
                                   f"{np.max(np.abs(Phi)):.3g} m > {atol_constraint:g} m); solve it with "
@@ -265,7 +262,7 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
         lock = partition.lock
         Jc = constraint_rows(mech, st.J, lock)
     R = _R_matrix(Jc, partition)
-    K = st.K if frozen_R else st.K + st.constraint_stiffness(lam)
+    K = st.K + st.constraint_stiffness(lam)
     Mbar = R.T @ st.M @ R
     try:
         L = np.linalg.cholesky(Mbar)
@@ -288,7 +285,7 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
     A[ni:, :] = X[:, :2 * ni]
     B = np.zeros((2 * ni, Bin.shape[1]))
     B[ni:, :] = X[:, 2 * ni:]
-    y0, G = mech._sensor_current(op.q)
+    y0, G = mech.get_sensor_outputs(op.q)
     C = np.hstack([G @ R, np.zeros((G.shape[0], ni))])
     D = np.zeros((G.shape[0], Bin.shape[1]))
     nu = len(mech.actuators)

@@ -97,7 +97,7 @@ def _target_residual(mech, q, joints, sensors, w=None):
         g[i] = 1.0
         G.append(g)
     if sensors:
-        y, Gy = mech._sensor_current(q)
+        y, Gy = mech.get_sensor_outputs(q)
         if w is not None:
             y = y + mech.sensor_w @ w          # sensors declared with subtract = "<w>"
         for i, t in sensors:
@@ -141,9 +141,9 @@ def assemble(mech: Mechanism, q_guess: np.ndarray, targets: Mapping[str, float] 
         q[i] = t
 
     def resid(qq):
-        mech._kinematics(qq)
+        mech.update_kinematics(qq)
         rt, Gt = _target_residual(mech, qq, joints, sensors, w)
-        return np.concatenate([mech._Phi_current(), rt]), np.vstack([mech._J_current(), Gt])
+        return np.concatenate([mech.get_constraint_residual(), rt]), np.vstack([mech.get_constraint_jacobian(), Gt])
 
     r, G = resid(q)
     norm = np.max(np.abs(r)) if r.size else 0.0
@@ -175,11 +175,11 @@ def assemble(mech: Mechanism, q_guess: np.ndarray, targets: Mapping[str, float] 
 
 
 def _describe_loops(mech, q):
-    mech._kinematics(q)
-    Phi = mech._Phi_current()
-    r = len(mech._rows)
+    mech.update_kinematics(q)
+    Phi = mech.get_constraint_residual()
+    r = mech.rows_per_loop
     parts = [f"loop '{name}' gap {np.linalg.norm(Phi[r * k:r * (k + 1)]):.3g} m"
-             for k, (name, _, _) in enumerate(mech._loops)]
+             for k, name in enumerate(mech.loop_names)]
     return ", ".join(parts) if parts else "no loops"
 
 
@@ -242,8 +242,8 @@ def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = 
     for n in fixed:
         if n not in mech.actuators:
             raise SpecError(f"{mech.spec.path}: fixed input '{n}' is not an actuator {mech.actuators}")
-    u = mech._as_vector(fixed, mech.actuators, "actuator input u")
-    wv = mech._as_vector(wd, mech.exogenous, "exogenous input w")
+    u = mech.actuator_vector(fixed)
+    wv = mech.exogenous_vector(wd)
     free = [mech.actuators.index(n) for n in free_inputs]
     joints, sensors = _target_functions(mech, targets)
 
@@ -258,8 +258,8 @@ def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = 
 
     def residual(st, lam):
         rt, Gt = _target_residual(mech, st.q, joints, sensors, wv)
-        mech._kinematics(st.q)
-        r = np.concatenate([mech._Phi_current(), rt, (st.F + st.J.T @ lam) / fscale])
+        mech.update_kinematics(st.q)
+        r = np.concatenate([mech.get_constraint_residual(), rt, (st.F + st.J.T @ lam) / fscale])
         return r, Gt
 
     it = 0
@@ -268,7 +268,7 @@ def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = 
     norm = np.max(np.abs(r))
     while norm > tol and it < max_iter:
         it += 1
-        mech._kinematics(q)
+        mech.update_kinematics(q)
         Kc = st.K + st.constraint_stiffness(lam)
         Jac = np.zeros((m + len(targets) + nv, nv + nf + m))
         Jac[:m, :nv] = st.J
@@ -296,8 +296,8 @@ def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = 
         if not accepted:
             break
         q, u, lam, st, r, Gt, norm = q_n, u_n, lam_n, st_n, r_n, Gt_n, n_n
-    mech._kinematics(q)
-    Phi = mech._Phi_current()
+    mech.update_kinematics(q)
+    Phi = mech.get_constraint_residual()
     rt, _ = _target_residual(mech, q, joints, sensors, wv)
     eq = st.F + st.J.T @ lam
     res = {"constraint": float(np.max(np.abs(Phi))) if Phi.size else 0.0,
@@ -338,5 +338,5 @@ def _check_rank(mech, J, rtol=1e-9):
     if s[-1] <= rtol * max(s[0], 1e-300):
         raise RedundantConstraintError(
             f"{mech.name}: the loop-closure rows are linearly dependent at the operating point (singular "
-            f"values {np.array2string(s, precision=3)}): loops {[n for n, _, _ in mech._loops]} over-constrain "
+            f"values {np.array2string(s, precision=3)}): loops {list(mech.loop_names)} over-constrain "
             "the mechanism; remove a redundant loop, or declare the mechanism planar so only in-plane rows are kept")

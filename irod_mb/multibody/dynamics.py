@@ -1,0 +1,250 @@
+"""Constrained dynamics of a mechanism: mass matrix, applied forces, KKT solve.
+
+The equations of motion are
+
+    M(q) qdd + h(q, v) = tau(q, v, u, w, wdot) + Phi_q(q)^T lambda,
+    Phi_q qdd = -(dPhi_q/dt) v,
+
+with ``h`` Coriolis, centrifugal and gravity terms; :meth:`DynamicsMixin.forward_dynamics`
+solves them as one KKT system (with optional Baumgarte stabilization) and
+:meth:`DynamicsMixin.static_terms` gives everything the linearizer needs at a
+static point.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+from irod_mb.multibody.errors import SingularMassError
+from irod_mb.multibody.kinematics import symmetrize_upper
+
+__all__ = ["StaticTerms", "DynamicsMixin"]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True)
+class StaticTerms:
+    """Everything the linearizer needs at a static point (``v = 0``).
+
+    Attributes
+    ----------
+    q : ndarray, shape (nv,)
+    M : ndarray, shape (nv, nv)
+        Joint-space mass matrix (kg, kg m, kg m^2).
+    J : ndarray, shape (m, nv)
+        Loop-closure Jacobian ``Phi_q``.
+    F : ndarray, shape (nv,)
+        Applied generalized force ``tau - g`` at ``v = 0`` (N or N m).
+    K : ndarray, shape (nv, nv)
+        ``dF/dq`` (applied forces and gravity only, no constraint forces).
+    Dv : ndarray, shape (nv, nv)
+        ``dF/dv`` at ``v = 0`` (dampers).
+    Bu, Bw, Bwd : ndarray, shape (nv, n_u), (nv, n_w), (nv, n_w)
+        ``dF/du``, ``dF/dw``, ``dF/dwdot``.
+    g : ndarray, shape (nv,)
+        Generalized gravity ``g(q)`` (a force scale for tolerances).
+    constraint_stiffness : callable
+        ``lambda_ -> d(Phi_q^T lambda_)/dq`` with ``lambda_`` held fixed, (nv, nv).
+    """
+
+    q: np.ndarray
+    M: np.ndarray
+    J: np.ndarray
+    F: np.ndarray
+    K: np.ndarray
+    Dv: np.ndarray
+    Bu: np.ndarray
+    Bw: np.ndarray
+    Bwd: np.ndarray
+    constraint_stiffness: object
+    g: np.ndarray = None
+
+
+
+class DynamicsMixin:
+    """Mass matrix, forces and constrained dynamics of a :class:`~irod_mb.multibody.mechanism.Mechanism`."""
+
+    def static_terms(self, q: np.ndarray, u=None, w=None) -> StaticTerms:
+        """Mass matrix, constraint Jacobian, applied forces and their
+        derivatives at a static configuration (``v = 0``, ``wdot = 0``).
+
+        Parameters
+        ----------
+        q : ndarray, shape (nv,)
+        u : dict or ndarray, optional
+            Actuator values (N, N m); default 0.
+        w : dict or ndarray, optional
+            Exogenous displacements (m, rad); default 0.
+
+        Returns
+        -------
+        StaticTerms
+        """
+        q = self._check_q(q)
+        u = self._as_vector(u, self.actuators, "actuator input u")
+        w = self._as_vector(w, self.exogenous, "exogenous input w")
+        m = self.model
+        self.update_kinematics(q)
+        nv = self.nv
+        M = symmetrize_upper(np.asarray(pin.crba(m, self._dd, q)))
+        g_dd = self._dd
+        gq = pin.computeGeneralizedGravity(m, g_dd, q).copy()
+        dg = pin.computeGeneralizedGravityDerivatives(m, g_dd, q).copy()
+        F = -gq
+        K = -dg
+        Dv = np.zeros((nv, nv))
+        Bu = np.zeros((nv, len(self.actuators)))
+        Bw = np.zeros((nv, len(self.exogenous)))
+        Bwd = np.zeros((nv, len(self.exogenous)))
+        for j, (a, ua) in enumerate(zip(self._acts, u)):
+            if a[0] == "joint":
+                F[a[1]] += ua
+                Bu[a[1], j] = 1.0
+            else:
+                _, g, H = self._distance(a[1], a[2])
+                F += ua * g
+                K += ua * H
+                Bu[:, j] = g
+        for i, el in enumerate(self._forces):
+            s, g, H = self._element_length(el, q, w)
+            f = self._element_force(i, s, 0.0)
+            F += f * g
+            K += f * H - el["k"] * np.outer(g, g)
+            Dv -= el["c"] * np.outer(g, g)
+            if el["w"] is not None:
+                Bw[:, el["w"]] += el["k"] * g
+                Bwd[:, el["w"]] += el["c"] * g
+        J = self.get_constraint_jacobian()
+        return StaticTerms(q, M, J, F, K, Dv, Bu, Bw, Bwd, self.get_constraint_stiffness, gq)
+
+    # ----------------------------------------------------------------- dynamics
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space mass matrix ``M(q)``, shape (nv, nv), symmetric."""
+        q = self._check_q(q)
+        return symmetrize_upper(np.asarray(pin.crba(self.model, self._dd, q)))
+
+    def generalized_forces(self, q, v, u=None, w=None, wdot=None) -> np.ndarray:
+        """Applied minus bias forces ``tau(q, v, u, w, wdot) - h(q, v)``, shape (nv,)."""
+        q = self._check_q(q)
+        v = np.asarray(v, dtype=float).reshape(-1)
+        u = self._as_vector(u, self.actuators, "actuator input u")
+        w = self._as_vector(w, self.exogenous, "exogenous input w")
+        wdot = self._as_vector(wdot, self.exogenous, "exogenous rate wdot")
+        self.update_kinematics(q)
+        h = pin.nonLinearEffects(self.model, self._dd, q, v)
+        return self._applied(q, v, u, w, wdot) - h
+
+    def forward_dynamics(self, q: np.ndarray, v: np.ndarray, u=None, w=None, wdot=None,
+                         baumgarte: tuple[float, float] | None = None, return_multipliers: bool = False,
+                         lock: Sequence[str] = ()):
+        """Constrained forward dynamics by the KKT system.
+
+        Solves ``[[M, Phi_q^T], [Phi_q, 0]] [qdd; -lambda] = [tau - h; -Jdot v - 2 alpha Jv - beta^2 Phi]``.
+
+        Parameters
+        ----------
+        q, v : ndarray, shape (nv,)
+            Configuration (m, rad) and velocity (m/s, rad/s).
+        u : dict or ndarray, optional
+            Actuator inputs in :attr:`actuators` order (N, N m); default 0.
+        w, wdot : dict or ndarray, optional
+            Exogenous displacements (m) and rates (m/s); default 0.
+        baumgarte : (alpha, beta), optional
+            Constraint stabilization rates (1/s); ``None`` = none (exact
+            acceleration-level constraint).
+        return_multipliers : bool
+            Also return ``lambda`` (N), shape (n_constraints + len(lock),).
+        lock : sequence of str
+            Joints held fixed (extra rows ``qdd_j = 0``; their velocity should be 0).
+
+        Returns
+        -------
+        qdd : ndarray, shape (nv,)
+            Accelerations (m/s^2, rad/s^2); with ``return_multipliers`` a tuple.
+
+        Raises
+        ------
+        SingularMassError
+            The KKT matrix is singular (massless chain, or dependent loops).
+        """
+        q = self._check_q(q)
+        v = np.asarray(v, dtype=float).reshape(-1)
+        u = self._as_vector(u, self.actuators, "actuator input u")
+        w = self._as_vector(w, self.exogenous, "exogenous input w")
+        wdot = self._as_vector(wdot, self.exogenous, "exogenous rate wdot")
+        m = self.model
+        self.update_kinematics(q, v)
+        h = pin.nonLinearEffects(m, self._dd, q, v)
+        M = symmetrize_upper(np.asarray(pin.crba(m, self._dd, q)))
+        rhs_f = self._applied(q, v, u, w, wdot) - h
+        nc = self.n_constraints + len(lock)
+        if nc == 0:
+            try:
+                np.linalg.cholesky(M)
+            except np.linalg.LinAlgError:
+                raise SingularMassError(f"{self.name}: the mass matrix is not positive definite at q = {q}; "
+                                        "check that every moving link has mass and inertia") from None
+            qdd = np.linalg.solve(M, rhs_f)
+            return (qdd, np.zeros(0)) if return_multipliers else qdd
+        J, rhs_c = self._acceleration_constraints(v, baumgarte, lock)
+        nv = self.nv
+        KKT = np.zeros((nv + nc, nv + nc))
+        KKT[:nv, :nv] = M
+        KKT[:nv, nv:] = J.T
+        KKT[nv:, :nv] = J
+        sol, cond = _solve_checked(KKT, np.concatenate([rhs_f, rhs_c]))
+        if sol is None:
+            raise SingularMassError(f"{self.name}: the constrained dynamics (KKT) matrix is singular "
+                                    f"(LU pivot ratio {cond:.3g}) at q = {np.round(q, 6).tolist()}: a massless "
+                                    "chain, or loop closures that are dependent at this pose")
+        qdd = sol[:nv]
+        return (qdd, -sol[nv:]) if return_multipliers else qdd
+
+    def _acceleration_constraints(self, v, baumgarte, lock):
+        """Rows ``J qdd = rhs`` at the current kinematics: loop closures (with drift and
+        Baumgarte terms) and one unit row per locked joint."""
+        m, d = self.model, self.data
+        J = self.get_constraint_jacobian()
+        rows = list(self._rows)
+        drift = np.concatenate([
+            (pin.getFrameClassicalAcceleration(m, d, ia, _LWA).linear
+             - pin.getFrameClassicalAcceleration(m, d, ib, _LWA).linear)[rows]
+            for _, ia, ib in self._loops]) if self._loops else np.zeros(0)
+        rhs_c = -drift
+        if baumgarte is not None:
+            alpha, beta = baumgarte
+            rhs_c = rhs_c - 2.0 * alpha * (J @ v) - beta ** 2 * self.get_constraint_residual()
+        if lock:
+            Lk = np.zeros((len(lock), self.nv))
+            for k, name in enumerate(lock):
+                Lk[k, self.joint_index(name)] = 1.0
+            J = np.vstack([J, Lk])
+            rhs_c = np.concatenate([rhs_c, np.zeros(len(lock))])
+        return J, rhs_c
+
+
+def _solve_checked(A, b, rtol=1e-13):
+    """Solve ``A x = b`` by LU; ``(None, ratio)`` when A is numerically singular.
+
+    Singularity test: the smallest |U_ii| of the pivoted LU below ``rtol``
+    times the largest (cheap; the KKT matrices here are small).
+    """
+    if not np.all(np.isfinite(A)):
+        return None, math.inf
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+        lu, piv = scipy.linalg.lu_factor(A, check_finite=False)
+    d = np.abs(np.diag(lu))
+    ratio = d.max() / d.min() if d.min() > 0 else math.inf
+    if not ratio < 1.0 / rtol:
+        return None, ratio
+    return scipy.linalg.lu_solve((lu, piv), b, check_finite=False), ratio
+

@@ -11,12 +11,11 @@ checked against, and what the bench compares its speed with.
 
 from __future__ import annotations
 
-
 import numpy as np
 
+from irod_mb.multibody.errors import AssemblyError
 from irod_mb.multibody.linearize import LinearModel, Partition, constraint_rows
 from irod_mb.multibody.mechanism import Mechanism
-from irod_mb.multibody.errors import AssemblyError
 
 __all__ = ["ManifoldChart", "linearize_fd"]
 

@@ -8,6 +8,7 @@ velocity constraint; in-place parameter edits against a re-parsed URDF.
 from __future__ import annotations
 
 import math
+import pickle
 import re
 
 import numpy as np
@@ -189,8 +190,22 @@ def test_bad_parameter_values(fourbar, value):
 
 
 def test_unknown_parameter(fourbar):
-    with pytest.raises(ParameterError, match="unknown parameter 'LB'.*known"):
+    with pytest.raises(ParameterError, match="unknown parameter 'LB'.*known") as info:
         fourbar.set_parameter("LB", 1.0)
+    assert info.value.name == "LB" and info.value.value is None
+
+
+def test_parameter_error_carries_its_fields_and_pickles_with_them(fourbar):
+    with pytest.raises(ParameterError) as info:
+        fourbar.copy().set_parameter("d", 1.2)
+    err = info.value
+    assert (err.name, err.value, err.bounds) == ("d", 1.2, (0.7, 0.9))
+    assert str(err).startswith("parameter 'd' = 1.2 m is outside its bounds [0.7, 0.9]")
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is ParameterError and str(back) == str(err)
+    assert (back.name, back.value, back.bounds) == ("d", 1.2, (0.7, 0.9))
+    with pytest.raises(TypeError, match="no field"):
+        ParameterError("message", colour="red")
 
 
 def test_actuator_power_is_force_times_velocity(fourbar):
@@ -234,8 +249,10 @@ def test_missing_urdf(tmp_path):
 
 def test_unknown_frame_in_loop(tmp_path):
     p = fourbar_variant(tmp_path, toml_edit=[('frame_a = "rocker_tip"', 'frame_a = "rocker_tipp"')])
-    with pytest.raises(UnknownFrameError, match=r"\[\[loop\]\] 'D' frame_a: frame 'rocker_tipp' is not in variant\.urdf"):
+    with pytest.raises(UnknownFrameError, match=r"\[\[loop\]\] 'D' frame_a: frame 'rocker_tipp' is not in variant\.urdf") as info:
         load_mechanism(p)
+    assert info.value.name == "rocker_tipp" and "rocker_tip" in info.value.known
+    assert info.value.where == "[[loop]] 'D' frame_a"
 
 
 def test_loop_on_one_body_is_inconsistent(tmp_path):

@@ -97,8 +97,9 @@ def test_unassemblable_pose(tmp_path):
     p = fourbar_variant(tmp_path, toml_edit=[("bounds = [0.7, 0.9]", "bounds = [0.7, 2.5]"),
                                              ("nominal = 0.8", "nominal = 2.0")])
     mech = load_mechanism(p)                       # d = 2.0 > 0.3 + 0.8 + 0.5: cannot close
-    with pytest.raises(AssemblyError, match="cannot assemble.*loop 'D' gap"):
+    with pytest.raises(AssemblyError, match="cannot assemble.*loop 'D' gap") as info:
         find_operating_point(mech)
+    assert info.value.residual > 0.1 and info.value.iterations >= 1   # d - (0.3 + 0.8 + 0.5) = 0.4 m short
 
 
 def test_unreachable_target(tmp_path):

@@ -18,6 +18,7 @@ from typing import Sequence
 
 import numpy as np
 
+from irod_mb.multibody.errors import ParameterError
 from irod_mb.multibody.linearize import LinearModel, Partition, linearize
 from irod_mb.multibody.mechanism import Mechanism
 from irod_mb.multibody.operating import OperatingPoint, find_operating_point
@@ -137,8 +138,8 @@ def parameter_derivative(mech: Mechanism, name: str, h: float | None = None,
     p0 = mech.parameters[name]
     h = default_step(mech, name) if h is None else float(h)
     if not h > 0.0:
-        from irod_mb.multibody.errors import ParameterError
-        raise ParameterError(f"parameter '{name}': step h must be positive, found {h}")
+        raise ParameterError(f"parameter '{name}': step h must be positive, found {h}",
+                             name=name, value=h, bounds=spec.bounds)
     if op is None:
         op = find_operating_point(mech, targets, free_inputs)
     model = linearize(mech, op, lock=lock, partition=partition)
@@ -153,16 +154,28 @@ def parameter_derivative(mech: Mechanism, name: str, h: float | None = None,
     elif p0 - 2 * h >= lo:
         scheme, offsets = "backward", (-0.5, -1.0, -2.0)
     else:
-        from irod_mb.multibody.errors import ParameterError
         raise ParameterError(f"parameter '{name}' = {p0:g}: a step h = {h:g} does not fit in its bounds "
-                             f"[{lo:g}, {hi:g}]; give a smaller h")
+                             f"[{lo:g}, {hi:g}]; give a smaller h",
+                             name=name, value=h, bounds=(lo, hi))
     tasks = [(mech, name, p0 + o * h, op_args, model.partition) for o in offsets]
     if executor is None:
         work = mech.copy()                      # one private copy for the four points
         results = [_evaluate(t, work) for t in tasks]
     else:
         results = [f.result() for f in [executor.submit(_evaluate, t) for t in tasks]]
-    base = (model.A, model.B, model.C, model.D)
+    s1, s2 = _difference_quotients(scheme, results, (model.A, model.B, model.C, model.D), h)
+    mats = {}
+    err = {}
+    for key in ("A", "B", "C", "D"):
+        d1, d2 = getattr(s1, "d" + key), getattr(s2, "d" + key)
+        mats[key] = (4.0 * d2 - d1) / 3.0
+        err[key] = float(np.max(np.abs(d2 - d1))) / 3.0 if d1.size else 0.0
+    return ParameterDerivative(name, p0, mats["A"], mats["B"], mats["C"], mats["D"], err, (s1, s2),
+                               model, scheme)
+
+
+def _difference_quotients(scheme: str, results: list, base: tuple, h: float) -> tuple:
+    """The two :class:`StepResult` (steps ``h`` and ``h/2``) from the perturbed models."""
     steps = []
     if scheme == "central":
         for (rm, rp), hh in (((results[0], results[1]), h), ((results[2], results[3]), h / 2)):
@@ -175,12 +188,4 @@ def parameter_derivative(mech: Mechanism, name: str, h: float | None = None,
                                      for b, x1, x2 in zip(base, r_one, r_two)]))
         steps.append(StepResult(h / 2, *[sgn * (-3 * b + 4 * x1 - x2) / h
                                          for b, x1, x2 in zip(base, r_half, r_one)]))
-    s1, s2 = steps
-    mats = {}
-    err = {}
-    for key in ("A", "B", "C", "D"):
-        d1, d2 = getattr(s1, "d" + key), getattr(s2, "d" + key)
-        mats[key] = (4.0 * d2 - d1) / 3.0
-        err[key] = float(np.max(np.abs(d2 - d1))) / 3.0 if d1.size else 0.0
-    return ParameterDerivative(name, p0, mats["A"], mats["B"], mats["C"], mats["D"], err, tuple(steps),
-                               model, scheme)
+    return tuple(steps)

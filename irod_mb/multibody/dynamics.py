@@ -191,7 +191,7 @@ class DynamicsMixin:
                 np.linalg.cholesky(M)
             except np.linalg.LinAlgError:
                 raise SingularMassError(f"{self.name}: the mass matrix is not positive definite at q = {q}; "
-                                        "check that every moving link has mass and inertia") from None
+                                        "check that every moving link has mass and inertia", q=q) from None
             qdd = np.linalg.solve(M, rhs_f)
             return (qdd, np.zeros(0)) if return_multipliers else qdd
         J, rhs_c = self._acceleration_constraints(v, baumgarte, lock)
@@ -204,7 +204,7 @@ class DynamicsMixin:
         if sol is None:
             raise SingularMassError(f"{self.name}: the constrained dynamics (KKT) matrix is singular "
                                     f"(LU pivot ratio {cond:.3g}) at q = {np.round(q, 6).tolist()}: a massless "
-                                    "chain, or loop closures that are dependent at this pose")
+                                    "chain, or loop closures that are dependent at this pose", q=q, ratio=cond)
         qdd = sol[:nv]
         return (qdd, -sol[nv:]) if return_multipliers else qdd
 

@@ -31,7 +31,8 @@ class ElementsMixin:
                 want_prismatic = a.type == "prismatic_force"
                 if want_prismatic != ("Prismatic" in jt or jt.startswith("JointModelP")):
                     raise SpecError(f"{spec.path}: [[actuator]] '{a.name}': type {a.type} needs a "
-                                    f"{'prismatic' if want_prismatic else 'revolute'} joint, but '{a.joint}' is {jt}")
+                                    f"{'prismatic' if want_prismatic else 'revolute'} joint, but '{a.joint}' is {jt}",
+                                    path=spec.path, key=a.name)
                 self._acts.append(("joint", iv))
             else:
                 fa = self._frame(a.frame_a, f"[[actuator]] '{a.name}' frame_a")

@@ -361,7 +361,7 @@ class KinematicsMixin:
             out = np.zeros(n)
             for k, val in x.items():
                 if k not in names:
-                    raise SpecError(f"{self.name}: unknown {what} '{k}' (known: {names})")
+                    raise SpecError(f"{self.name}: unknown {what} '{k}' (known: {names})", key=k)
                 out[names.index(k)] = val
             return out
         arr = np.asarray(x, dtype=float).reshape(-1)

@@ -24,6 +24,7 @@ of order ``2 (nv - m)``. The matrices act on DEVIATIONS:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -31,8 +32,12 @@ import numpy as np
 import scipy.linalg
 
 from irod_mb.errors import ModelError
+from irod_mb.multibody.errors import (
+    NotEquilibriumError,
+    RedundantConstraintError,
+    SingularMassError,
+)
 from irod_mb.multibody.mechanism import Mechanism
-from irod_mb.multibody.errors import NotEquilibriumError, RedundantConstraintError, SingularMassError
 from irod_mb.multibody.operating import OperatingPoint
 
 __all__ = ["Partition", "LinearModel", "linearize", "choose_partition", "constraint_rows"]
@@ -167,12 +172,13 @@ def choose_partition(mech: Mechanism, J: np.ndarray, lock: Sequence[str] = (),
                 _, Rr, prow = scipy.linalg.qr(J.T, mode="economic", pivoting=True)
                 bad = prow[-1]
                 r = mech.rows_per_loop
-                what = (f"loop '{mech.loop_names[bad // r]}'" if bad < mech.n_constraints
-                        else f"lock '{lock[bad - mech.n_constraints]}'")
+                culprit = mech.loop_names[bad // r] if bad < mech.n_constraints else lock[bad - mech.n_constraints]
+                what = f"loop '{culprit}'" if bad < mech.n_constraints else f"lock '{culprit}'"
                 raise RedundantConstraintError(
                     f"{mech.name}: the constraint rows are linearly dependent (pivoted-QR diagonal "
                     f"{d[-1]:.3g} vs {d[0]:.3g}); a row of {what} repeats the others: remove the redundant "
-                    "loop or lock, or declare the mechanism planar so only in-plane rows are kept")
+                    "loop or lock, or declare the mechanism planar so only in-plane rows are kept",
+                    loop=culprit, singular_values=d)
             dep = sorted(piv[:m].tolist())
         else:
             dep = []
@@ -227,7 +233,8 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
         Dependent constraint rows.
     """
     if np.any(op.v != 0.0):
-        raise NotEquilibriumError(f"{mech.name}: linearization needs a static point (v = 0), found v = {op.v}")
+        raise NotEquilibriumError(f"{mech.name}: linearization needs a static point (v = 0), found v = {op.v}",
+                                  residual=float(np.max(np.abs(op.v))), tolerance=0.0)
     u = op.u_vector(mech)
     w = op.w_vector(mech)
     st = mech.static_terms(op.q, u, w)
@@ -235,23 +242,9 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
     if Phi.size and np.abs(Phi).max() > atol_constraint:
         raise NotEquilibriumError(f"{mech.name}: the point violates the loop closures (max |Phi| = "
                                   f"{np.max(np.abs(Phi)):.3g} m > {atol_constraint:g} m); solve it with "
-                                  "find_operating_point")
-    # multipliers from the equilibrium (least squares), checked
-    if st.J.size:
-        try:
-            lam = np.linalg.solve(st.J @ st.J.T, -(st.J @ st.F))
-        except np.linalg.LinAlgError:
-            lam = np.linalg.lstsq(st.J.T, -st.F, rcond=None)[0]
-    else:
-        lam = np.zeros(0)
-    resid = st.F + st.J.T @ lam
-    scale = max(np.abs(st.g).max(), np.abs(st.F).max(), np.abs(st.Bu @ u).max() if u.size else 0.0, 1e-6)
-    if np.abs(resid).max() > rtol_equilibrium * scale:
-        k = int(np.argmax(np.abs(resid)))
-        raise NotEquilibriumError(
-            f"{mech.name}: not a static equilibrium: unbalanced generalized force {resid[k]:.4g} on "
-            f"'{mech.joint_names[k]}' (tolerance {rtol_equilibrium:g} x {scale:.4g}); the parameters may "
-            "have changed since the operating point was solved: call find_operating_point again")
+                                  "find_operating_point", residual=float(np.max(np.abs(Phi))),
+                                  tolerance=atol_constraint)
+    lam = _equilibrium_multipliers(mech, st, u, rtol_equilibrium)
     if partition is None:
         lock = tuple(mech.spec.lock if lock is None else lock)
         for n in lock:
@@ -263,17 +256,7 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
         Jc = constraint_rows(mech, st.J, lock)
     R = _R_matrix(Jc, partition)
     K = st.K + st.constraint_stiffness(lam)
-    Mbar = R.T @ st.M @ R
-    try:
-        L = np.linalg.cholesky(Mbar)
-    except np.linalg.LinAlgError:
-        raise SingularMassError(
-            f"{mech.name}: the reduced mass matrix R^T M R is not positive definite at the operating "
-            f"point (eigenvalues {np.linalg.eigvalsh(Mbar)}); a moving link lacks mass or inertia") from None
-    dL = np.abs(np.diag(L))
-    if dL.min() <= 1e-6 * dL.max():       # condition number above ~1e12
-        raise SingularMassError(f"{mech.name}: the reduced mass matrix is singular (condition "
-                                f"{np.linalg.cond(Mbar):.3g}); a moving link lacks mass or inertia")
+    Mbar = _reduced_mass(mech, R, st.M)
 
     ni = R.shape[1]
     rates = mech.rate_inputs
@@ -296,3 +279,42 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
     x0 = np.concatenate([op.q[list(partition.independent)], np.zeros(ni)])
     u0 = np.concatenate([u, w, np.zeros(len(rates))])
     return LinearModel(A, B, C, D, state_names, input_names, tuple(mech.sensors), partition, op, x0, u0, y0)
+
+
+def _equilibrium_multipliers(mech: Mechanism, st, u: np.ndarray, rtol: float) -> np.ndarray:
+    """Loop multipliers from the equilibrium (least squares), refused if the forces do not balance."""
+    if st.J.size:
+        try:
+            lam = np.linalg.solve(st.J @ st.J.T, -(st.J @ st.F))
+        except np.linalg.LinAlgError:
+            lam = np.linalg.lstsq(st.J.T, -st.F, rcond=None)[0]
+    else:
+        lam = np.zeros(0)
+    resid = st.F + st.J.T @ lam
+    scale = max(np.abs(st.g).max(), np.abs(st.F).max(), np.abs(st.Bu @ u).max() if u.size else 0.0, 1e-6)
+    if np.abs(resid).max() > rtol * scale:
+        k = int(np.argmax(np.abs(resid)))
+        raise NotEquilibriumError(
+            f"{mech.name}: not a static equilibrium: unbalanced generalized force {resid[k]:.4g} on "
+            f"'{mech.joint_names[k]}' (tolerance {rtol:g} x {scale:.4g}); the parameters may "
+            "have changed since the operating point was solved: call find_operating_point again",
+            residual=float(resid[k]), tolerance=rtol * scale)
+    return lam
+
+
+def _reduced_mass(mech: Mechanism, R: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``R^T M R``, refused unless positive definite and well conditioned."""
+    Mbar = R.T @ M @ R
+    try:
+        L = np.linalg.cholesky(Mbar)
+    except np.linalg.LinAlgError:
+        raise SingularMassError(
+            f"{mech.name}: the reduced mass matrix R^T M R is not positive definite at the operating "
+            f"point (eigenvalues {np.linalg.eigvalsh(Mbar)}); a moving link lacks mass or inertia",
+            ratio=math.inf) from None
+    dL = np.abs(np.diag(L))
+    if dL.min() <= 1e-6 * dL.max():       # condition number above ~1e12
+        raise SingularMassError(f"{mech.name}: the reduced mass matrix is singular (condition "
+                                f"{np.linalg.cond(Mbar):.3g}); a moving link lacks mass or inertia",
+                                ratio=float(np.linalg.cond(Mbar)))
+    return Mbar

@@ -124,7 +124,7 @@ class Mechanism(KinematicsMixin, ParametersMixin, ElementsMixin, SensorsMixin, D
                 raise URDFError(
                     f"{where}: joint '{model.names[jid]}' is {j.shortname()} with nq={j.nq}, nv={j.nv}; only "
                     "revolute and prismatic joints (with limits) are supported: use type=\"revolute\" "
-                    "instead of \"continuous\" and model free bodies with prismatic + revolute chains")
+                    "instead of \"continuous\" and model free bodies with prismatic + revolute chains", path=spec.urdf)
             self._joint[model.names[jid]] = (jid, model.idx_qs[jid], model.idx_vs[jid])
         order = sorted(self._joint, key=lambda n: self._joint[n][2])
         self.joint_names = order
@@ -179,12 +179,14 @@ class Mechanism(KinematicsMixin, ParametersMixin, ElementsMixin, SensorsMixin, D
             return 0
         known = sorted({f.name for f in self.model.frames if f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)})
         raise UnknownFrameError(f"{self.spec.path}: {where}: frame '{name}' is not in {self.spec.urdf.name} "
-                                f"(known links/frames: {', '.join(known)}; use 'world' for ground)")
+                                f"(known links/frames: {', '.join(known)}; use 'world' for ground)",
+                                name=name, known=tuple(known), where=where)
 
     def _joint_lookup(self, name: str, where: str):
         if name not in self._joint:
             raise UnknownFrameError(f"{self.spec.path}: {where}: joint '{name}' is not a moving joint of "
-                                    f"{self.spec.urdf.name} (moving joints: {', '.join(self.joint_names)})")
+                                    f"{self.spec.urdf.name} (moving joints: {', '.join(self.joint_names)})",
+                                    name=name, known=tuple(self.joint_names), where=where)
         return self._joint[name]
 
     def _add_anchor(self, name: str, base: int, anchor) -> int:
@@ -205,10 +207,11 @@ class Mechanism(KinematicsMixin, ParametersMixin, ElementsMixin, SensorsMixin, D
                 if np.linalg.norm(d[list(self._rows)]) > 1e-12:
                     raise InconsistentConstraintError(
                         f"{self.spec.path}: [[loop]] '{name}': both frames are on the same rigid body "
-                        f"'{self.model.names[ja]}' and {np.linalg.norm(d):.4g} m apart, so the loop can never close")
+                        f"'{self.model.names[ja]}' and {np.linalg.norm(d):.4g} m apart, so the loop can never close",
+                        loop=name, distance=float(np.linalg.norm(d)))
                 raise RedundantConstraintError(
                     f"{self.spec.path}: [[loop]] '{name}': both frames are on the same rigid body "
-                    f"'{self.model.names[ja]}'; the loop adds no constraint: remove it")
+                    f"'{self.model.names[ja]}'; the loop adds no constraint: remove it", loop=name)
 
     def copy(self) -> "Mechanism":
         """An independent deep copy (own model, data and parameters)."""
@@ -241,20 +244,20 @@ class Mechanism(KinematicsMixin, ParametersMixin, ElementsMixin, SensorsMixin, D
 
 def _check_urdf_xml(path: pathlib.Path):
     if not path.is_file():
-        raise URDFError(f"{path}: URDF file not found (named by [mechanism] urdf)")
+        raise URDFError(f"{path}: URDF file not found (named by [mechanism] urdf)", path=path)
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:
-        raise URDFError(f"{path}: malformed URDF XML: {exc}") from None
+        raise URDFError(f"{path}: malformed URDF XML: {exc}", path=path) from None
     if root.tag != "robot":
-        raise URDFError(f"{path}: the root element is <{root.tag}>, expected <robot>")
+        raise URDFError(f"{path}: the root element is <{root.tag}>, expected <robot>", path=path)
     links = {l.get("name") for l in root.findall("link")}
     for j in root.findall("joint"):
         for tag in ("parent", "child"):
             el = j.find(tag)
             if el is None or el.get("link") not in links:
                 raise URDFError(f"{path}: joint '{j.get('name')}': <{tag} link=...> "
-                                f"{'missing' if el is None else repr(el.get('link'))} is not a declared link")
+                                f"{'missing' if el is None else repr(el.get('link'))} is not a declared link", path=path)
 
 
 def load_mechanism(path: str | pathlib.Path) -> Mechanism:
@@ -279,7 +282,8 @@ def load_mechanism(path: str | pathlib.Path) -> Mechanism:
     try:
         model = pin.buildModelFromUrdf(str(spec.urdf))
     except (ValueError, RuntimeError) as exc:
-        raise URDFError(f"{spec.urdf}: Pinocchio cannot build a model: {' '.join(str(exc).split())}") from None
+        raise URDFError(f"{spec.urdf}: Pinocchio cannot build a model: {' '.join(str(exc).split())}",
+                        path=spec.urdf) from None
     # package:// meshes resolve against the URDF's ancestors; without them
     # the mechanism still works (visual_model is then empty).
     dirs = [str(p) for p in list(spec.urdf.resolve().parents)[:4]]

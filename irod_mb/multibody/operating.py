@@ -20,8 +20,13 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from irod_mb.multibody.errors import (
+    AssemblyError,
+    EquilibriumError,
+    RedundantConstraintError,
+    SpecError,
+)
 from irod_mb.multibody.mechanism import Mechanism
-from irod_mb.multibody.errors import AssemblyError, EquilibriumError, RedundantConstraintError, SpecError
 
 __all__ = ["OperatingPoint", "find_operating_point", "assemble", "AssemblyError", "EquilibriumError"]
 
@@ -85,7 +90,8 @@ def _target_functions(mech: Mechanism, targets: Mapping[str, float]):
             sensors.append((mech.sensors.index(name), float(value)))
         else:
             raise SpecError(f"{mech.spec.path}: operating-point target '{name}' is neither a joint "
-                            f"{mech.joint_names} nor a sensor {mech.sensors}")
+                            f"{mech.joint_names} nor a sensor {mech.sensors}",
+                            path=mech.spec.path, key=name)
     return joints, sensors
 
 
@@ -170,7 +176,8 @@ def assemble(mech: Mechanism, q_guess: np.ndarray, targets: Mapping[str, float] 
         raise AssemblyError(
             f"{mech.name}: cannot assemble the loops (max residual {norm:.3g} m after {it} Gauss-Newton "
             f"iterations; {worst}); the targets {dict(targets or {})} may be unreachable or the loop "
-            "constraints inconsistent: check the link lengths, or give a better [operating_point] guess")
+            "constraints inconsistent: check the link lengths, or give a better [operating_point] guess",
+            residual=float(norm), iterations=it)
     return q
 
 
@@ -227,6 +234,44 @@ def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = 
     SpecError
         Unknown target or input names, or targets and free inputs differ in number.
     """
+    targets, free_inputs, guess, u, wv = _definition(mech, targets, free_inputs, guess, inputs, w)
+    free = [mech.actuators.index(n) for n in free_inputs]
+    joints, sensors = _target_functions(mech, targets)
+
+    q0 = mech.q_from_dict(guess) if q_guess is None else np.array(q_guess, dtype=float)
+    q = assemble(mech, q0, targets, tol=tol, accept=accept, w=wv)
+    st = mech.static_terms(q, u, wv)
+    lam, uf = _multipliers(st, free)
+    u[free] = uf
+    fscale = _force_scale(mech, q, u, wv)
+    q, u, lam, st, norm, it = _newton(mech, q, u, lam, free, (joints, sensors), wv, fscale, tol, max_iter)
+    mech.update_kinematics(q)
+    Phi = mech.get_constraint_residual()
+    rt, _ = _target_residual(mech, q, joints, sensors, wv)
+    eq = st.F + st.J.T @ lam
+    res = {"constraint": float(np.max(np.abs(Phi))) if Phi.size else 0.0,
+           "equilibrium": float(np.max(np.abs(eq))),
+           "targets": float(np.max(np.abs(rt))) if rt.size else 0.0}
+    if not norm <= accept:                  # also catches NaN
+        raise EquilibriumError(
+            f"{mech.name}: no static equilibrium found for targets {targets} with free inputs "
+            f"{list(free_inputs)} (after {it} Newton iterations: constraint {res['constraint']:.3g} m, "
+            f"equilibrium {res['equilibrium']:.3g} N or N m, targets {res['targets']:.3g}); check that the "
+            "free inputs can hold the targeted coordinates and that the rest of the machine is supported "
+            "(springs or loops)", residuals=res, iterations=it)
+    _check_rank(mech, st.J)
+    return OperatingPoint(q=q, v=np.zeros(mech.nv), u=dict(zip(mech.actuators, u.tolist())),
+                          w=dict(zip(mech.exogenous, wv.tolist())), lam=lam, residuals=res,
+                          joint_values=dict(zip(mech.joint_names, q.tolist())), parameters=mech.parameters,
+                          targets=targets, free_inputs=free_inputs, iterations=it)
+
+
+def _definition(mech, targets, free_inputs, guess, inputs, w):
+    """The operating-point definition with the spec's defaults filled in, checked.
+
+    Returns ``(targets, free_inputs, guess, u, w)`` with ``u`` (fixed inputs,
+    free ones 0) and ``w`` as vectors.
+    """
     sp = mech.spec.operating_point
     targets = dict(sp.targets if targets is None else targets)
     free_inputs = tuple(sp.free_inputs if free_inputs is None else free_inputs)
@@ -235,26 +280,28 @@ def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = 
     wd = dict(sp.exogenous if w is None else w)
     for n in free_inputs:
         if n not in mech.actuators:
-            raise SpecError(f"{mech.spec.path}: free input '{n}' is not an actuator {mech.actuators}")
+            raise SpecError(f"{mech.spec.path}: free input '{n}' is not an actuator {mech.actuators}",
+                            path=mech.spec.path, key=n)
     if len(free_inputs) != len(targets):
         raise SpecError(f"{mech.spec.path}: {len(targets)} operating-point target(s) {sorted(targets)} need as "
-                        f"many free inputs, found {len(free_inputs)} {list(free_inputs)}")
+                        f"many free inputs, found {len(free_inputs)} {list(free_inputs)}",
+                        path=mech.spec.path)
     for n in fixed:
         if n not in mech.actuators:
-            raise SpecError(f"{mech.spec.path}: fixed input '{n}' is not an actuator {mech.actuators}")
-    u = mech.actuator_vector(fixed)
-    wv = mech.exogenous_vector(wd)
-    free = [mech.actuators.index(n) for n in free_inputs]
-    joints, sensors = _target_functions(mech, targets)
+            raise SpecError(f"{mech.spec.path}: fixed input '{n}' is not an actuator {mech.actuators}",
+                            path=mech.spec.path, key=n)
+    return targets, free_inputs, guess, mech.actuator_vector(fixed), mech.exogenous_vector(wd)
 
-    q0 = mech.q_from_dict(guess) if q_guess is None else np.array(q_guess, dtype=float)
-    q = assemble(mech, q0, targets, tol=tol, accept=accept, w=wv)
-    nv, m, nf = mech.nv, mech.n_constraints, len(free)
 
-    st = mech.static_terms(q, u, wv)
-    lam, uf = _multipliers(st, free)
-    u[free] = uf
-    fscale = _force_scale(mech, q, u, wv)
+def _newton(mech, q, u, lam, free, target_fns, wv, fscale, tol, max_iter):
+    """Newton with backtracking on ``(q, u_free, lambda)`` for loops, targets and equilibrium.
+
+    The Jacobian is exact (it includes the constraint-force stiffness). Stops at
+    ``max |r| <= tol`` or when a step no longer decreases the residual; returns
+    ``(q, u, lam, static_terms, max |r|, iterations)``.
+    """
+    joints, sensors = target_fns
+    nv, m, nf, nt = mech.nv, mech.n_constraints, len(free), len(joints) + len(sensors)
 
     def residual(st, lam):
         rt, Gt = _target_residual(mech, st.q, joints, sensors, wv)
@@ -270,12 +317,12 @@ def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = 
         it += 1
         mech.update_kinematics(q)
         Kc = st.K + st.constraint_stiffness(lam)
-        Jac = np.zeros((m + len(targets) + nv, nv + nf + m))
+        Jac = np.zeros((m + nt + nv, nv + nf + m))
         Jac[:m, :nv] = st.J
-        Jac[m:m + len(targets), :nv] = Gt
-        Jac[m + len(targets):, :nv] = Kc / fscale
-        Jac[m + len(targets):, nv:nv + nf] = st.Bu[:, free] / fscale
-        Jac[m + len(targets):, nv + nf:] = st.J.T / fscale
+        Jac[m:m + nt, :nv] = Gt
+        Jac[m + nt:, :nv] = Kc / fscale
+        Jac[m + nt:, nv:nv + nf] = st.Bu[:, free] / fscale
+        Jac[m + nt:, nv + nf:] = st.J.T / fscale
         dz = -np.linalg.lstsq(Jac, r, rcond=None)[0]
         step = np.max(np.abs(dz[:nv]))
         if step > 0.3:
@@ -296,25 +343,7 @@ def find_operating_point(mech: Mechanism, targets: Mapping[str, float] | None = 
         if not accepted:
             break
         q, u, lam, st, r, Gt, norm = q_n, u_n, lam_n, st_n, r_n, Gt_n, n_n
-    mech.update_kinematics(q)
-    Phi = mech.get_constraint_residual()
-    rt, _ = _target_residual(mech, q, joints, sensors, wv)
-    eq = st.F + st.J.T @ lam
-    res = {"constraint": float(np.max(np.abs(Phi))) if Phi.size else 0.0,
-           "equilibrium": float(np.max(np.abs(eq))),
-           "targets": float(np.max(np.abs(rt))) if rt.size else 0.0}
-    if not norm <= accept:                  # also catches NaN
-        raise EquilibriumError(
-            f"{mech.name}: no static equilibrium found for targets {targets} with free inputs "
-            f"{list(free_inputs)} (after {it} Newton iterations: constraint {res['constraint']:.3g} m, "
-            f"equilibrium {res['equilibrium']:.3g} N or N m, targets {res['targets']:.3g}); check that the "
-            "free inputs can hold the targeted coordinates and that the rest of the machine is supported "
-            "(springs or loops)")
-    _check_rank(mech, st.J)
-    return OperatingPoint(q=q, v=np.zeros(nv), u=dict(zip(mech.actuators, u.tolist())),
-                          w=dict(zip(mech.exogenous, wv.tolist())), lam=lam, residuals=res,
-                          joint_values=dict(zip(mech.joint_names, q.tolist())), parameters=mech.parameters,
-                          targets=targets, free_inputs=free_inputs, iterations=it)
+    return q, u, lam, st, norm, it
 
 
 def _multipliers(st, free):
@@ -339,4 +368,5 @@ def _check_rank(mech, J, rtol=1e-9):
         raise RedundantConstraintError(
             f"{mech.name}: the loop-closure rows are linearly dependent at the operating point (singular "
             f"values {np.array2string(s, precision=3)}): loops {list(mech.loop_names)} over-constrain "
-            "the mechanism; remove a redundant loop, or declare the mechanism planar so only in-plane rows are kept")
+            "the mechanism; remove a redundant loop, or declare the mechanism planar so only in-plane rows are kept",
+            singular_values=s)

@@ -66,7 +66,8 @@ class ParametersMixin:
     def parameter_spec(self, name: str) -> ParameterSpec:
         """The spec record (nominal, bounds, unit, effects) of a parameter."""
         if name not in self._pspec:
-            raise ParameterError(f"{self.spec.path}: unknown parameter '{name}' (known: {sorted(self._pspec)})")
+            raise ParameterError(f"{self.spec.path}: unknown parameter '{name}' (known: {sorted(self._pspec)})",
+                                 name=name)
         return self._pspec[name]
 
     def _check_effects(self, p: ParameterSpec):
@@ -75,17 +76,20 @@ class ParametersMixin:
         forces = {f.name for f in self.spec.forces}
         for e in p.effects:
             if e.kind == "loop_anchor" and e.loop not in loops:
-                raise UnknownFrameError(f"{where}: effect names loop '{e.loop}', not in the spec ({sorted(loops)})")
+                raise UnknownFrameError(f"{where}: effect names loop '{e.loop}', not in the spec ({sorted(loops)})",
+                                        name=e.loop, known=tuple(sorted(loops)), where=where)
             if e.kind == "joint_origin":
                 self._joint_lookup(e.joint, f"[[parameter]] '{p.name}' effect")
             if e.kind == "frame_origin":
                 self._frame(e.frame, f"[[parameter]] '{p.name}' effect")
             if e.kind in ("mass", "com", "inertia") and e.link not in self._links:
                 raise UnknownFrameError(f"{where}: effect names link '{e.link}', not a moving link with "
-                                        f"inertia (known: {sorted(self._links)})")
+                                        f"inertia (known: {sorted(self._links)})",
+                                        name=e.link, known=tuple(sorted(self._links)), where=where)
             if e.kind == "force" and e.force not in forces:
                 raise UnknownFrameError(f"{where}: effect names force element '{e.force}', not in the spec "
-                                        f"({sorted(forces)})")
+                                        f"({sorted(forces)})",
+                                        name=e.force, known=tuple(sorted(forces)), where=where)
 
     def set_parameter(self, name: str, value: float) -> None:
         """Set a named parameter in place (no URDF re-parse).
@@ -106,13 +110,16 @@ class ParametersMixin:
         try:
             value = float(value)
         except (TypeError, ValueError):
-            raise ParameterError(f"parameter '{name}': value {value!r} is not a number") from None
+            raise ParameterError(f"parameter '{name}': value {value!r} is not a number",
+                                 name=name, value=value, bounds=p.bounds) from None
         if not math.isfinite(value):
-            raise ParameterError(f"parameter '{name}': value {value} is not finite")
+            raise ParameterError(f"parameter '{name}': value {value} is not finite",
+                                 name=name, value=value, bounds=p.bounds)
         lo, hi = p.bounds
         if not lo <= value <= hi:
             raise ParameterError(f"parameter '{name}' = {value:.6g} {p.unit} is outside its bounds "
-                                 f"[{lo:.6g}, {hi:.6g}] (see {self.spec.path})")
+                                 f"[{lo:.6g}, {hi:.6g}] (see {self.spec.path})",
+                                 name=name, value=value, bounds=p.bounds)
         touched_frames, touched_joints = False, set()
         for e in p.effects:
             frames, jid = self._apply_effect(name, value, e)
@@ -163,7 +170,8 @@ class ParametersMixin:
             mass, lever, Ic = I.mass, I.lever.copy(), I.inertia.copy()
             if e.kind == "mass":
                 if t <= 0.0:
-                    raise ParameterError(f"parameter '{name}' = {value:.6g} gives link '{e.link}' mass {t:.6g} kg <= 0")
+                    raise ParameterError(f"parameter '{name}' = {value:.6g} gives link '{e.link}' mass {t:.6g} kg <= 0",
+                                         name=name, value=value, bounds=self._pspec[name].bounds)
                 mass = t
             elif e.kind == "com":
                 lever[AXES[e.axis]] = t

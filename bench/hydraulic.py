@@ -50,7 +50,7 @@ def main(argv=None) -> int:
         s = timed(f"simulate {d} (augmented, T={st.t_end:g} s, h={st.h:g} s)",
                   lambda: H.run_design(d, st, sensitivity=True), rows)
         timed(f"FD runs {d} (2 simulations)", lambda: H.fd_check(d, st, s, ex), rows)
-        e0 = H.rms(s["t"], s["e"])
+        e0 = H.rms(s["e"], s["t"])
         band = timed(f"tolerance band {d}", lambda: H.tolerance_band(d, st, e0, ex), rows)
         rows[-1] = (rows[-1][0] + f" ({band['simulations']} sims)",) + rows[-1][1:]
     if not args.skip_run_case:

@@ -17,6 +17,7 @@ import pytest
 import sympy as sp
 
 from irod_mb.cases import hydraulic as H
+from irod_mb.cases.hydraulic import report as HR
 from irod_mb.parallel import SerialExecutor
 from irod_mb.rfl import check_theorem1, total_derivative
 
@@ -157,8 +158,8 @@ def test_tolerance_band_edge_is_where_the_error_grows_by_10_percent(quick_study)
     tol = 10 ** st.band_log_tol
     inside = H.run_design("nominal", st, band["upper"])
     outside = H.run_design("nominal", st, band["upper"] * tol ** 1.5)
-    assert H.rms(inside["t"], inside["e"]) <= 1.1 * e0
-    assert H.rms(outside["t"], outside["e"]) > 1.1 * e0
+    assert H.rms(inside["e"], inside["t"]) <= 1.1 * e0
+    assert H.rms(outside["e"], outside["t"]) > 1.1 * e0
 
 
 def _check_golden(res, section):
@@ -178,7 +179,7 @@ def test_quick_figures_match_golden(quick_study):
 
 
 def test_run_case_writes_everything(tmp_path, monkeypatch, quick_study):
-    monkeypatch.setattr(H, "study", lambda *a, **k: quick_study)
+    monkeypatch.setattr(HR, "study", lambda *a, **k: quick_study)
     out = tmp_path / "hyd"
     assert H.run_case(out, True, SerialExecutor()) == 0
     res = json.loads((out / "results.json").read_text())
@@ -194,14 +195,14 @@ def test_run_case_writes_everything(tmp_path, monkeypatch, quick_study):
 
 
 def test_failed_run_leaves_previous_results_untouched(tmp_path, monkeypatch, quick_study):
-    monkeypatch.setattr(H, "study", lambda *a, **k: quick_study)
+    monkeypatch.setattr(HR, "study", lambda *a, **k: quick_study)
     out = tmp_path / "hyd"
     out.mkdir()
     (out / "results.json").write_text("old")
 
     def boom(*a, **k):
         raise RuntimeError("figure failed")
-    monkeypatch.setattr(H, "_figures", boom)
+    monkeypatch.setattr(HR, "_figures", boom)
     with pytest.raises(RuntimeError):
         H.run_case(out, True, SerialExecutor())
     assert (out / "results.json").read_text() == "old"
@@ -256,8 +257,8 @@ def test_independent_adaptive_integrator_agrees():
                     atol=1e-12 * np.concatenate([sc, 1e-6 * sc]), t_eval=s["t"])
     assert ref.success
     e = 0.2 + 0.1 * np.sin(ref.t) - ref.y[2]
-    assert H.rms(ref.t, e) == pytest.approx(H.rms(s["t"], s["e"]), rel=1e-4)
-    assert H.rms(ref.t, ref.y[n + 2]) == pytest.approx(H.rms(s["t"], s["x_e_rho"]), rel=1e-4)
+    assert H.rms(e, ref.t) == pytest.approx(H.rms(s["e"], s["t"]), rel=1e-4)
+    assert H.rms(ref.y[n + 2], ref.t) == pytest.approx(H.rms(s["x_e_rho"], s["t"]), rel=1e-4)
 
 
 def test_cli_refuses_an_output_path_that_is_a_file(tmp_path, capsys):

@@ -24,6 +24,7 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from irod_mb.cases.metrics import control_energy, rms
 from irod_mb.errors import InputError, NumericalError
 from irod_mb.multibody.mechanism import Mechanism
 from irod_mb.multibody.operating import OperatingPoint
@@ -151,71 +152,16 @@ def simulate_closed_loop(mech: Mechanism, op: OperatingPoint, controller,
     SimulationError
         The integrator failed or the drift exceeded ``max_drift``.
     """
-    K = controller if isinstance(controller, Controller) else Controller(
-        controller.Ac, controller.Bc, controller.Cc, controller.Dc)
-    iy = _resolve(measured, mech.sensors, "measured sensor")
-    iu = _resolve(controls, mech.actuators, "controlled actuator")
-    if K.Dc.shape != (len(iu), len(iy)):
-        raise InputError(f"controller Dc has shape {K.Dc.shape}, expected ({len(iu)}, {len(iy)}) "
-                         f"= (controls, measured)")
-    if not t_final > 0:
-        raise InputError(f"t_final must be positive, got {t_final}")
+    K, iy, iu = _checked(mech, controller, measured, controls, t_final)
+    loop = _Loop(mech, op, K, iy, iu, exogenous, reference, baumgarte)
     nv, nc = mech.nv, K.Ac.shape[0]
-    u0 = op.u_vector(mech)
-    w0 = op.w_vector(mech)
-    sensors0 = np.array([mech.sensor_values(op.q, w=w0)[mech.sensors[i]] for i in iy])
-    nw = len(mech.exogenous)
-    zero_w = np.zeros(nw)
-
-    def inputs(t, q):
-        if exogenous is None:
-            dw, dwd = zero_w, zero_w
-        else:
-            dw, dwd = exogenous(t)
-        w = w0 + np.asarray(dw, dtype=float)
-        s = mech.sensor_values(q, w=w)
-        dy = np.array([s[mech.sensors[i]] for i in iy]) - sensors0
-        if reference is not None:
-            dy = dy - np.asarray(reference(t), dtype=float)
-        return w, np.asarray(dwd, dtype=float), dy, s
-
-    def rhs(t, x):
-        q, v, xc = x[:nv], x[nv:2 * nv], x[2 * nv:]
-        w, wd, dy, _ = inputs(t, q)
-        du = K.Cc @ xc + K.Dc @ dy
-        u = u0.copy()
-        u[iu] += du
-        qdd = mech.forward_dynamics(q, v, u, w, wd, baumgarte=baumgarte)
-        return np.concatenate([v, qdd, K.Ac @ xc + K.Bc @ dy])
-
     q_init = op.q.copy() if x0_offset is None else op.q + np.asarray(x0_offset, dtype=float)
     x_init = np.concatenate([q_init, np.zeros(nv), np.zeros(nc)])
     t_eval = np.linspace(0.0, float(t_final), int(n_out))
-    t0 = time.perf_counter()
-    try:
-        sol = solve_ivp(rhs, (0.0, float(t_final)), x_init, method=method, t_eval=t_eval,
-                        rtol=rtol, atol=atol)
-    except NumericalError as exc:
-        raise SimulationError(f"closed-loop simulation of {mech.name} failed: {exc}") from exc
-    seconds = time.perf_counter() - t0
-    if sol.status != 0:
-        raise SimulationError(f"closed-loop simulation of {mech.name} stopped at t = {sol.t[-1]:.4g} s "
-                              f"of {t_final} s: {sol.message}")
+    sol, seconds = _integrate(loop, x_init, t_final, t_eval, method, rtol, atol)
     X = sol.y.T
     Q, V, XC = X[:, :nv], X[:, nv:2 * nv], X[:, 2 * nv:]
-    U = np.zeros((len(t_eval), len(iu)))
-    AV = np.zeros_like(U)
-    DY = np.zeros((len(t_eval), len(iy)))
-    S = {name: np.zeros(len(t_eval)) for name in mech.sensors}
-    drift = 0.0
-    for k, t in enumerate(t_eval):
-        w, _, dy, s = inputs(t, Q[k])
-        DY[k] = dy
-        U[k] = u0[iu] + K.Cc @ XC[k] + K.Dc @ dy
-        AV[k] = mech.actuator_velocities(Q[k], V[k])[iu]
-        for name in mech.sensors:
-            S[name][k] = s[name]
-        drift = max(drift, float(np.max(np.abs(mech.constraint_residual(Q[k])), initial=0.0)))
+    U, AV, DY, S, drift = loop.outputs(t_eval, Q, V, XC)
     if not np.all(np.isfinite(X)):
         raise SimulationError(f"closed-loop simulation of {mech.name} diverged (non-finite state)")
     if drift > max_drift:
@@ -227,20 +173,86 @@ def simulate_closed_loop(mech: Mechanism, op: OperatingPoint, controller,
                                                             "baumgarte": list(baumgarte)})
 
 
-def rms(x: np.ndarray, t: np.ndarray, t_start: float = 0.0) -> float:
-    """Root mean square of ``x(t)`` over ``t >= t_start`` (trapezoidal rule)."""
-    x, t = np.asarray(x, dtype=float), np.asarray(t, dtype=float)
-    sel = t >= t_start
-    if sel.sum() < 2:
-        raise InputError(f"rms needs at least two samples after t = {t_start} s")
-    T = t[sel][-1] - t[sel][0]
-    return float(np.sqrt(np.trapezoid(x[sel] ** 2, t[sel]) / T))
+def _checked(mech, controller, measured, controls, t_final):
+    """The controller as a :class:`Controller` and the sensor and actuator indices, checked."""
+    K = controller if isinstance(controller, Controller) else Controller(
+        controller.Ac, controller.Bc, controller.Cc, controller.Dc)
+    iy = _resolve(measured, mech.sensors, "measured sensor")
+    iu = _resolve(controls, mech.actuators, "controlled actuator")
+    if K.Dc.shape != (len(iu), len(iy)):
+        raise InputError(f"controller Dc has shape {K.Dc.shape}, expected ({len(iu)}, {len(iy)}) "
+                         f"= (controls, measured)")
+    if not t_final > 0:
+        raise InputError(f"t_final must be positive, got {t_final}")
+    return K, iy, iu
 
 
-def control_energy(force: np.ndarray, velocity: np.ndarray, t: np.ndarray, t_start: float = 0.0) -> float:
-    """Total control energy ``integral |F * v| dt`` over ``t >= t_start`` (J), summed over actuators."""
-    P = np.abs(np.asarray(force) * np.asarray(velocity))
-    if P.ndim == 1:
-        P = P[:, None]
-    sel = np.asarray(t) >= t_start
-    return float(sum(np.trapezoid(P[sel, j], np.asarray(t)[sel]) for j in range(P.shape[1])))
+def _integrate(loop, x_init, t_final, t_eval, method, rtol, atol):
+    """``solve_ivp`` on the closed loop; ``(solution, wall seconds)``, failures as SimulationError."""
+    name = loop.mech.name
+    t0 = time.perf_counter()
+    try:
+        sol = solve_ivp(loop.rhs, (0.0, float(t_final)), x_init, method=method, t_eval=t_eval,
+                        rtol=rtol, atol=atol)
+    except NumericalError as exc:
+        raise SimulationError(f"closed-loop simulation of {name} failed: {exc}") from exc
+    seconds = time.perf_counter() - t0
+    if sol.status != 0:
+        raise SimulationError(f"closed-loop simulation of {name} stopped at t = {sol.t[-1]:.4g} s "
+                              f"of {t_final} s: {sol.message}")
+    return sol, seconds
+
+
+class _Loop:
+    """The closed loop's right-hand side and output reconstruction (state ``(q, v, x_c)``)."""
+
+    def __init__(self, mech, op, K, iy, iu, exogenous, reference, baumgarte):
+        self.mech, self.K, self.iy, self.iu = mech, K, iy, iu
+        self.exogenous, self.reference, self.baumgarte = exogenous, reference, baumgarte
+        self.u0 = op.u_vector(mech)
+        self.w0 = op.w_vector(mech)
+        self.sensors0 = np.array([mech.sensor_values(op.q, w=self.w0)[mech.sensors[i]] for i in iy])
+        self.zero_w = np.zeros(len(mech.exogenous))
+
+    def inputs(self, t, q):
+        """``(w, wdot, dy, sensor values)`` at time ``t`` and configuration ``q``."""
+        mech = self.mech
+        if self.exogenous is None:
+            dw, dwd = self.zero_w, self.zero_w
+        else:
+            dw, dwd = self.exogenous(t)
+        w = self.w0 + np.asarray(dw, dtype=float)
+        s = mech.sensor_values(q, w=w)
+        dy = np.array([s[mech.sensors[i]] for i in self.iy]) - self.sensors0
+        if self.reference is not None:
+            dy = dy - np.asarray(self.reference(t), dtype=float)
+        return w, np.asarray(dwd, dtype=float), dy, s
+
+    def rhs(self, t, x):
+        """``d(q, v, x_c)/dt``."""
+        K, nv = self.K, self.mech.nv
+        q, v, xc = x[:nv], x[nv:2 * nv], x[2 * nv:]
+        w, wd, dy, _ = self.inputs(t, q)
+        du = K.Cc @ xc + K.Dc @ dy
+        u = self.u0.copy()
+        u[self.iu] += du
+        qdd = self.mech.forward_dynamics(q, v, u, w, wd, baumgarte=self.baumgarte)
+        return np.concatenate([v, qdd, K.Ac @ xc + K.Bc @ dy])
+
+    def outputs(self, t_eval, Q, V, XC):
+        """Inputs, actuator velocities, measured deviations, sensors and drift along a run."""
+        mech, K, iu = self.mech, self.K, self.iu
+        U = np.zeros((len(t_eval), len(iu)))
+        AV = np.zeros_like(U)
+        DY = np.zeros((len(t_eval), len(self.iy)))
+        S = {name: np.zeros(len(t_eval)) for name in mech.sensors}
+        drift = 0.0
+        for k, t in enumerate(t_eval):
+            w, _, dy, s = self.inputs(t, Q[k])
+            DY[k] = dy
+            U[k] = self.u0[iu] + K.Cc @ XC[k] + K.Dc @ dy
+            AV[k] = mech.actuator_velocities(Q[k], V[k])[iu]
+            for name in mech.sensors:
+                S[name][k] = s[name]
+            drift = max(drift, float(np.max(np.abs(mech.constraint_residual(Q[k])), initial=0.0)))
+        return U, AV, DY, S, drift

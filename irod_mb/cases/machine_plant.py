@@ -27,7 +27,7 @@ import numpy as np
 
 from irod_mb.errors import InputError
 from irod_mb.cases.pipeline_spec import PipelineSpec, Weight
-from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.plant import GeneralizedPlant, pade_delay
 from irod_mb.control.sensitivity import Controller
 
 __all__ = ["machine_plant", "machine_plant_derivative", "control_scales", "unscale_controller",
@@ -64,13 +64,11 @@ def _balance(a, b, c, d):
 
 
 def _pade(T: float, order: int):
-    """State space of the Pade approximation of ``exp(-s T)``."""
-    if T == 0:
-        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.eye(1)
-    import control
-
-    num, den = control.pade(T, order)
-    return _tf2ss(Weight(tuple(num), tuple(den)))
+    """State-space matrices of :func:`irod_mb.control.plant.pade_delay` (``exp(-s T)``)."""
+    P = pade_delay(T, order)
+    n = P.nstates
+    return (np.asarray(P.A, dtype=float).reshape(n, n), np.asarray(P.B, dtype=float).reshape(n, 1),
+            np.asarray(P.C, dtype=float).reshape(1, n), np.asarray(P.D, dtype=float).reshape(1, 1))
 
 
 class _Builder:

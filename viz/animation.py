@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import base64
 import html
+import importlib.resources
 import json
 import math
 import os
@@ -81,118 +82,10 @@ body { margin: 0; font-family: "DejaVu Sans", Arial, sans-serif; }
   font-size: 13px; white-space: nowrap; pointer-events: none; }
 """
 
-#: The page's script: replays the recorded commands, then the clock, legend,
-#: floating labels, URL controls (#t=, #paused, #speed=, #nodesigns, #probe).
-_BOOTSTRAP = r"""
-(function () {
-  "use strict";
-  var payload = JSON.parse(document.getElementById("irod-scene").textContent);
-  var meta = payload.meta;
-  var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
-  window.viewer = viewer;
-  function bytes(b64) {
-    var bin = atob(b64), out = new Uint8Array(bin.length);
-    for (var i = 0; i < bin.length; i++) out[i] = bin.charCodeAt(i);
-    return out;
-  }
-  // Replay the recorded meshcat commands in order, synchronously.
-  payload.commands.forEach(function (c) { viewer.handle_command_bytearray(bytes(c)); });
-  var animator = viewer.animator;
-  if (animator.actions.length > 0) animator.mixer.timeScale = meta.speed;
-
-  function clipTime() {
-    return animator.actions.reduce(function (a, x) { return Math.max(a, x.time); }, 0);
-  }
-  var clock = document.getElementById("irod-clock");
-  function updateClock() {
-    var t = meta.t0 + clipTime();
-    clock.textContent = "t = " + t.toFixed(2) + " s  [" + meta.t0.toFixed(2) + ", " +
-      (meta.t0 + meta.duration).toFixed(2) + "]" + (animator.playing ? "" : "  (paused)");
-    clock.setAttribute("data-t", String(t));
-  }
-  var api = {
-    t0: meta.t0, duration: meta.duration, labels: meta.labels,
-    time: function () { return meta.t0 + clipTime(); },
-    play: function () { animator.play(); },
-    pause: function () { animator.pause(); updateClock(); },
-    seek: function (t) {
-      animator.pause();
-      if (animator.actions.length > 0) animator.seek(Math.max(0, Math.min(meta.duration, t - meta.t0)));
-      updateClock();
-    },
-    setDesignsVisible: function (v) { viewer.set_property(["meshcat", "designs"], "visible", !!v); }
-  };
-  window.irodAnimation = api;
-
-  function applyUrl() {
-    var s = (window.location.hash || "").replace(/^#/, "") + "&" +
-            (window.location.search || "").replace(/^\?/, "");
-    var opts = {};
-    s.split("&").forEach(function (kv) {
-      if (!kv) return;
-      var i = kv.indexOf("=");
-      if (i < 0) opts[decodeURIComponent(kv)] = true;
-      else opts[decodeURIComponent(kv.slice(0, i))] = decodeURIComponent(kv.slice(i + 1));
-    });
-    if (opts.speed !== undefined && isFinite(parseFloat(opts.speed)) && animator.actions.length > 0)
-      animator.mixer.timeScale = parseFloat(opts.speed);
-    api.setDesignsVisible(!opts.nodesigns);
-    if (opts.t !== undefined && isFinite(parseFloat(opts.t))) api.seek(parseFloat(opts.t));
-    else if (opts.paused) api.seek(meta.t0);
-    if (opts.probe) probe();
-  }
-  // Poses of every drawn geometry as three.js evaluates them, in meshcat's
-  // world frame (z up): written as JSON into a hidden PRE element, id irod-probe.
-  function probe() {
-    var root = viewer.scene_tree.find(["meshcat"]).object, out = {t: api.time(), poses: {}};
-    var qRootInv = root.getWorldQuaternion(new MeshCat.THREE.Quaternion()).invert();
-    meta.labels.forEach(function (label, i) {
-      out.poses[label] = {};
-      meta.geoms[i].forEach(function (g) {
-        var obj = viewer.scene_tree.find(["meshcat", "designs", meta.slugs[i], "visuals", g]).object;
-        var p = root.worldToLocal(obj.getWorldPosition(new MeshCat.THREE.Vector3()));
-        var q = qRootInv.clone().multiply(obj.getWorldQuaternion(new MeshCat.THREE.Quaternion()));
-        out.poses[label][g] = [p.x, p.y, p.z, q.x, q.y, q.z, q.w];
-      });
-    });
-    var el = document.getElementById("irod-probe");
-    if (!el) { el = document.createElement("pre"); el.id = "irod-probe"; el.style.display = "none"; document.body.appendChild(el); }
-    el.textContent = JSON.stringify(out);
-  }
-  api.probe = probe;
-  applyUrl();
-  window.addEventListener("hashchange", applyUrl);
-
-  // Legend and floating labels.
-  var legend = document.getElementById("irod-legend");
-  var V3 = MeshCat.THREE.Vector3;
-  var labels = meta.labels.map(function (name, i) {
-    var row = document.createElement("div");
-    row.textContent = (i + 1) + ". " + name;
-    legend.appendChild(row);
-    var el = document.createElement("div");
-    el.className = "irod-label";
-    el.textContent = name;
-    document.body.appendChild(el);
-    return {el: el, node: viewer.scene_tree.find(["meshcat", "designs", meta.slugs[i], "label_anchor"])};
-  });
-  function overlay() {
-    requestAnimationFrame(overlay);
-    updateClock();
-    var canvas = viewer.renderer.domElement, w = canvas.clientWidth, h = canvas.clientHeight;
-    var visible = viewer.scene_tree.find(["meshcat", "designs"]).object.visible;
-    labels.forEach(function (lb) {
-      var p = lb.node.object.getWorldPosition(new V3()).project(viewer.camera);
-      var show = visible && p.z < 1 && p.z > -1 && Math.abs(p.x) <= 1 && Math.abs(p.y) <= 1;
-      lb.el.style.display = show ? "block" : "none";
-      lb.el.style.left = ((p.x + 1) / 2 * w) + "px";
-      lb.el.style.top = ((1 - p.y) / 2 * h) + "px";
-    });
-  }
-  overlay();
-  document.body.setAttribute("data-irod-ready", "1");
-})();
-"""
+#: The page's script (``viz/animation.js``, shipped as package data): replays the
+#: recorded commands, then the clock, legend, floating labels, URL controls
+#: (#t=, #paused, #speed=, #nodesigns, #probe).
+_BOOTSTRAP_FILE = "animation.js"
 
 
 @dataclass(frozen=True)
@@ -292,7 +185,7 @@ def build_animation_html(
         + "<div id=\"irod-clock\">t = 0.00 s</div><div id=\"irod-legend\"></div></div>\n"
         f"<script>\n{_meshcat_js()}\n</script>\n"
         f"<script id=\"irod-scene\" type=\"application/json\">{payload_json}</script>\n"
-        f"<script>{_BOOTSTRAP}</script>\n</body>\n</html>\n"
+        f"<script>\n{_bootstrap_js()}</script>\n</body>\n</html>\n"
     )
     info = AnimationInfo(
         path=None,
@@ -634,6 +527,11 @@ def _box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
                      for z in (lo[2], hi[2])])
 
 
+def _bootstrap_js() -> str:
+    """The page's own script, read from the package data file ``viz/animation.js``."""
+    return importlib.resources.files("viz").joinpath(_BOOTSTRAP_FILE).read_text(encoding="utf-8")
+
+
 def _meshcat_js() -> str:
     meshcat, _ = _import_meshcat()
 
@@ -708,24 +606,7 @@ def _record(trajs: list[_Entry], offsets, fps, max_frames, colors, loop):
 
     window = _RecordingWindow()
     vis = meshcat.Visualizer(window=window)
-    used: set[str] = set()
-    slugs = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        for e in trajs:
-            slug = _slug(e.label, used)
-            slugs.append(slug)
-            color = None
-            if colors is not None and e.label in colors:
-                color = list(np.asarray(colors[e.label], dtype=float).reshape(4))
-            pviz = MeshcatVisualizer(e.model, None, e.visual_model)
-            pviz.initViewer(viewer=vis)
-            pviz.loadViewerModel(rootNodeName=f"designs/{slug}", visual_color=color)
-    skipped = [str(w.message) for w in caught if "not supported" in str(w.message)
-               or "Unsupported" in str(w.message) or "Error while loading" in str(w.message)]
-    if skipped:
-        warnings.warn("animation: some geometry objects are not drawn: " + "; ".join(skipped),
-                      UserWarning, stacklevel=3)
+    slugs = _load_models(vis, MeshcatVisualizer, trajs, colors)
 
     view_points = []
     clips = []
@@ -761,12 +642,7 @@ def _record(trajs: list[_Entry], offsets, fps, max_frames, colors, loop):
     if len(grid) > 1:
         window.send(_SetAnimation(clips, repetitions=math.inf if loop else 1))
 
-    target, cam_offset, far = _camera(np.vstack(view_points))
-    vis["/Cameras/default"].set_transform(mtf.translation_matrix(target))
-    cam = vis["/Cameras/default/rotated/<object>"]
-    # The camera lives in meshcat's y-up "rotated" frame: world (X, Y, Z) -> (X, Z, -Y).
-    cam.set_property("position", [float(cam_offset[0]), float(cam_offset[2]), float(-cam_offset[1])])
-    cam.set_property("far", float(far))
+    _set_camera(vis, mtf, np.vstack(view_points))
     meta = {
         "labels": [e.label for e in trajs],
         "slugs": slugs,
@@ -779,3 +655,39 @@ def _record(trajs: list[_Entry], offsets, fps, max_frames, colors, loop):
         "geoms": names_all,
     }
     return window.commands, meta, offsets
+
+
+def _load_models(vis, MeshcatVisualizer, trajs: list[_Entry], colors) -> list[str]:
+    """Load each trajectory's visual model under ``designs/<slug>``; returns the slugs.
+
+    Geometry meshcat cannot draw is reported in one warning instead of one per object.
+    """
+    used: set[str] = set()
+    slugs = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for e in trajs:
+            slug = _slug(e.label, used)
+            slugs.append(slug)
+            color = None
+            if colors is not None and e.label in colors:
+                color = list(np.asarray(colors[e.label], dtype=float).reshape(4))
+            pviz = MeshcatVisualizer(e.model, None, e.visual_model)
+            pviz.initViewer(viewer=vis)
+            pviz.loadViewerModel(rootNodeName=f"designs/{slug}", visual_color=color)
+    skipped = [str(w.message) for w in caught if "not supported" in str(w.message)
+               or "Unsupported" in str(w.message) or "Error while loading" in str(w.message)]
+    if skipped:
+        warnings.warn("animation: some geometry objects are not drawn: " + "; ".join(skipped),
+                      UserWarning, stacklevel=4)
+    return slugs
+
+
+def _set_camera(vis, mtf, points: np.ndarray) -> None:
+    """Aim meshcat's default camera at ``points`` (world frame, m) from :data:`_VIEW_DIRECTION`."""
+    target, cam_offset, far = _camera(points)
+    vis["/Cameras/default"].set_transform(mtf.translation_matrix(target))
+    cam = vis["/Cameras/default/rotated/<object>"]
+    # The camera lives in meshcat's y-up "rotated" frame: world (X, Y, Z) -> (X, Z, -Y).
+    cam.set_property("position", [float(cam_offset[0]), float(cam_offset[2]), float(-cam_offset[1])])
+    cam.set_property("far", float(far))

@@ -237,24 +237,7 @@ def build_closed_loop(law: LinearizingLaw, b0: float, t: sp.Symbol, nu: sp.Expr,
                     sp.Symbol(f"{sys.u.name}_model", real=True)) if robust else ())
     F, v = {}, {}
     for s in sys.branches:
-        nu_s = sp.sympify(nu)
-        if robust:
-            nu_b = -sum((k * z for k, z in zip(k_b, law.zeta_b)), sp.Integer(0))
-            u_s, ub_s = law.u_robust(nu_s, nu_b, s, K2, coupling)
-            um_s = u_s if coupling == "applied" else law.u_nominal(nu_s, s)
-            v_s = tuple(e.subs(ctrl).subs(subs) for e in (u_s, ub_s, um_s))
-        else:
-            v_s = (law.u_nominal(nu_s, s).subs(ctrl).subs(subs),)
-        rows = list(sys.f + sys.g[s] * Usym) + [sp.sympify(e) for e in wdot]
-        if robust:
-            xidot = (law.aug.fb + law.aug.gb[s] * V[2] + sys.g[s] * V[1]).subs(ctrl)
-            rows += list(xidot)
-        Fm = sp.Matrix(rows).subs(subs)
-        if any(e.has(sp.zoo, sp.nan, sp.oo, -sp.oo) for e in list(Fm) + list(v_s)):
-            raise InputError(
-                f"the closed loop is singular on branch {s} (division by zero): with K2 = {K2} the "
-                "correction denominator C + K2 E of u_b vanishes; choose another K2")
-        F[s], v[s] = Fm, v_s
+        F[s], v[s] = _branch(law, s, nu, wdot, V, ctrl, subs, K2, k_b, coupling)
     outs = {k: sp.sympify(e).subs(subs) for k, e in (outputs or {}).items()}
     free = (set().union(*(Fm.free_symbols for Fm in F.values()))
             | set().union(*(e.free_symbols for vs in v.values() for e in vs))) - set(X) - set(V) - {t, sys.b}
@@ -262,3 +245,32 @@ def build_closed_loop(law: LinearizingLaw, b0: float, t: sp.Symbol, nu: sp.Expr,
         raise InputError(f"closed loop has symbols without values: {sorted(map(str, free))}; "
                          "give them in substitutions")
     return ClosedLoop(t=t, X=tuple(X), b=sys.b, F=F, V=V, v=v, outputs=outs, names=tuple(names))
+
+
+def _branch(law: LinearizingLaw, s, nu, wdot, V, ctrl, subs, K2, k_b, coupling):
+    """Closed-loop right-hand side and controller inputs on plant branch ``s``.
+
+    Returns ``(F, v)``: the state derivative (a sympy Matrix in the applied
+    inputs ``V``) and the expressions of ``V`` (nominal: ``u``; robust:
+    ``u``, ``u_b`` and the input that drives the sensitivity model).
+    """
+    sys = law.sys
+    robust = K2 is not None
+    nu_s = sp.sympify(nu)
+    if robust:
+        nu_b = -sum((k * z for k, z in zip(k_b, law.zeta_b)), sp.Integer(0))
+        u_s, ub_s = law.u_robust(nu_s, nu_b, s, K2, coupling)
+        um_s = u_s if coupling == "applied" else law.u_nominal(nu_s, s)
+        v_s = tuple(e.subs(ctrl).subs(subs) for e in (u_s, ub_s, um_s))
+    else:
+        v_s = (law.u_nominal(nu_s, s).subs(ctrl).subs(subs),)
+    rows = list(sys.f + sys.g[s] * V[0]) + [sp.sympify(e) for e in wdot]
+    if robust:
+        xidot = (law.aug.fb + law.aug.gb[s] * V[2] + sys.g[s] * V[1]).subs(ctrl)
+        rows += list(xidot)
+    Fm = sp.Matrix(rows).subs(subs)
+    if any(e.has(sp.zoo, sp.nan, sp.oo, -sp.oo) for e in list(Fm) + list(v_s)):
+        raise InputError(
+            f"the closed loop is singular on branch {s} (division by zero): with K2 = {K2} the "
+            "correction denominator C + K2 E of u_b vanishes; choose another K2")
+    return Fm, v_s

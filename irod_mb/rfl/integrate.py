@@ -107,55 +107,67 @@ def simulate(model, t_end: float, h: float, X0: np.ndarray, b: float, *,
     I2n = np.eye(2 * n)
     sc2 = np.tile(sc, 2)
     iters = 0
-    Z = np.zeros(2 * n)
     for k in range(N):
         tk, xk = t[k], X[k]
-        J = model.jac(tk, xk, b)
-        M = I2n - h * np.kron(_A, J)
-        lu = sla.lu_factor(M, check_finite=False)
-        Z[:] = 0.0
-        prev = np.inf
-        full = False  # simplified Newton first, full Newton if it is slow
-        for it in range(max_newton):
-            x1, x2 = xk + Z[:n], xk + Z[n:]
-            t1, t2 = tk + _C[0] * h, tk + _C[1] * h
-            F1 = model.rhs(t1, x1, b)
-            F2 = model.rhs(t2, x2, b)
-            R = -Z + h * np.concatenate([_A[0, 0] * F1 + _A[0, 1] * F2,
-                                         _A[1, 0] * F1 + _A[1, 1] * F2])
-            if full:
-                J1, J2 = model.jac(t1, x1, b), model.jac(t2, x2, b)
-                Mf = I2n - h * np.block([[_A[0, 0] * J1, _A[0, 1] * J2],
-                                         [_A[1, 0] * J1, _A[1, 1] * J2]])
-                dZ = np.linalg.solve(Mf, R)
-            else:
-                dZ = sla.lu_solve(lu, R, check_finite=False)
-            Z += dZ
-            iters += 1
-            err = np.max(np.abs(dZ / sc2))
-            if not np.isfinite(err):
-                raise NumericalError(f"Newton diverged at t = {tk:.6g} s (non-finite state); "
-                                     f"reduce the step h = {h:g} s or check the model's domain")
-            if err < newton_tol or (it >= 2 and err >= 0.5 * prev and err < 1e3 * newton_tol):
-                break
-            if not full and it >= 3 and err > 0.2 * prev:
-                full = True
-            prev = err
-        else:
-            raise NumericalError(f"Newton did not converge at t = {tk:.6g} s in {max_newton} "
-                                 f"iterations (last update {err:.2e}); reduce the step h = {h:g} s")
+        Z, used = _stages(model, tk, xk, h, b, I2n, sc2, newton_tol, max_newton)
+        iters += used
         X[k + 1] = xk + Z[n:]
         if sensitivity:
-            x1, x2 = xk + Z[:n], X[k + 1]
-            t1, t2 = tk + _C[0] * h, tk + _C[1] * h
-            J1, J2 = model.jac(t1, x1, b), model.jac(t2, x2, b)
-            P1, P2 = model.rhs_b(t1, x1, b), model.rhs_b(t2, x2, b)
-            # dZ_i = h sum_j a_ij (J_j (S_k + dZ_j) + P_j), linear in dZ.
-            Ms = I2n - h * np.block([[_A[0, 0] * J1, _A[0, 1] * J2],
-                                     [_A[1, 0] * J1, _A[1, 1] * J2]])
-            sk = S[k]
-            g1, g2 = J1 @ sk + P1, J2 @ sk + P2
-            rhs = h * np.concatenate([_A[0, 0] * g1 + _A[0, 1] * g2, _A[1, 0] * g1 + _A[1, 1] * g2])
-            dS = np.linalg.solve(Ms, rhs)
-            S[k + 1] = sk + dS[n:]
+            S[k + 1] = _sensitivity_step(model, tk, xk, xk + Z[:n], X[k + 1], S[k], h, b, I2n)
     return Trajectory(t=t, X=X, S=S, b=float(b), newton_iterations=iters)
+
+
+def _stages(model, tk, xk, h, b, I2n, sc2, newton_tol, max_newton):
+    """Stage increments ``Z = (X_1 - x_k, X_2 - x_k)`` of one Radau IIA step by Newton.
+
+    Simplified Newton (Jacobian at the step start, one LU) first, full Newton
+    if it converges slowly. Returns ``(Z, iterations)``.
+    """
+    n = xk.size
+    J = model.jac(tk, xk, b)
+    M = I2n - h * np.kron(_A, J)
+    lu = sla.lu_factor(M, check_finite=False)
+    Z = np.zeros(2 * n)
+    prev = np.inf
+    full = False  # simplified Newton first, full Newton if it is slow
+    for it in range(max_newton):
+        x1, x2 = xk + Z[:n], xk + Z[n:]
+        t1, t2 = tk + _C[0] * h, tk + _C[1] * h
+        F1 = model.rhs(t1, x1, b)
+        F2 = model.rhs(t2, x2, b)
+        R = -Z + h * np.concatenate([_A[0, 0] * F1 + _A[0, 1] * F2,
+                                     _A[1, 0] * F1 + _A[1, 1] * F2])
+        if full:
+            J1, J2 = model.jac(t1, x1, b), model.jac(t2, x2, b)
+            Mf = I2n - h * np.block([[_A[0, 0] * J1, _A[0, 1] * J2],
+                                     [_A[1, 0] * J1, _A[1, 1] * J2]])
+            dZ = np.linalg.solve(Mf, R)
+        else:
+            dZ = sla.lu_solve(lu, R, check_finite=False)
+        Z += dZ
+        err = np.max(np.abs(dZ / sc2))
+        if not np.isfinite(err):
+            raise NumericalError(f"Newton diverged at t = {tk:.6g} s (non-finite state); "
+                                 f"reduce the step h = {h:g} s or check the model's domain")
+        if err < newton_tol or (it >= 2 and err >= 0.5 * prev and err < 1e3 * newton_tol):
+            return Z, it + 1
+        if not full and it >= 3 and err > 0.2 * prev:
+            full = True
+        prev = err
+    raise NumericalError(f"Newton did not converge at t = {tk:.6g} s in {max_newton} "
+                         f"iterations (last update {err:.2e}); reduce the step h = {h:g} s")
+
+
+def _sensitivity_step(model, tk, xk, x1, x2, sk, h, b, I2n):
+    """``S_{k+1}``: the exact derivative of the Radau step with respect to ``b``."""
+    n = xk.size
+    t1, t2 = tk + _C[0] * h, tk + _C[1] * h
+    J1, J2 = model.jac(t1, x1, b), model.jac(t2, x2, b)
+    P1, P2 = model.rhs_b(t1, x1, b), model.rhs_b(t2, x2, b)
+    # dZ_i = h sum_j a_ij (J_j (S_k + dZ_j) + P_j), linear in dZ.
+    Ms = I2n - h * np.block([[_A[0, 0] * J1, _A[0, 1] * J2],
+                             [_A[1, 0] * J1, _A[1, 1] * J2]])
+    g1, g2 = J1 @ sk + P1, J2 @ sk + P2
+    rhs = h * np.concatenate([_A[0, 0] * g1 + _A[0, 1] * g2, _A[1, 0] * g1 + _A[1, 1] * g2])
+    dS = np.linalg.solve(Ms, rhs)
+    return sk + dS[n:]

@@ -245,16 +245,7 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
                                   "find_operating_point", residual=float(np.max(np.abs(Phi))),
                                   tolerance=atol_constraint)
     lam = _equilibrium_multipliers(mech, st, u, rtol_equilibrium)
-    if partition is None:
-        lock = tuple(mech.spec.lock if lock is None else lock)
-        for n in lock:
-            mech.joint_index(n)
-        Jc = constraint_rows(mech, st.J, lock)
-        partition = choose_partition(mech, Jc, lock, mech.spec.independent if not lock else None)
-    else:
-        lock = partition.lock
-        Jc = constraint_rows(mech, st.J, lock)
-    R = _R_matrix(Jc, partition)
+    partition, R = _partition(mech, st.J, lock, partition)
     K = st.K + st.constraint_stiffness(lam)
     Mbar = _reduced_mass(mech, R, st.M)
 
@@ -279,6 +270,19 @@ def linearize(mech: Mechanism, op: OperatingPoint, lock: Sequence[str] | None = 
     x0 = np.concatenate([op.q[list(partition.independent)], np.zeros(ni)])
     u0 = np.concatenate([u, w, np.zeros(len(rates))])
     return LinearModel(A, B, C, D, state_names, input_names, tuple(mech.sensors), partition, op, x0, u0, y0)
+
+
+def _partition(mech: Mechanism, J: np.ndarray, lock, partition: Partition | None):
+    """The partition (the given one, or chosen with the spec's locks) and its ``R`` matrix."""
+    if partition is None:
+        lock = tuple(mech.spec.lock if lock is None else lock)
+        for n in lock:
+            mech.joint_index(n)
+        Jc = constraint_rows(mech, J, lock)
+        partition = choose_partition(mech, Jc, lock, mech.spec.independent if not lock else None)
+    else:
+        Jc = constraint_rows(mech, J, partition.lock)
+    return partition, _R_matrix(Jc, partition)
 
 
 def _equilibrium_multipliers(mech: Mechanism, st, u: np.ndarray, rtol: float) -> np.ndarray:

@@ -10,7 +10,15 @@ __all__ = ["write_text_atomic"]
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary sibling, then rename; parents created."""
+    """Write ``text`` to ``path`` through a temporary sibling, then rename; parents created.
+
+    Parameters
+    ----------
+    path : path
+        Destination file.
+    text : str
+        Content, written as UTF-8.
+    """
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}-", suffix=out.suffix, dir=out.parent)

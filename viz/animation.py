@@ -144,6 +144,13 @@ def build_animation_html(
 ) -> tuple[str, AnimationInfo]:
     """Build the animation page as a string; see :func:`write_animation`.
 
+    Parameters
+    ----------
+    model, visual_model, trajectories
+        As for :func:`write_animation`.
+    offsets, fps, speed, loop, colors, models, title, caption, max_frames
+        As for :func:`write_animation`.
+
     Returns
     -------
     html : str

@@ -73,6 +73,11 @@ def find_chromium(explicit: str | os.PathLike | None = None) -> str | None:
 
     Looks at ``explicit``, then ``$IROD_CHROMIUM``, then ``/usr/bin/chromium``
     and ``chromium``/``chromium-browser``/``google-chrome`` on ``PATH``.
+
+    Parameters
+    ----------
+    explicit : path, optional
+        Tried first.
     """
     order = [explicit, os.environ.get("IROD_CHROMIUM"), *_CANDIDATES]
     for cand in order:
@@ -90,7 +95,15 @@ def find_chromium(explicit: str | os.PathLike | None = None) -> str | None:
 
 
 def file_url(path: str | os.PathLike, fragment: str = "") -> str:
-    """``file://`` URL of a local file, with an optional ``#fragment``."""
+    """``file://`` URL of a local file, with an optional ``#fragment``.
+
+    Parameters
+    ----------
+    path : path
+        A local file.
+    fragment : str
+        Fragment appended after ``#`` (none if empty).
+    """
     p = Path(path)
     if not p.is_file():
         raise VizInputError(f"no such HTML file: {p}")
@@ -166,6 +179,21 @@ def animation_frames(
 
     Uses the page's ``#t=<seconds>`` fragment (see :mod:`viz.animation`).
 
+    Parameters
+    ----------
+    html_path : path
+        The animation page.
+    times : sequence of float
+        Simulation times (s), one screenshot each.
+    out_dir : path
+        Where the PNG files are written.
+    wait_ms : int
+        Virtual time the page runs before each screenshot (ms).
+    size : (int, int)
+        Window size (pixels).
+    chromium : path, optional
+        Chromium executable (default :func:`find_chromium`).
+
     Returns
     -------
     list of pathlib.Path
@@ -190,6 +218,17 @@ def animation_probe(
 
     Opens an animation page written by :func:`viz.animation.write_animation`
     with the fragment ``#t=<t>&probe`` and reads the JSON the page writes.
+
+    Parameters
+    ----------
+    html_path : path
+        The animation page.
+    t : float
+        Simulation time (s).
+    wait_ms : int
+        Virtual time the page runs before reading (ms).
+    chromium : path, optional
+        Chromium executable (default :func:`find_chromium`).
 
     Returns
     -------
@@ -218,7 +257,23 @@ def dump_dom(
     chromium: str | os.PathLike | None = None,
     timeout_s: float = 60.0,
 ) -> str:
-    """The page's serialized DOM after ``wait_ms`` of virtual time (scripts run)."""
+    """The page's serialized DOM after ``wait_ms`` of virtual time (scripts run).
+
+    Parameters
+    ----------
+    html_path : path
+        The page.
+    wait_ms : int
+        Virtual time the scripts run (ms).
+    size : (int, int)
+        Window size (pixels).
+    fragment : str
+        URL fragment (without ``#``).
+    chromium : path, optional
+        Chromium executable (default :func:`find_chromium`).
+    timeout_s : float
+        Wall-clock limit of the browser process (s).
+    """
     w, h = _check_size(size)
     url = file_url(html_path, fragment)
     proc = _run([f"--window-size={w},{h}", f"--virtual-time-budget={int(wait_ms)}",
@@ -234,7 +289,13 @@ def dump_dom(
 
 
 def load_image(png_path: str | os.PathLike) -> np.ndarray:
-    """RGB pixels of an image file, shape (H, W, 3), dtype uint8."""
+    """RGB pixels of an image file, shape (H, W, 3), dtype uint8.
+
+    Parameters
+    ----------
+    png_path : path
+        An image file (PNG).
+    """
     from PIL import Image
 
     with Image.open(png_path) as im:
@@ -242,7 +303,15 @@ def load_image(png_path: str | os.PathLike) -> np.ndarray:
 
 
 def center_region(img: np.ndarray, frac: float = 0.5) -> np.ndarray:
-    """The central ``frac`` x ``frac`` part of an image (a view)."""
+    """The central ``frac`` x ``frac`` part of an image (a view).
+
+    Parameters
+    ----------
+    img : ndarray, shape (H, W, ...)
+        An image.
+    frac : float
+        Fraction of the height and width kept, in (0, 1].
+    """
     if not 0.0 < frac <= 1.0:
         raise VizInputError(f"frac must be in (0, 1], got {frac}")
     h, w = img.shape[:2]
@@ -255,6 +324,8 @@ def is_blank(img: np.ndarray, *, tol: int = 8, min_fraction: float = 0.01) -> bo
 
     Parameters
     ----------
+    img : ndarray, shape (H, W, 3)
+        The image.
     tol : int
         Per-channel difference (0-255) still counted as the same colour.
     min_fraction : float
@@ -269,7 +340,15 @@ def is_blank(img: np.ndarray, *, tol: int = 8, min_fraction: float = 0.01) -> bo
 
 
 def changed_fraction(a: np.ndarray, b: np.ndarray, *, tol: int = 24) -> float:
-    """Fraction of pixels whose colour differs by more than ``tol`` in any channel."""
+    """Fraction of pixels whose colour differs by more than ``tol`` in any channel.
+
+    Parameters
+    ----------
+    a, b : ndarray, shape (H, W, 3)
+        Two images of the same size.
+    tol : int
+        Per-channel difference (0-255) still counted as unchanged.
+    """
     if a.shape != b.shape:
         raise VizInputError(f"images differ in shape: {a.shape} vs {b.shape}")
     d = np.abs(a.astype(np.int16) - b.astype(np.int16))

@@ -211,7 +211,15 @@ class Figure:
 
 @dataclass
 class Section:
-    """A heading and its items (paragraph strings, tables, figures)."""
+    """A heading and its items (paragraph strings, tables, figures).
+
+    Attributes
+    ----------
+    heading : str
+        Section heading.
+    items : sequence
+        Paragraph strings, tables and figures, in order.
+    """
 
     heading: str
     items: Sequence[object] = field(default_factory=list)
@@ -240,6 +248,14 @@ def comparison_table(
         Rows are the designs of ``ours`` (then any only in ``reference``);
         each metric of either gets two columns, ``"<metric> (ours)"`` and
         ``"<metric> (thesis)"``; a value missing on one side shows as a dash.
+    ours_name, reference_name : str
+        Column suffixes naming the two sources.
+    caption : str
+        Caption above the table.
+    index_name : str
+        Heading of the design column.
+    float_format : str
+        Format of numeric cells.
     """
     if not (isinstance(ours, Mapping) and isinstance(reference, Mapping)):
         raise VizInputError("comparison_table takes two dicts design -> {metric: value}")
@@ -258,7 +274,19 @@ def comparison_table(
 
 
 def render_report(title: str, sections, *, intro: str = "", footer: str = "") -> str:
-    """The report as an HTML string; see :func:`write_report`."""
+    """The report as an HTML string; see :func:`write_report`.
+
+    Parameters
+    ----------
+    title : str
+        Page title.
+    sections : sequence of Section
+        The report's sections, in order.
+    intro : str
+        Paragraph under the title.
+    footer : str
+        Paragraph at the end.
+    """
     secs = _normalize_sections(sections)
     body = [f"<h1>{html.escape(title)}</h1>"]
     if intro:
@@ -335,9 +363,14 @@ def time_plot(
         Common time vector [s]; None when every series is a pair ``(t_i, y_i)``.
     series : dict label -> y or (t_i, y_i)
         ``y`` of shape (N,) (or (N, k): k lines labelled ``label[i]``).
+    ylabel, xlabel : str
+        Axis labels.
+    title : str
+        Axes title.
     reference : (t_r, r), optional
         A reference signal drawn dashed in black.
-    ylabel, xlabel, title, caption : str
+    caption : str
+        Caption under the figure in the report.
     """
     fig, (ax,) = _new_figure()
     if reference is not None:
@@ -365,6 +398,21 @@ def sensitivity_plot(
     """Output sensitivity to the uncertain parameter against time (Fig. 4.6).
 
     ``series`` as in :func:`time_plot`, values ``d output / d parameter``.
+
+    Parameters
+    ----------
+    t : array_like, shape (N,), or None
+        As in :func:`time_plot`.
+    series : dict label -> y or (t_i, y_i)
+        As in :func:`time_plot`, values ``d output / d parameter``.
+    output, parameter : str
+        Names used in the axis label ``d output / d parameter``.
+    unit : str
+        Unit of the sensitivity, appended to the label.
+    title : str
+        Axes title.
+    caption : str
+        Caption under the figure in the report.
     """
     ylabel = f"\u2202{output}/\u2202{parameter}" + (f" [{unit}]" if unit else "")
     return time_plot(t, series, ylabel=ylabel, title=title or "parametric sensitivity",
@@ -388,10 +436,16 @@ def gamma_plot(
     ----------
     p, gamma : array_like, shape (M,)
         Parameter values and gamma_min at each (NaN where infeasible: gap).
+    xlabel, ylabel : str
+        Axis labels.
     lower : array_like, shape (M,), optional
         A certified lower bound, drawn dotted.
     marks : dict label -> (p_i, gamma_i), optional
         Designs to mark (e.g. nominal, robust, IROD).
+    title : str
+        Axes title.
+    caption : str
+        Caption under the figure in the report.
     """
     p = np.asarray(p, dtype=float)
     g = np.asarray(gamma, dtype=float)
@@ -451,8 +505,13 @@ def bode_plot(
     Parameters
     ----------
     systems : dict label -> control.StateSpace, TransferFunction or (A, B, C, D)
+        The loops to draw.
     omega : array_like, optional
         Frequencies [rad/s]; default spans two decades beyond the poles.
+    title : str
+        Figure title.
+    caption : str
+        Caption under the figure in the report.
     """
     if not isinstance(systems, Mapping) or not systems:
         raise VizInputError("bode_plot: systems must be a non-empty dict label -> system")

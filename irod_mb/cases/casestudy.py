@@ -61,7 +61,15 @@ class CaseModel:
 
 
 def with_parameters(mech: Mechanism, params: dict) -> Mechanism:
-    """A copy of ``mech`` with ``params`` (``name -> value``) set; each value is validated."""
+    """A copy of ``mech`` with ``params`` (``name -> value``) set; each value is validated.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Left unchanged.
+    params : dict
+        ``parameter name -> value`` (parameter units).
+    """
     m = mech.copy()
     for k, v in params.items():
         m.set_parameter(k, float(v))
@@ -94,7 +102,13 @@ class CaseStudy:
         self.timing["linearize"] += time.perf_counter() - t0
 
     def mechanism_at(self, params: dict) -> Mechanism:
-        """A copy of the mechanism with ``params`` applied (validated by the mechanism)."""
+        """A copy of the mechanism with ``params`` applied (validated by the mechanism).
+
+        Parameters
+        ----------
+        params : dict
+            ``parameter name -> value`` (parameter units).
+        """
         return with_parameters(self.mech, params)
 
     def model_at(self, params: dict | None = None, transform: tuple | None = None) -> CaseModel:
@@ -103,6 +117,13 @@ class CaseStudy:
         ``transform`` reuses given state coordinates ``(T, T_inv)`` (e.g. the
         nominal plant's, so the models of a robust design share them);
         default: the plant's own balanced coordinates.
+
+        Parameters
+        ----------
+        params : dict, optional
+            ``parameter name -> value``; default the nominal values.
+        transform : tuple, optional
+            ``(T, T_inv)`` state transformation applied to the plants (default: balance this plant).
         """
         params = dict(params or {})
         t0 = time.perf_counter()
@@ -120,7 +141,15 @@ class CaseStudy:
         return CaseModel(params, m, op, lm, plant, dplant, d, transform)
 
     def uncertain_grid(self, n: int, center: dict | None = None) -> np.ndarray:
-        """``n`` equally spaced values of the uncertain parameter around its value at ``center``."""
+        """``n`` equally spaced values of the uncertain parameter around its value at ``center``.
+
+        Parameters
+        ----------
+        n : int
+            Number of values.
+        center : dict, optional
+            Parameter values the grid is centred on (default nominal).
+        """
         p = self.spec.uncertain_parameter
         c = (center or {}).get(p, self.nominal[p])
         lo, hi = self.spec.uncertain_range(c)

@@ -133,7 +133,13 @@ class _Builder:
 
 
 def control_scales(spec: PipelineSpec) -> np.ndarray:
-    """Scale ``S_k`` of each control (N per unit of the scaled input): ``1/|W_k|``, or 1."""
+    """Scale ``S_k`` of each control (N per unit of the scaled input): ``1/|W_k|``, or 1.
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+        Controls and their performance weights.
+    """
     S = np.ones(len(spec.controls))
     for p in spec.performance:
         if p.control is not None and p.weight.is_static and p.weight.gain != 0:
@@ -235,6 +241,15 @@ def machine_plant_derivative(spec: PipelineSpec, lm, deriv) -> GeneralizedPlant:
     """``dG/dp``: the plant's linear part applied to ``deriv.dA, dB, dC, dD``.
 
     Exact because the assembled matrices are affine in the mechanism block.
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+        The pipeline file's plant definition.
+    lm : LinearModel
+        The nominal linear model (input and output names, shapes).
+    deriv : ParameterDerivative
+        ``d(A, B, C, D)/dp`` of ``lm``.
     """
     p1 = _assemble(spec, deriv.dA, deriv.dB, deriv.dC, deriv.dD, lm.input_names, lm.output_names, "d")
     z = np.zeros
@@ -246,7 +261,15 @@ def machine_plant_derivative(spec: PipelineSpec, lm, deriv) -> GeneralizedPlant:
 
 
 def unscale_controller(spec: PipelineSpec, K: Controller) -> Controller:
-    """A controller on the scaled controls ``u_s`` as one producing ``u = S u_s`` (N)."""
+    """A controller on the scaled controls ``u_s`` as one producing ``u = S u_s`` (N).
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+        Gives the scales (:func:`control_scales`).
+    K : Controller
+        Designed on the scaled controls.
+    """
     S = control_scales(spec)[:, None]
     return Controller(Ac=K.Ac, Bc=K.Bc, Cc=S * K.Cc, Dc=S * K.Dc)
 
@@ -261,9 +284,17 @@ def balancing_transform(plant: GeneralizedPlant) -> tuple[np.ndarray, np.ndarray
     full-order LMI fails without it and solves with it). The transfer
     function, hence every H-infinity norm and every controller, is unchanged.
 
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        A stable plant.
+
     Returns
     -------
-    T, T_inv : ndarray, shape (n, n)
+    T : ndarray, shape (n, n)
+        The transformation.
+    T_inv : ndarray, shape (n, n)
+        Its inverse.
 
     Raises
     ------
@@ -296,7 +327,15 @@ def balancing_transform(plant: GeneralizedPlant) -> tuple[np.ndarray, np.ndarray
 
 
 def transform_states(plant: GeneralizedPlant, T: np.ndarray, T_inv: np.ndarray) -> GeneralizedPlant:
-    """The same plant in coordinates ``x = T x'`` (also for a derivative plant dG/dp)."""
+    """The same plant in coordinates ``x = T x'`` (also for a derivative plant dG/dp).
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        The plant (or a derivative plant).
+    T, T_inv : ndarray, shape (n, n)
+        The transformation and its inverse (:func:`balancing_transform`).
+    """
     M = plant.matrices()
     M["A"] = T_inv @ M["A"] @ T
     M["B1"], M["B2"] = T_inv @ M["B1"], T_inv @ M["B2"]

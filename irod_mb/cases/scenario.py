@@ -36,12 +36,36 @@ class FadedSine:
         self.T = float(fade) if fade is not None else 1.0 / float(frequency_hz)
 
     def value(self, t: float) -> float:
+        """The signal at time ``t`` (s); 0 for ``t <= 0``.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        float
+            Value, in the unit of the amplitude.
+        """
         if t <= 0:
             return 0.0
         g = 0.5 * (1.0 - math.cos(math.pi * t / self.T)) if t < self.T else 1.0
         return self.a * math.sin(self.om * t) * g
 
     def rate(self, t: float) -> float:
+        """Time derivative of :meth:`value` at ``t`` (s); 0 for ``t <= 0``.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        float
+            Rate, amplitude unit per second.
+        """
         if t <= 0:
             return 0.0
         s, c = math.sin(self.om * t), math.cos(self.om * t)

@@ -69,6 +69,10 @@ class SimulationResult:
         Wall time.
     nfev : int
         Right-hand-side evaluations.
+    controls, measured : tuple of str
+        Actuator and sensor names of the controller's outputs and inputs.
+    info : dict
+        Integrator settings (method, tolerances, Baumgarte rates).
     """
 
     t: np.ndarray

@@ -28,7 +28,15 @@ __all__ = ["ParameterDerivative", "StepResult", "parameter_derivative", "default
 
 @dataclass(frozen=True)
 class StepResult:
-    """The difference quotients at one step size ``h`` (parameter units)."""
+    """The difference quotients at one step size ``h`` (parameter units).
+
+    Attributes
+    ----------
+    h : float
+        Step (parameter units).
+    dA, dB, dC, dD : ndarray
+        Difference quotients of the model matrices (matrix units per parameter unit).
+    """
 
     h: float
     dA: np.ndarray
@@ -78,7 +86,15 @@ class ParameterDerivative:
 
 
 def default_step(mech: Mechanism, name: str) -> float:
-    """Default step: ``1e-3 * max(|p|, range/100, 1e-6)`` in parameter units."""
+    """Default step: ``1e-3 * max(|p|, range/100, 1e-6)`` in parameter units.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        At the nominal parameter values.
+    name : str
+        A ``[[parameter]]`` name.
+    """
     p = mech.parameters[name]
     lo, hi = mech.parameter_spec(name).bounds
     rng = hi - lo if np.isfinite(hi - lo) else 0.0

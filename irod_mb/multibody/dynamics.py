@@ -127,12 +127,26 @@ class DynamicsMixin:
 
     # ----------------------------------------------------------------- dynamics
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """Joint-space mass matrix ``M(q)``, shape (nv, nv), symmetric."""
+        """Joint-space mass matrix ``M(q)``, shape (nv, nv), symmetric.
+
+        Parameters
+        ----------
+        q : ndarray, shape (nq,)
+            Configuration (m, rad).
+        """
         q = self._check_q(q)
         return symmetrize_upper(np.asarray(pin.crba(self.model, self._dd, q)))
 
     def generalized_forces(self, q, v, u=None, w=None, wdot=None) -> np.ndarray:
-        """Applied minus bias forces ``tau(q, v, u, w, wdot) - h(q, v)``, shape (nv,)."""
+        """Applied minus bias forces ``tau(q, v, u, w, wdot) - h(q, v)``, shape (nv,).
+
+        Parameters
+        ----------
+        q, v : ndarray, shape (nv,)
+            Configuration (m, rad) and velocity (m/s, rad/s).
+        u, w, wdot : dict or ndarray, optional
+            Actuator inputs (N, N m), exogenous displacements (m) and their rates (m/s); default 0.
+        """
         q = self._check_q(q)
         v = np.asarray(v, dtype=float).reshape(-1)
         u = self._as_vector(u, self.actuators, "actuator input u")
@@ -168,7 +182,9 @@ class DynamicsMixin:
         Returns
         -------
         qdd : ndarray, shape (nv,)
-            Accelerations (m/s^2, rad/s^2); with ``return_multipliers`` a tuple.
+            Accelerations (m/s^2, rad/s^2).
+        lam : ndarray, shape (n_constraints + len(lock),)
+            Constraint multipliers (N), returned as ``(qdd, lam)`` only with ``return_multipliers``.
 
         Raises
         ------

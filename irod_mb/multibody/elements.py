@@ -130,6 +130,11 @@ class ElementsMixin:
         """Rate of each actuator's coordinate (joint rate or point separation rate), shape (n_u,).
 
         Power delivered by actuator ``j`` is ``u[j] * actuator_velocities(q, v)[j]`` (W).
+
+        Parameters
+        ----------
+        q, v : ndarray, shape (nv,)
+            Configuration (m, rad) and velocity (m/s, rad/s).
         """
         q = self._check_q(q)
         v = np.asarray(v, dtype=float).reshape(-1)
@@ -143,6 +148,14 @@ class ElementsMixin:
         return out
 
     def actuator_power(self, q: np.ndarray, v: np.ndarray, u) -> dict[str, float]:
-        """Mechanical power ``force x velocity`` of each actuator (W), ``name -> value``."""
+        """Mechanical power ``force x velocity`` of each actuator (W), ``name -> value``.
+
+        Parameters
+        ----------
+        q, v : ndarray, shape (nv,)
+            Configuration (m, rad) and velocity (m/s, rad/s).
+        u : dict or ndarray
+            Actuator inputs (N, N m).
+        """
         u = self._as_vector(u, self.actuators, "actuator input u")
         return dict(zip(self.actuators, (u * self.actuator_velocities(q, v)).tolist()))

@@ -54,6 +54,13 @@ class _Fields:
 class SpecError(_Fields, ModelError):
     """The TOML spec is malformed: a missing, unknown or ill-typed key.
 
+    Parameters
+    ----------
+    message : str
+        The whole message (what was wrong, where, what to do).
+    **fields
+        The attributes below, by keyword; a field not given is ``None``.
+
     Attributes
     ----------
     path : pathlib.Path or None
@@ -68,6 +75,13 @@ class SpecError(_Fields, ModelError):
 class URDFError(_Fields, ModelError):
     """The URDF file is missing, is not well-formed XML, or Pinocchio refuses it.
 
+    Parameters
+    ----------
+    message : str
+        The whole message (what was wrong, where, what to do).
+    **fields
+        The attributes below, by keyword; a field not given is ``None``.
+
     Attributes
     ----------
     path : pathlib.Path or None
@@ -79,6 +93,13 @@ class URDFError(_Fields, ModelError):
 
 class UnknownFrameError(_Fields, ModelError):
     """A loop, force, actuator or sensor names a frame or joint the URDF lacks.
+
+    Parameters
+    ----------
+    message : str
+        The whole message (what was wrong, where, what to do).
+    **fields
+        The attributes below, by keyword; a field not given is ``None``.
 
     Attributes
     ----------
@@ -96,6 +117,13 @@ class UnknownFrameError(_Fields, ModelError):
 class RedundantConstraintError(_Fields, ModelError):
     """Loop-closure rows are linearly dependent (the constraint Jacobian lacks rank).
 
+    Parameters
+    ----------
+    message : str
+        The whole message (what was wrong, where, what to do).
+    **fields
+        The attributes below, by keyword; a field not given is ``None``.
+
     Attributes
     ----------
     loop : str or None
@@ -109,6 +137,13 @@ class RedundantConstraintError(_Fields, ModelError):
 
 class InconsistentConstraintError(_Fields, ModelError):
     """Loop closures contradict each other: no pose satisfies all of them.
+
+    Parameters
+    ----------
+    message : str
+        The whole message (what was wrong, where, what to do).
+    **fields
+        The attributes below, by keyword; a field not given is ``None``.
 
     Attributes
     ----------
@@ -124,6 +159,13 @@ class InconsistentConstraintError(_Fields, ModelError):
 class AssemblyError(_Fields, NumericalError):
     """Newton on the loop constraints (and targets) did not reach Phi(q) = 0.
 
+    Parameters
+    ----------
+    message : str
+        The whole message (what was wrong, where, what to do).
+    **fields
+        The attributes below, by keyword; a field not given is ``None``.
+
     Attributes
     ----------
     residual : float or None
@@ -138,6 +180,13 @@ class AssemblyError(_Fields, NumericalError):
 class EquilibriumError(_Fields, NumericalError):
     """No static equilibrium was found for the given targets and free inputs.
 
+    Parameters
+    ----------
+    message : str
+        The whole message (what was wrong, where, what to do).
+    **fields
+        The attributes below, by keyword; a field not given is ``None``.
+
     Attributes
     ----------
     residuals : dict or None
@@ -151,6 +200,13 @@ class EquilibriumError(_Fields, NumericalError):
 
 class ParameterError(_Fields, InputError):
     """A parameter name is unknown, or its value is NaN, infinite or out of bounds.
+
+    Parameters
+    ----------
+    message : str
+        The whole message (what was wrong, where, what to do).
+    **fields
+        The attributes below, by keyword; a field not given is ``None``.
 
     Attributes
     ----------
@@ -168,6 +224,13 @@ class ParameterError(_Fields, InputError):
 class NotEquilibriumError(_Fields, InputError):
     """A linearization was requested at a point that is not a static equilibrium.
 
+    Parameters
+    ----------
+    message : str
+        The whole message (what was wrong, where, what to do).
+    **fields
+        The attributes below, by keyword; a field not given is ``None``.
+
     Attributes
     ----------
     residual : float or None
@@ -181,6 +244,13 @@ class NotEquilibriumError(_Fields, InputError):
 
 class SingularMassError(_Fields, NumericalError):
     """The (reduced) mass matrix is singular: a massless body or a bad partition.
+
+    Parameters
+    ----------
+    message : str
+        The whole message (what was wrong, where, what to do).
+    **fields
+        The attributes below, by keyword; a field not given is ``None``.
 
     Attributes
     ----------

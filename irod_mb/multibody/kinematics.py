@@ -42,7 +42,13 @@ def _lower_mask(n: int) -> np.ndarray:
 
 
 def symmetrize_upper(G: np.ndarray) -> np.ndarray:
-    """The symmetric matrix whose upper triangle (with diagonal) is that of ``G``."""
+    """The symmetric matrix whose upper triangle (with diagonal) is that of ``G``.
+
+    Parameters
+    ----------
+    G : ndarray, shape (n, n)
+        Only its upper triangle (with the diagonal) is read.
+    """
     return np.where(_lower_mask(G.shape[0]), G.T, G)
 
 

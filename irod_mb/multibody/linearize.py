@@ -120,7 +120,17 @@ class LinearModel:
 
 
 def constraint_rows(mech: Mechanism, J: np.ndarray, lock: Sequence[str]) -> np.ndarray:
-    """Stack the loop Jacobian and one unit row per locked joint."""
+    """Stack the loop Jacobian and one unit row per locked joint.
+
+    Parameters
+    ----------
+    mech : Mechanism
+        Gives the joint indices.
+    J : ndarray, shape (m, nv)
+        Loop-closure Jacobian.
+    lock : sequence of str
+        Joints held fixed.
+    """
     if not lock:
         return J
     L = np.zeros((len(lock), mech.nv))

@@ -79,6 +79,15 @@ class Mechanism(KinematicsMixin, ParametersMixin, ElementsMixin, SensorsMixin, D
 
     Do not construct directly: use :func:`load_mechanism`.
 
+    Parameters
+    ----------
+    spec : irod_mb.multibody.spec.MechanismSpec
+        The parsed spec.
+    model : pinocchio.Model
+        The tree built from ``spec.urdf`` (kept and edited in place).
+    visual_model : pinocchio.GeometryModel
+        Visual geometry of ``model``.
+
     Attributes
     ----------
     name : str

@@ -72,11 +72,23 @@ class OperatingPoint:
     iterations: int = 0
 
     def u_vector(self, mech: Mechanism) -> np.ndarray:
-        """Inputs as an array in ``mech.actuators`` order."""
+        """Inputs as an array in ``mech.actuators`` order.
+
+        Parameters
+        ----------
+        mech : Mechanism
+            The mechanism the point belongs to.
+        """
         return np.array([self.u[n] for n in mech.actuators], dtype=float)
 
     def w_vector(self, mech: Mechanism) -> np.ndarray:
-        """Exogenous inputs as an array in ``mech.exogenous`` order."""
+        """Exogenous inputs as an array in ``mech.exogenous`` order.
+
+        Parameters
+        ----------
+        mech : Mechanism
+            The mechanism the point belongs to.
+        """
         return np.array([self.w[n] for n in mech.exogenous], dtype=float)
 
 

@@ -64,7 +64,13 @@ class ParametersMixin:
         return dict(self._pvalue)
 
     def parameter_spec(self, name: str) -> ParameterSpec:
-        """The spec record (nominal, bounds, unit, effects) of a parameter."""
+        """The spec record (nominal, bounds, unit, effects) of a parameter.
+
+        Parameters
+        ----------
+        name : str
+            A ``[[parameter]]`` name.
+        """
         if name not in self._pspec:
             raise ParameterError(f"{self.spec.path}: unknown parameter '{name}' (known: {sorted(self._pspec)})",
                                  name=name)

@@ -90,6 +90,15 @@ class SensorsMixin:
 
         ``w`` (exogenous inputs) enters sensors declared with ``subtract``;
         ``v`` is accepted for a uniform signature (no sensor uses it yet).
+
+        Parameters
+        ----------
+        q : ndarray, shape (nq,)
+            Configuration (m, rad).
+        v : ndarray, shape (nv,), optional
+            Velocity; unused.
+        w : dict or ndarray, optional
+            Exogenous inputs (m, rad); default 0.
         """
         q = self._check_q(q)
         self.update_kinematics(q)
@@ -98,7 +107,13 @@ class SensorsMixin:
         return dict(zip(self.sensors, y.tolist()))
 
     def sensor_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """``dy/dq``, shape (n_sensors, nv)."""
+        """``dy/dq``, shape (n_sensors, nv).
+
+        Parameters
+        ----------
+        q : ndarray, shape (nq,)
+            Configuration (m, rad).
+        """
         q = self._check_q(q)
         self.update_kinematics(q)
         return self.get_sensor_outputs(q)[1]

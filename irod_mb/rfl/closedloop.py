@@ -77,7 +77,13 @@ class ClosedLoop:
         return {s: v[0] for s, v in self.v.items()}
 
     def vector_field(self, branch: int) -> sp.Matrix:
-        """F on ``branch`` with the controller signals substituted, shape (n, 1)."""
+        """F on ``branch`` with the controller signals substituted, shape (n, 1).
+
+        Parameters
+        ----------
+        branch : int
+            Plant branch (+1, -1, or 0 when unbranched).
+        """
         return self.F[branch].subs(dict(zip(self.V, self.v[branch])))
 
     def compile(self) -> "CompiledClosedLoop":
@@ -107,6 +113,13 @@ class CompiledClosedLoop:
     """Numerical closed loop: rhs, Jacobians and outputs as NumPy functions.
 
     All functions take ``(t, X, b)`` with t in s, X of shape (n,), b scalar.
+
+    Attributes
+    ----------
+    n : int
+        Number of states.
+    names : tuple of str
+        State names.
     """
 
     n: int
@@ -132,17 +145,46 @@ class CompiledClosedLoop:
         """The branch in use: + when its input is positive, else - (0 if unbranched).
 
         With u = 0 both branches give the same vector field.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        X : ndarray, shape (n,)
+            Closed-loop state.
+        b : float
+            The plant's parameter value.
         """
         return self._signals(*self._args(t, X, b))[0]
 
     def rhs(self, t: float, X: np.ndarray, b: float) -> np.ndarray:
-        """F(t, X, b), shape (n,)."""
+        """F(t, X, b), shape (n,).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        X : ndarray, shape (n,)
+            Closed-loop state.
+        b : float
+            The plant's parameter value.
+        """
         t, X, b = self._args(t, X, b)
         s, v = self._signals(t, X, b)
         return np.array(self._fns[s][2](t, X, b, v), float).reshape(-1)
 
     def jac(self, t: float, X: np.ndarray, b: float) -> np.ndarray:
-        """dF/dX = F_X + F_v dv/dX, shape (n, n)."""
+        """dF/dX = F_X + F_v dv/dX, shape (n, n).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        X : ndarray, shape (n,)
+            Closed-loop state.
+        b : float
+            The plant's parameter value.
+        """
         t, X, b = self._args(t, X, b)
         s, v = self._signals(t, X, b)
         n = self.n
@@ -151,21 +193,68 @@ class CompiledClosedLoop:
         return FX + Fv @ np.array(self._fns[s][1](t, X, b), float).reshape(Fv.shape[1], n)
 
     def rhs_b(self, t: float, X: np.ndarray, b: float) -> np.ndarray:
-        """dF/db (explicit; the controller signals do not depend on the plant's b), shape (n,)."""
+        """dF/db (explicit; the controller signals do not depend on the plant's b), shape (n,).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        X : ndarray, shape (n,)
+            Closed-loop state.
+        b : float
+            The plant's parameter value.
+        """
         t, X, b = self._args(t, X, b)
         s, v = self._signals(t, X, b)
         return np.array(self._fns[s][4](t, X, b, v), float).reshape(-1)
 
     def input(self, t: float, X: np.ndarray, b: float) -> float:
-        """The applied input u."""
+        """The applied input u.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        X : ndarray, shape (n,)
+            Closed-loop state.
+        b : float
+            The plant's parameter value.
+        """
         return float(self._signals(*self._args(t, X, b))[1][0])
 
     def output(self, name: str, t: float, X: np.ndarray, b: float) -> float:
-        """Output ``name`` at one point."""
+        """Output ``name`` at one point.
+
+        Parameters
+        ----------
+        name : str
+            An output of the closed loop.
+
+        t : float
+            Time (s).
+        X : ndarray, shape (n,)
+            Closed-loop state.
+        b : float
+            The plant's parameter value.
+        """
         return float(self._outs[name][0](t, X, b))
 
     def output_sensitivity(self, name: str, t: float, X: np.ndarray, S: np.ndarray, b: float) -> float:
-        """Total b-derivative of output ``name``: dy/dX S + dy/db."""
+        """Total b-derivative of output ``name``: dy/dX S + dy/db.
+
+        Parameters
+        ----------
+        name : str
+            An output of the closed loop.
+        t : float
+            Time (s).
+        X : ndarray, shape (n,)
+            Closed-loop state.
+        S : ndarray, shape (n,)
+            State sensitivity dX/db.
+        b : float
+            The plant's parameter value.
+        """
         fn, grad, yb = self._outs[name]
         return float(np.asarray(grad(t, X, b), float).reshape(-1) @ S + float(yb(t, X, b)))
 

@@ -68,19 +68,54 @@ class LinearizingLaw:
     E: Mapping[int, sp.Expr]
 
     def total_b(self, expr):
-        """Total b-derivative of ``expr`` on the sensitivity states x_b."""
+        """Total b-derivative of ``expr`` on the sensitivity states x_b.
+
+        Parameters
+        ----------
+        expr : sympy.Expr
+            An expression in x and b.
+        """
         return total_derivative(expr, self.sys.x, self.aug.xb, self.sys.b)
 
     def nu(self, u, branch: int) -> sp.Expr:
-        """nu = L_f^r h + L_g L_f^(r-1) h u (5.37)."""
+        """nu = L_f^r h + L_g L_f^(r-1) h u (5.37).
+
+        Parameters
+        ----------
+        u : sympy.Expr
+            The input.
+
+        branch : int
+            Plant branch (+1, -1, or 0 when unbranched).
+        """
         return self.a + self.C[branch] * u
 
     def nu_b(self, u, ub, branch: int) -> sp.Expr:
-        """nu_b = (L_f^r h)_b + (L_g L_f^(r-1) h)_b u + L_g L_f^(r-1) h u_b (5.38)."""
+        """nu_b = (L_f^r h)_b + (L_g L_f^(r-1) h)_b u + L_g L_f^(r-1) h u_b (5.38).
+
+        Parameters
+        ----------
+        u : sympy.Expr
+            The input.
+        ub : sympy.Expr
+            The sensitivity input u_b.
+
+        branch : int
+            Plant branch (+1, -1, or 0 when unbranched).
+        """
         return self.D + self.E[branch] * u + self.C[branch] * ub
 
     def u_nominal(self, nu, branch: int) -> sp.Expr:
-        """The linearizing input u = (nu - L_f^r h) / L_g L_f^(r-1) h (5.4)."""
+        """The linearizing input u = (nu - L_f^r h) / L_g L_f^(r-1) h (5.4).
+
+        Parameters
+        ----------
+        nu : sympy.Expr
+            The new input.
+
+        branch : int
+            Plant branch (+1, -1, or 0 when unbranched).
+        """
         return (nu - self.a) / self.C[branch]
 
     def u_robust(self, nu, nu_b, branch: int, K2, coupling: str = "applied") -> tuple[sp.Expr, sp.Expr]:
@@ -90,6 +125,19 @@ class LinearizingLaw:
         applied, u = u_nom + K2 u_b (see the module docstring);
         ``coupling="nominal"`` evaluates (5.38) at u_nom instead,
         u_b = (nu_b - D - E u_nom) / C.
+
+        Parameters
+        ----------
+        nu : sympy.Expr
+            The new input of the nominal law.
+        nu_b : sympy.Expr
+            The new input of the sensitivity loop.
+        branch : int
+            Plant branch (+1, -1, or 0 when unbranched).
+        K2 : float
+            Step size of the robust correction.
+        coupling : {"applied", "nominal"}
+            Input that drives (5.38): the applied ``u_nom + K2 u_b`` or ``u_nom``.
         """
         u0 = self.u_nominal(nu, branch)
         if coupling == "applied":

@@ -81,7 +81,13 @@ class AffineSystem:
         return tuple(self.g)
 
     def xdot(self, branch: int = 0) -> sp.Matrix:
-        """f + g_branch u, shape (n, 1)."""
+        """f + g_branch u, shape (n, 1).
+
+        Parameters
+        ----------
+        branch : int
+            Plant branch (+1, -1, or 0 when unbranched).
+        """
         return self.f + self.g[branch if branch in self.g else self.branches[0]] * self.u
 
 
@@ -122,7 +128,13 @@ class AugmentedSystem:
         return sp.Matrix.vstack(self.base.f, self.fb)
 
     def input_matrix(self, branch: int = 0) -> sp.Matrix:
-        """[[g, 0], [g_b, g]] for the inputs (u, u_b), shape (2n, 2)."""
+        """[[g, 0], [g_b, g]] for the inputs (u, u_b), shape (2n, 2).
+
+        Parameters
+        ----------
+        branch : int
+            Plant branch (+1, -1, or 0 when unbranched).
+        """
         g = self.base.g[branch]
         gb = self.gb[branch]
         zero = sp.zeros(len(g), 1)
@@ -216,12 +228,30 @@ def from_expressions(xdot: Sequence[sp.Expr], y: sp.Expr, x: Sequence[sp.Symbol]
 
 
 def lie_derivative(phi: sp.Expr, v: sp.Matrix, x: Sequence[sp.Symbol]) -> sp.Expr:
-    """L_v phi = (d phi / dx) v (scalar)."""
+    """L_v phi = (d phi / dx) v (scalar).
+
+    Parameters
+    ----------
+    phi : sympy.Expr
+        Scalar function of x.
+    v : sympy.Matrix, shape (n, 1)
+        Vector field.
+    x : sequence of sympy.Symbol
+        The state.
+    """
     return sum((sp.diff(phi, xi) * vi for xi, vi in zip(x, v)), sp.Integer(0))
 
 
 def sensitivity_symbols(x: Sequence[sp.Symbol], b: sp.Symbol) -> tuple:
-    """Symbols x_b for dx/db, named ``<x>_<b>`` (e.g. ``P_A_rho``)."""
+    """Symbols x_b for dx/db, named ``<x>_<b>`` (e.g. ``P_A_rho``).
+
+    Parameters
+    ----------
+    x : sequence of sympy.Symbol
+        The state.
+    b : sympy.Symbol
+        The parameter.
+    """
     return tuple(sp.Symbol(f"{xi.name}_{b.name}", real=True) for xi in x)
 
 
@@ -231,6 +261,17 @@ def total_derivative(phi, x: Sequence[sp.Symbol], xb: Sequence[sp.Symbol], b: sp
 
     ``phi`` may be a scalar or a Matrix. ``extra`` maps further symbols (an
     input u) to their sensitivities (u_b).
+
+    Parameters
+    ----------
+    phi : sympy.Expr or sympy.Matrix
+        Expression in x and b.
+    x, xb : sequence of sympy.Symbol
+        The state and its sensitivity symbols.
+    b : sympy.Symbol
+        The parameter.
+    extra : dict, optional
+        Other symbols with known b-derivatives, ``symbol -> derivative``.
     """
     def one(e):
         e = sp.sympify(e)
@@ -312,7 +353,13 @@ def relative_degree(sys: AffineSystem, x0: Sequence[float] | None = None, b0: fl
 
 
 def augment(sys: AffineSystem) -> AugmentedSystem:
-    """The sensitivity-augmented system (5.5): x_b' = f_b + g_b u + g u_b, y_b = h_b."""
+    """The sensitivity-augmented system (5.5): x_b' = f_b + g_b u + g u_b, y_b = h_b.
+
+    Parameters
+    ----------
+    sys : AffineSystem
+        The plant.
+    """
     xb = sensitivity_symbols(sys.x, sys.b)
     ub = sp.Symbol(f"{sys.u.name}_{sys.b.name}", real=True)
     fb = total_derivative(sys.f, sys.x, xb, sys.b)
@@ -330,9 +377,23 @@ def check_theorem1(sys: AffineSystem, points: Iterable[Sequence[float]], b0: flo
     evaluating the Lie derivatives at the given augmented points
     (each of length 2n: x then x_b). Theorem 1 says the answer is (r, r).
 
+    Parameters
+    ----------
+    sys : AffineSystem
+        The plant.
+    points : iterable of sequence of float
+        Augmented points ``(x, x_b)``, each of length 2n.
+    b0 : float
+        Parameter value at which the derivatives are evaluated.
+    rtol : float
+        A Lie derivative counts as zero below ``rtol`` times the largest seen.
+
     Returns
     -------
-    (r_y, r_yb) : tuple of int
+    r_y : int
+        Relative degree of y.
+    r_yb : int
+        Relative degree of y_b.
     """
     aug = augment(sys)
     X = aug.X

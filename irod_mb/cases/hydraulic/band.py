@@ -32,10 +32,24 @@ def tolerance_band(design: str, settings: HydraulicSettings, e0: float,
     each side, then the Illinois variant of regula falsi on log10(rho/rho0)
     narrows the bracket to ``band_log_tol`` decades.
 
+    Parameters
+    ----------
+    design : str
+        ``"nominal"`` or ``"robust"``.
+    settings : HydraulicSettings
+        Horizon, step, band limit and search range.
+    e0 : float
+        RMS tracking error at rho0 (m).
+    executor : concurrent.futures.Executor, optional
+        Runs the first batch of scan simulations.
+    progress : Progress, optional
+        Receives a note after the scan and at the end.
+
     Returns
     -------
-    dict: ``lower``, ``upper`` (rho/rho0), ``lower_censored``, ``upper_censored``,
-    ``half_width`` (min(1 - lower, upper - 1)), ``simulations``.
+    dict
+        ``lower``, ``upper`` (rho/rho0), ``lower_censored``, ``upper_censored``,
+        ``half_width`` (min(1 - lower, upper - 1)), ``simulations``.
     """
     lo, hi = settings.band_search
     limit = settings.band_limit * e0
@@ -54,24 +68,10 @@ def tolerance_band(design: str, settings: HydraulicSettings, e0: float,
 
     def refine(s_in, p_in, s_out, p_out):
         nonlocal count
-        side_in, side_out = 0, 0
-        while abs(s_out - s_in) > settings.band_log_tol:
-            s = s_in - p_in * (s_out - s_in) / (p_out - p_in)
-            s = min(max(s, min(s_in, s_out) + 1e-3 * abs(s_out - s_in)),
-                    max(s_in, s_out) - 1e-3 * abs(s_out - s_in))
-            p = phi(_band_task((design, settings, 10.0 ** s)))
-            count += 1
-            if p > 0:
-                s_out, p_out = s, p
-                side_out, side_in = side_out + 1, 0
-                if side_out >= 2:
-                    p_in *= 0.5
-            else:
-                s_in, p_in = s, p
-                side_in, side_out = side_in + 1, 0
-                if side_in >= 2:
-                    p_out *= 0.5
-        return 10.0 ** s_in
+        edge, n = _illinois(lambda s: phi(_band_task((design, settings, 10.0 ** s))),
+                            s_in, p_in, s_out, p_out, settings.band_log_tol)
+        count += n
+        return edge
 
     p0 = phi(e0)
     # lower side
@@ -93,3 +93,28 @@ def tolerance_band(design: str, settings: HydraulicSettings, e0: float,
             "half_width": min(1.0 - lower, upper - 1.0), "simulations": count,
             "limit_factor": settings.band_limit, "search": list(settings.band_search)}
 
+
+def _illinois(phi, s_in, p_in, s_out, p_out, tol):
+    """Illinois regula falsi for the edge ``phi(s) = 0`` between ``s_in`` (phi <= 0) and ``s_out``.
+
+    Returns ``(10 ** s_in, evaluations)`` once the bracket is narrower than ``tol``.
+    """
+    count = 0
+    side_in, side_out = 0, 0
+    while abs(s_out - s_in) > tol:
+        s = s_in - p_in * (s_out - s_in) / (p_out - p_in)
+        s = min(max(s, min(s_in, s_out) + 1e-3 * abs(s_out - s_in)),
+                max(s_in, s_out) - 1e-3 * abs(s_out - s_in))
+        p = phi(s)
+        count += 1
+        if p > 0:
+            s_out, p_out = s, p
+            side_out, side_in = side_out + 1, 0
+            if side_out >= 2:
+                p_in *= 0.5
+        else:
+            s_in, p_in = s, p
+            side_in, side_out = side_in + 1, 0
+            if side_in >= 2:
+                p_out *= 0.5
+    return 10.0 ** s_in, count

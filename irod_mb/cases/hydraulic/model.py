@@ -165,6 +165,13 @@ def closed_loop(design: str, coupling: str = "applied"):
 
     ``coupling`` selects the robust variant (interpretation 6); "nominal"
     evaluates (5.38) at u_nom instead of the applied input.
+
+    Parameters
+    ----------
+    design : str
+        ``"nominal"`` or ``"robust"``.
+    coupling : str
+        ``"applied"`` (default) or ``"nominal"``.
     """
     if design not in DESIGNS:
         raise InputError(f"unknown design {design!r}: expected one of {', '.join(DESIGNS)}")
@@ -188,7 +195,13 @@ def compiled_model(design: str, coupling: str = "applied") -> CompiledClosedLoop
 
 
 def initial_state(model: CompiledClosedLoop) -> np.ndarray:
-    """The Table 5.1 equilibrium (interpretations 1-2): all deviations zero."""
+    """The Table 5.1 equilibrium (interpretations 1-2): all deviations zero.
+
+    Parameters
+    ----------
+    model : CompiledClosedLoop
+        The compiled closed loop.
+    """
     return np.zeros(model.n)
 
 
@@ -199,6 +212,21 @@ def _scale(model: CompiledClosedLoop) -> np.ndarray:
 def run_design(design: str, settings: HydraulicSettings, rho_factor: float = 1.0, *,
                sensitivity: bool = False, h: float | None = None, coupling: str = "applied"):
     """Simulate one design at rho = rho_factor * rho0 (top-level: picklable for executors).
+
+    Parameters
+    ----------
+    design : str
+        ``"nominal"`` or ``"robust"``.
+    settings : HydraulicSettings
+        Horizon, step and Newton tolerance.
+    rho_factor : float
+        rho / rho0 of the plant.
+    sensitivity : bool
+        Also integrate dX/drho.
+    h : float, optional
+        Step (s) instead of ``settings.h``.
+    coupling : str
+        As for :func:`closed_loop`.
 
     Returns
     -------
@@ -213,7 +241,15 @@ def run_design(design: str, settings: HydraulicSettings, rho_factor: float = 1.0
 
 
 def series(model: CompiledClosedLoop, traj) -> dict:
-    """Output time series of a trajectory (see :func:`run_design`)."""
+    """Output time series of a trajectory (see :func:`run_design`).
+
+    Parameters
+    ----------
+    model : CompiledClosedLoop
+        The closed loop simulated.
+    traj : irod_mb.rfl.integrate.Trajectory
+        Its trajectory.
+    """
     names = list(model.names)
     out = {"t": traj.t, "X": traj.X, "e": 0.2 + 0.1 * np.sin(traj.t) - traj.X[:, names.index("x_e")],
            "x_e": traj.X[:, names.index("x_e")],
@@ -233,6 +269,13 @@ def metrics(s: dict, x_e_ideal: np.ndarray | None = None) -> dict:
     With ``x_e_ideal`` (:func:`ideal_force_response` on the same grid) also
     ``rms_inner_loop_error``: RMS of x_e - x_e,ideal, the part of the tracking
     error that the hydraulic force loop adds to the outer loop's own error.
+
+    Parameters
+    ----------
+    s : dict
+        Series of one run with sensitivities (:func:`run_design` with ``sensitivity=True``).
+    x_e_ideal : ndarray, optional
+        :func:`ideal_force_response` on the same time grid (m).
     """
     t = s["t"]
     out = {"rms_tracking_error": rms(s["e"], t),
@@ -272,7 +315,15 @@ class _IdealForceLoop:
 
 
 def ideal_force_response(settings: HydraulicSettings, h: float | None = None) -> np.ndarray:
-    """x_e(t) of the outer loop K_track driving the load with an ideal force, same grid."""
+    """x_e(t) of the outer loop K_track driving the load with an ideal force, same grid.
+
+    Parameters
+    ----------
+    settings : HydraulicSettings
+        Horizon, step and Newton tolerance.
+    h : float, optional
+        Step (s) instead of ``settings.h``.
+    """
     traj = simulate(_IdealForceLoop(), settings.t_end, settings.h if h is None else h, np.zeros(5),
                     TABLE_5_1["rho"], newton_tol=settings.newton_tol)
     return traj.X[:, 2]

@@ -44,6 +44,10 @@ def fd_check(design: str, settings: HydraulicSettings, aug: dict,
 
     Parameters
     ----------
+    design : str
+        ``"nominal"`` or ``"robust"``.
+    settings : HydraulicSettings
+        Gives the relative step ``fd_rel_step``.
     aug : dict
         The augmented-equation run (:func:`run_design` with sensitivity).
     executor : concurrent.futures.Executor, optional
@@ -92,6 +96,15 @@ def _jsonable(d):
 def study(settings: HydraulicSettings, executor: cf.Executor | None = None,
           progress: Progress | None = None) -> tuple[dict, dict, dict]:
     """Run both designs: augmented runs, step check, FD check, tolerance band.
+
+    Parameters
+    ----------
+    settings : HydraulicSettings
+        Numerical settings.
+    executor : concurrent.futures.Executor, optional
+        Runs the finite-difference and band-scan simulations.
+    progress : Progress, optional
+        Receives a note after each stage.
 
     Returns
     -------

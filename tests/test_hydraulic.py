@@ -178,6 +178,17 @@ def test_quick_figures_match_golden(quick_study):
     _check_golden(quick_study[0], "quick")
 
 
+def test_golden_tolerances_follow_their_stated_sources(quick_study):
+    """rms_rel covers the step-halving change with margin; band_log10 the band search's bracket width."""
+    tol = json.loads(GOLDEN.read_text())["tolerances"]
+    assert set(tol["sources"]) == {"rms_rel", "band_log10"}
+    res = quick_study[0]
+    step = max(res[d]["step_check"]["max_rel_change"] for d in ("nominal", "robust"))
+    assert 3 * step <= tol["rms_rel"] <= 10 * step
+    for section, settings in (("quick", H.HydraulicSettings.quick()), ("full", H.HydraulicSettings())):
+        assert 2 * settings.band_log_tol <= tol["band_log10"][section] <= 3 * settings.band_log_tol
+
+
 def test_run_case_writes_everything(tmp_path, monkeypatch, quick_study):
     monkeypatch.setattr(HR, "study", lambda *a, **k: quick_study)
     out = tmp_path / "hyd"

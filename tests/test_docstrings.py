@@ -45,6 +45,7 @@ CHECKED_PACKAGES = [
     "irod_mb.cases.scenario",
     "irod_mb.cases.metrics",
     "irod_mb.cases.outputs",
+    "irod_mb.cases.errors",
     "irod_mb.rfl",
     "viz",
 ]

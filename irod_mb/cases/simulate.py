@@ -24,6 +24,7 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from irod_mb.cases.errors import SimulationError
 from irod_mb.cases.metrics import control_energy, rms
 from irod_mb.errors import InputError, NumericalError
 from irod_mb.multibody.mechanism import Mechanism
@@ -37,10 +38,6 @@ __all__ = [
     "rms",
     "control_energy",
 ]
-
-
-class SimulationError(NumericalError):
-    """The closed-loop simulation failed (integrator failure, drift, blow-up)."""
 
 
 @dataclass(frozen=True)

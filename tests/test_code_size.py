@@ -65,7 +65,8 @@ def test_no_new_long_function_or_module():
     over = measure()
     new = {k: v for k, v in over.items() if k not in ALLOWED}
     grown = {k: (ALLOWED[k], v) for k, v in over.items() if k in ALLOWED and v > ALLOWED[k]}
-    assert not new, f"over the limits ({MAX_FUNCTION_LINES} lines a function, {MAX_MODULE_LINES} a module): {new}"
+    limits = f"{MAX_FUNCTION_LINES} lines a function, {MAX_MODULE_LINES} a module"
+    assert not new, f"over the limits ({limits}): {new}"
     assert not grown, f"allowed offenders grew (allowed, now): {grown}"
 
 

@@ -120,8 +120,10 @@ def _field_errors(cls) -> list[str]:
     from numpydoc.docscrape import ClassDoc
 
     doc = ClassDoc(cls, config={"show_class_members": False})
-    named = {n.strip().lstrip("*") for item in doc["Attributes"] + doc["Parameters"] for n in item.name.split(",")}
-    missing = sorted(f.name for f in dataclasses.fields(cls) if f.name not in named and not f.name.startswith("_"))
+    items = doc["Attributes"] + doc["Parameters"]
+    named = {n.strip().lstrip("*") for item in items for n in item.name.split(",")}
+    missing = sorted(f.name for f in dataclasses.fields(cls)
+                     if f.name not in named and not f.name.startswith("_"))
     return [f"PR01: fields {missing} not documented under Attributes"] if missing else []
 
 

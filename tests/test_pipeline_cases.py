@@ -2,7 +2,8 @@
 
 Each case runs once per module through the command line. The tests check the
 output files, recompute every reported gamma independently from the stored
-controller, check the physics contracts (constraint drift, small-input
+controller (own closed loop by ``control.interconnect``, own norm on a dense
+frequency grid), check the physics contracts (constraint drift, small-input
 agreement with the linear model), compare the summary with the golden file
 in ``tests/golden/<case>_quick.json`` and look at the pages in Chromium.
 Set ``IROD_UPDATE_GOLDEN=1`` to rewrite a golden file (only in a commit that
@@ -13,29 +14,49 @@ from __future__ import annotations
 
 import json
 import os
+import pathlib
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from irod_mb.cases.casestudy import CaseStudy
-from irod_mb.cli import main
-from irod_mb.control.norms import hinf_norm
+import control
+import scipy.optimize
+
+from irod_mb.cases.machine_plant import machine_plant, machine_plant_derivative
 from irod_mb.cases.pipeline_spec import read_pipeline
-from irod_mb.control.sensitivity import Controller, closed_loop, sensitivity_closed_loop
+from irod_mb.cli import main
+from irod_mb.control.sensitivity import Controller
+from irod_mb.multibody.derivatives import parameter_derivative
+from irod_mb.multibody.linearize import linearize
+from irod_mb.multibody.mechanism import load_mechanism
+from irod_mb.multibody.operating import find_operating_point
 
 CASES = ("harvester", "excavator")
 
-#: Golden figures and their tolerances: (json path, relative tolerance, absolute tolerance).
-GOLDEN_FIELDS = [
-    *[(("designs", d, "gamma"), 0.03, 0.0) for d in ("nominal", "robust", "irod")],
-    *[(("designs", d, "gamma_augmented"), 0.03, 0.0) for d in ("nominal", "robust", "irod")],
-    *[(("designs", d, "metrics", "rms_tracking_error"), 0.10, 0.0) for d in ("nominal", "robust", "irod")],
-    *[(("designs", d, "metrics", "max_abs_sensitivity"), 0.15, 0.0) for d in ("nominal", "robust", "irod")],
-    *[(("designs", d, "metrics", "control_energy"), 0.10, 0.0) for d in ("nominal", "robust", "irod")],
-    (("designs", "irod", "design_value"), 0.0, 0.03),
+GOLDEN_DIR = pathlib.Path(__file__).parent / "golden"
+
+#: Golden figures: (json path, "rel" or "abs"). Their tolerances are in golden/tolerances.json,
+#: each with the measurement it was derived from (see golden/README.md and
+#: golden/derive_tolerances.py).
+GOLDEN_KEYS = [
+    *[(("designs", d, "gamma"), "rel") for d in ("nominal", "robust", "irod")],
+    *[(("designs", d, "gamma_augmented"), "rel") for d in ("nominal", "robust", "irod")],
+    *[(("designs", d, "metrics", "rms_tracking_error"), "rel") for d in ("nominal", "robust", "irod")],
+    *[(("designs", d, "metrics", "max_abs_sensitivity"), "rel") for d in ("nominal", "robust", "irod")],
+    *[(("designs", d, "metrics", "control_energy"), "rel") for d in ("nominal", "robust", "irod")],
+    (("designs", "irod", "design_value"), "abs"),
 ]
+
+
+def golden_fields(case: str):
+    """``(json path, rtol, atol)`` of every golden figure of ``case``."""
+    table = json.loads((GOLDEN_DIR / "tolerances.json").read_text())[case]
+    for field, kind in GOLDEN_KEYS:
+        tol = table["/".join(field)]
+        assert tol["kind"] == kind and tol["source"], field
+        yield (field, tol["tolerance"], 0.0) if kind == "rel" else (field, 0.0, tol["tolerance"])
 
 
 @pytest.fixture(scope="module", params=CASES)
@@ -80,17 +101,104 @@ def test_irod_is_at_least_as_good_in_the_augmented_gamma(run):
     assert lo <= res["designs"]["irod"]["parameters"][res["design_parameter"]["name"]] <= hi
 
 
+def _plants(spec, params: dict, partition):
+    """Plant and dG/dp at ``params``, rebuilt with the multibody API (no CaseStudy, no balancing)."""
+    mech = load_mechanism(spec.mechanism_path)
+    for k, v in params.items():
+        mech.set_parameter(k, float(v))
+    op = find_operating_point(mech)
+    lm = linearize(mech, op, partition=partition)
+    deriv = parameter_derivative(mech, spec.uncertain_parameter, op=op, partition=partition)
+    return machine_plant(spec, lm), machine_plant_derivative(spec, lm, deriv)
+
+
+def _ss(M, rows, cols, name, inputs, outputs, with_B=True):
+    B = np.hstack([M["B1"], M["B2"]])[:, cols]
+    C = np.vstack([M["C1"], M["C2"]])[rows]
+    D = np.block([[M["D11"], M["D12"]], [M["D21"], M["D22"]]])[np.ix_(rows, cols)]
+    return control.ss(M["A"], B, C, D, name=name, inputs=inputs, outputs=outputs)
+
+
+def _loops(plant, dplant, K: Controller, weight: float):
+    """Nominal and sensitivity-augmented closed loops from ``control.interconnect`` of named blocks.
+
+    The sensitivity block is the derivative of the plant's state space (thesis eq. 3.6) written
+    out here: states ``(x, x_b)`` with ``x_b' = A x_b + dA x + dB (w, u) + B2 u_b`` and outputs
+    ``(z_b, y_b) = C x_b + dC x + dD (w, u) + (D12, D22) u_b``; a copy of the controller closes
+    ``u_b = K y_b``.
+    """
+    M, dM = plant.matrices(), dplant.matrices()
+    nw, nu, nz, ny, n = plant.nw, plant.nu, plant.nz, plant.ny, plant.n
+    w, u, z, y = ([f"{c}[{i}]" for i in range(k)] for c, k in (("w", nw), ("u", nu), ("z", nz), ("y", ny)))
+    ub, zb, yb = ([f"{c}[{i}]" for i in range(k)] for c, k in (("ub", nu), ("zb", nz), ("yb", ny)))
+    G = _ss(M, list(range(nz + ny)), list(range(nw + nu)), "G", w + u, z + y)
+    B, C = np.hstack([M["B1"], M["B2"]]), np.vstack([M["C1"], M["C2"]])
+    D = np.block([[M["D11"], M["D12"]], [M["D21"], M["D22"]]])
+    dB, dC = np.hstack([dM["B1"], dM["B2"]]), np.vstack([dM["C1"], dM["C2"]])
+    dD = np.block([[dM["D11"], dM["D12"]], [dM["D21"], dM["D22"]]])
+    Z = np.zeros
+    Gb = control.ss(np.block([[M["A"], Z((n, n))], [dM["A"], M["A"]]]),
+                    np.block([[B, Z((n, nu))], [dB, M["B2"]]]),
+                    np.hstack([dC, C]), np.hstack([dD, D[:, nw:]]),
+                    name="Gb", inputs=w + u + ub, outputs=zb + yb)
+    Kss = control.ss(K.Ac, K.Bc, K.Cc, K.Dc, name="K", inputs=y, outputs=u)
+    Kb = control.ss(K.Ac, K.Bc, K.Cc, K.Dc, name="Kb", inputs=yb, outputs=ub)
+    nominal = control.interconnect([G, Kss], inplist=w, outlist=z, check_unused=False)
+    wzb = [f"wzb[{i}]" for i in range(nz)]
+    W = control.ss([], [], [], weight * np.eye(nz), name="W", inputs=zb, outputs=wzb)
+    augmented = control.interconnect([G, Gb, Kss, Kb, W], inplist=w, outlist=z + wzb, check_unused=False)
+    return nominal, augmented
+
+
+def _grid_norm(sys) -> float:
+    """Peak of the largest singular value on a dense log grid, refined around its best points.
+
+    A lower bound of the H-infinity norm by construction (any frequency gives one).
+    """
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (sys.A, sys.B, sys.C, sys.D))
+    eye = np.eye(A.shape[0])
+    ev = np.abs(np.linalg.eigvals(A))
+    lo, hi = np.log10(max(ev.min(), 1e-6)) - 3, np.log10(max(ev.max(), 1.0)) + 3
+
+    def sigma(logw):
+        G = C @ np.linalg.solve(1j * 10.0 ** logw * eye - A, B) + D
+        return np.linalg.norm(G, 2)
+
+    grid = np.linspace(lo, hi, 2000)
+    vals = np.array([sigma(x) for x in grid])
+    dc = C @ np.linalg.solve(-A, B) + D
+    best = max(float(vals.max()), float(np.linalg.norm(D, 2)), float(np.linalg.norm(dc, 2)))
+    step = grid[1] - grid[0]
+    for k in np.argsort(vals)[-8:]:
+        r = scipy.optimize.minimize_scalar(lambda x: -sigma(x), bounds=(grid[k] - step, grid[k] + step),
+                                           method="bounded", options={"xatol": 1e-10})
+        best = max(best, -float(r.fun))
+    return best
+
+
 def test_gammas_recomputed_from_the_controllers(root, run):
-    """Independent check: rebuild each design's plant and closed loop from results.json alone."""
+    """Independent check of every reported gamma from results.json alone.
+
+    The plant is rebuilt from the mechanism (multibody API and machine_plant: no CaseStudy, no
+    balancing); the closed loops are a ``control.interconnect`` of the plant, the derivative
+    block written out in the test and the stored controller; the norm is a dense frequency grid
+    (never used by the pipeline, which certifies with AB13DD and the Hamiltonian test) and
+    ``control.norm`` as a second opinion.
+    """
     case, _, res = run
     spec = read_pipeline(root / "pipelines" / f"{case}.toml")
-    study = CaseStudy(spec)
+    nominal_mech = load_mechanism(spec.mechanism_path)
+    partition = linearize(nominal_mech, find_operating_point(nominal_mech)).partition
     for key, d in res["designs"].items():
-        cm = study.model_at(d["parameters"])
+        plant, dplant = _plants(spec, d["parameters"], partition)
         K = Controller(**{k: np.array(v) for k, v in d["controller"].items()})
-        T = sensitivity_closed_loop(cm.plant, [cm.dplant], K, [spec.sensitivity_weight])
-        assert hinf_norm(T) == pytest.approx(d["gamma_augmented"], rel=1e-5), key
-        assert hinf_norm(closed_loop(cm.plant, K)) == pytest.approx(d["gamma_nominal_loop"], rel=1e-5), key
+        nominal, augmented = _loops(plant, dplant, K, spec.sensitivity_weight)
+        for loop, reported in ((nominal, d["gamma_nominal_loop"]), (augmented, d["gamma_augmented"])):
+            assert np.max(np.linalg.eigvals(loop.A).real) < 0, key
+            g = _grid_norm(loop)
+            assert reported * (1 - 1e-4) <= g <= reported * (1 + 1e-6), (key, g, reported)
+            # AB13DD (control.norm) can stop below a stiff loop's peak: measured 2e-5 low here
+            assert control.norm(loop, p="inf") == pytest.approx(reported, rel=1e-4), key
 
 
 def test_nonlinear_runs_keep_the_loops_closed_and_match_the_linear_model(run):
@@ -108,7 +216,7 @@ def test_golden_summary(root, run):
         path.write_text(json.dumps(summary, indent=2) + "\n")
     golden = json.loads(path.read_text())
     moved = []
-    for field, rtol, atol in GOLDEN_FIELDS:
+    for field, rtol, atol in golden_fields(case):
         a, b = _get(summary, field), _get(golden, field)
         if not abs(a - b) <= atol + rtol * abs(b):
             moved.append(f"{'/'.join(field)}: {a:.6g} vs golden {b:.6g} (rtol {rtol}, atol {atol})")
@@ -120,9 +228,18 @@ def test_golden_check_can_fail(root):
     golden = json.loads((root / "tests" / "golden" / "harvester_quick.json").read_text())
     moved = json.loads(json.dumps(golden))
     moved["designs"]["irod"]["gamma"] *= 1.2
-    field, rtol, atol = GOLDEN_FIELDS[2]
+    field, rtol, atol = next(f for f in golden_fields("harvester") if f[0] == ("designs", "irod", "gamma"))
     a, b = _get(moved, field), _get(golden, field)
     assert not abs(a - b) <= atol + rtol * abs(b)
+
+
+def test_every_golden_tolerance_states_its_source():
+    table = json.loads((GOLDEN_DIR / "tolerances.json").read_text())
+    for case in CASES:
+        assert {"/".join(f) for f, _ in GOLDEN_KEYS} == set(table[case]), case
+        for key, tol in table[case].items():
+            assert tol["source"] and set(tol["measured"]) == {"solver", "integrator"}, (case, key)
+            assert 0.0 < tol["tolerance"] < 1.0, (case, key)      # the order of magnitude stays checked
 
 
 @pytest.mark.browser

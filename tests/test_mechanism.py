@@ -8,6 +8,7 @@ velocity constraint; in-place parameter edits against a re-parsed URDF.
 from __future__ import annotations
 
 import math
+import pickle
 import re
 
 import numpy as np
@@ -61,22 +62,22 @@ def test_joint_order_by_name(floating):
 def test_force_hessian_matches_finite_differences(floating):
     m = floating
     for fid_name in ("coupler_end", "rocker_tip", "spring_mount"):
-        fid = m._frame(fid_name, "test")
+        fid = m.frame_id(fid_name)
         f = RNG.normal(size=3)
         q = RNG.normal(size=m.nq)
 
         def grad(qq):
             pin.computeJointJacobians(m.model, m.data, qq)
             pin.updateFramePlacements(m.model, m.data)
-            return point_jacobian(m.data.J, m.data.oMf[fid].translation, m._support[fid], m.nv).T @ f
+            return point_jacobian(m.data.J, m.data.oMf[fid].translation, m.frame_support(fid), m.nv).T @ f
 
         pin.computeJointJacobians(m.model, m.data, q)
         pin.updateFramePlacements(m.model, m.data)
         # our point Jacobian (used by the Hessian) equals Pinocchio's frame Jacobian
-        Jp = point_jacobian(m.data.J, m.data.oMf[fid].translation, m._support[fid], m.nv)
+        Jp = point_jacobian(m.data.J, m.data.oMf[fid].translation, m.frame_support(fid), m.nv)
         ref = pin.getFrameJacobian(m.model, m.data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
         assert np.allclose(Jp, ref, atol=1e-14)
-        H = force_hessian(m.data.J, m.data.oMf[fid].translation, m._support[fid], m.nv, f)
+        H = force_hessian(m.data.J, m.data.oMf[fid].translation, m.frame_support(fid), m.nv, f)
         h = 1e-6
         Hfd = np.column_stack([(grad(q + h * e) - grad(q - h * e)) / (2 * h) for e in np.eye(m.nv)])
         assert np.allclose(H, H.T, atol=1e-14)
@@ -189,8 +190,22 @@ def test_bad_parameter_values(fourbar, value):
 
 
 def test_unknown_parameter(fourbar):
-    with pytest.raises(ParameterError, match="unknown parameter 'LB'.*known"):
+    with pytest.raises(ParameterError, match="unknown parameter 'LB'.*known") as info:
         fourbar.set_parameter("LB", 1.0)
+    assert info.value.name == "LB" and info.value.value is None
+
+
+def test_parameter_error_carries_its_fields_and_pickles_with_them(fourbar):
+    with pytest.raises(ParameterError) as info:
+        fourbar.copy().set_parameter("d", 1.2)
+    err = info.value
+    assert (err.name, err.value, err.bounds) == ("d", 1.2, (0.7, 0.9))
+    assert str(err).startswith("parameter 'd' = 1.2 m is outside its bounds [0.7, 0.9]")
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is ParameterError and str(back) == str(err)
+    assert (back.name, back.value, back.bounds) == ("d", 1.2, (0.7, 0.9))
+    with pytest.raises(TypeError, match="no field"):
+        ParameterError("message", colour="red")
 
 
 def test_actuator_power_is_force_times_velocity(fourbar):
@@ -234,8 +249,10 @@ def test_missing_urdf(tmp_path):
 
 def test_unknown_frame_in_loop(tmp_path):
     p = fourbar_variant(tmp_path, toml_edit=[('frame_a = "rocker_tip"', 'frame_a = "rocker_tipp"')])
-    with pytest.raises(UnknownFrameError, match=r"\[\[loop\]\] 'D' frame_a: frame 'rocker_tipp' is not in variant\.urdf"):
+    with pytest.raises(UnknownFrameError, match=r"\[\[loop\]\] 'D' frame_a: frame 'rocker_tipp' is not in variant\.urdf") as info:
         load_mechanism(p)
+    assert info.value.name == "rocker_tipp" and "rocker_tip" in info.value.known
+    assert info.value.where == "[[loop]] 'D' frame_a"
 
 
 def test_loop_on_one_body_is_inconsistent(tmp_path):

@@ -44,11 +44,10 @@ from __future__ import annotations
 
 import base64
 import html
+import importlib.resources
 import json
 import math
 import os
-import re
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,16 +55,10 @@ from pathlib import Path
 import numpy as np
 
 from viz._files import write_text_atomic
+from viz._scene import _Entry, _import_meshcat, _record
 from viz.errors import VizInputError
 
 __all__ = ["AnimationInfo", "build_animation_html", "write_animation"]
-
-#: Vertical field of view of meshcat's default perspective camera [deg].
-_CAMERA_VFOV_DEG = 75.0
-#: Direction from the scene centre to the camera (world frame, z up): in
-#: front of the x-z plane of the planar machines and above it, square to the
-#: x axis, so that designs offset along x appear side by side at one scale.
-_VIEW_DIRECTION = np.array([0.0, -1.0, 0.40])
 
 #: Style of the page (meshcat pane full-window, overlay box, floating labels).
 _CSS = """
@@ -81,118 +74,10 @@ body { margin: 0; font-family: "DejaVu Sans", Arial, sans-serif; }
   font-size: 13px; white-space: nowrap; pointer-events: none; }
 """
 
-#: The page's script: replays the recorded commands, then the clock, legend,
-#: floating labels, URL controls (#t=, #paused, #speed=, #nodesigns, #probe).
-_BOOTSTRAP = r"""
-(function () {
-  "use strict";
-  var payload = JSON.parse(document.getElementById("irod-scene").textContent);
-  var meta = payload.meta;
-  var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
-  window.viewer = viewer;
-  function bytes(b64) {
-    var bin = atob(b64), out = new Uint8Array(bin.length);
-    for (var i = 0; i < bin.length; i++) out[i] = bin.charCodeAt(i);
-    return out;
-  }
-  // Replay the recorded meshcat commands in order, synchronously.
-  payload.commands.forEach(function (c) { viewer.handle_command_bytearray(bytes(c)); });
-  var animator = viewer.animator;
-  if (animator.actions.length > 0) animator.mixer.timeScale = meta.speed;
-
-  function clipTime() {
-    return animator.actions.reduce(function (a, x) { return Math.max(a, x.time); }, 0);
-  }
-  var clock = document.getElementById("irod-clock");
-  function updateClock() {
-    var t = meta.t0 + clipTime();
-    clock.textContent = "t = " + t.toFixed(2) + " s  [" + meta.t0.toFixed(2) + ", " +
-      (meta.t0 + meta.duration).toFixed(2) + "]" + (animator.playing ? "" : "  (paused)");
-    clock.setAttribute("data-t", String(t));
-  }
-  var api = {
-    t0: meta.t0, duration: meta.duration, labels: meta.labels,
-    time: function () { return meta.t0 + clipTime(); },
-    play: function () { animator.play(); },
-    pause: function () { animator.pause(); updateClock(); },
-    seek: function (t) {
-      animator.pause();
-      if (animator.actions.length > 0) animator.seek(Math.max(0, Math.min(meta.duration, t - meta.t0)));
-      updateClock();
-    },
-    setDesignsVisible: function (v) { viewer.set_property(["meshcat", "designs"], "visible", !!v); }
-  };
-  window.irodAnimation = api;
-
-  function applyUrl() {
-    var s = (window.location.hash || "").replace(/^#/, "") + "&" +
-            (window.location.search || "").replace(/^\?/, "");
-    var opts = {};
-    s.split("&").forEach(function (kv) {
-      if (!kv) return;
-      var i = kv.indexOf("=");
-      if (i < 0) opts[decodeURIComponent(kv)] = true;
-      else opts[decodeURIComponent(kv.slice(0, i))] = decodeURIComponent(kv.slice(i + 1));
-    });
-    if (opts.speed !== undefined && isFinite(parseFloat(opts.speed)) && animator.actions.length > 0)
-      animator.mixer.timeScale = parseFloat(opts.speed);
-    api.setDesignsVisible(!opts.nodesigns);
-    if (opts.t !== undefined && isFinite(parseFloat(opts.t))) api.seek(parseFloat(opts.t));
-    else if (opts.paused) api.seek(meta.t0);
-    if (opts.probe) probe();
-  }
-  // Poses of every drawn geometry as three.js evaluates them, in meshcat's
-  // world frame (z up): written as JSON into a hidden PRE element, id irod-probe.
-  function probe() {
-    var root = viewer.scene_tree.find(["meshcat"]).object, out = {t: api.time(), poses: {}};
-    var qRootInv = root.getWorldQuaternion(new MeshCat.THREE.Quaternion()).invert();
-    meta.labels.forEach(function (label, i) {
-      out.poses[label] = {};
-      meta.geoms[i].forEach(function (g) {
-        var obj = viewer.scene_tree.find(["meshcat", "designs", meta.slugs[i], "visuals", g]).object;
-        var p = root.worldToLocal(obj.getWorldPosition(new MeshCat.THREE.Vector3()));
-        var q = qRootInv.clone().multiply(obj.getWorldQuaternion(new MeshCat.THREE.Quaternion()));
-        out.poses[label][g] = [p.x, p.y, p.z, q.x, q.y, q.z, q.w];
-      });
-    });
-    var el = document.getElementById("irod-probe");
-    if (!el) { el = document.createElement("pre"); el.id = "irod-probe"; el.style.display = "none"; document.body.appendChild(el); }
-    el.textContent = JSON.stringify(out);
-  }
-  api.probe = probe;
-  applyUrl();
-  window.addEventListener("hashchange", applyUrl);
-
-  // Legend and floating labels.
-  var legend = document.getElementById("irod-legend");
-  var V3 = MeshCat.THREE.Vector3;
-  var labels = meta.labels.map(function (name, i) {
-    var row = document.createElement("div");
-    row.textContent = (i + 1) + ". " + name;
-    legend.appendChild(row);
-    var el = document.createElement("div");
-    el.className = "irod-label";
-    el.textContent = name;
-    document.body.appendChild(el);
-    return {el: el, node: viewer.scene_tree.find(["meshcat", "designs", meta.slugs[i], "label_anchor"])};
-  });
-  function overlay() {
-    requestAnimationFrame(overlay);
-    updateClock();
-    var canvas = viewer.renderer.domElement, w = canvas.clientWidth, h = canvas.clientHeight;
-    var visible = viewer.scene_tree.find(["meshcat", "designs"]).object.visible;
-    labels.forEach(function (lb) {
-      var p = lb.node.object.getWorldPosition(new V3()).project(viewer.camera);
-      var show = visible && p.z < 1 && p.z > -1 && Math.abs(p.x) <= 1 && Math.abs(p.y) <= 1;
-      lb.el.style.display = show ? "block" : "none";
-      lb.el.style.left = ((p.x + 1) / 2 * w) + "px";
-      lb.el.style.top = ((1 - p.y) / 2 * h) + "px";
-    });
-  }
-  overlay();
-  document.body.setAttribute("data-irod-ready", "1");
-})();
-"""
+#: The page's script (``viz/animation.js``, shipped as package data): replays the
+#: recorded commands, then the clock, legend, floating labels, URL controls
+#: (#t=, #paused, #speed=, #nodesigns, #probe).
+_BOOTSTRAP_FILE = "animation.js"
 
 
 @dataclass(frozen=True)
@@ -229,11 +114,6 @@ class AnimationInfo:
     n_bytes: int
 
 
-# --------------------------------------------------------------------------
-# public functions
-# --------------------------------------------------------------------------
-
-
 def build_animation_html(
     model,
     visual_model,
@@ -250,6 +130,13 @@ def build_animation_html(
     max_frames: int = 1500,
 ) -> tuple[str, AnimationInfo]:
     """Build the animation page as a string; see :func:`write_animation`.
+
+    Parameters
+    ----------
+    model, visual_model, trajectories
+        As for :func:`write_animation`.
+    offsets, fps, speed, loop, colors, models, title, caption, max_frames
+        As for :func:`write_animation`.
 
     Returns
     -------
@@ -292,7 +179,7 @@ def build_animation_html(
         + "<div id=\"irod-clock\">t = 0.00 s</div><div id=\"irod-legend\"></div></div>\n"
         f"<script>\n{_meshcat_js()}\n</script>\n"
         f"<script id=\"irod-scene\" type=\"application/json\">{payload_json}</script>\n"
-        f"<script>{_BOOTSTRAP}</script>\n</body>\n</html>\n"
+        f"<script>\n{_bootstrap_js()}</script>\n</body>\n</html>\n"
     )
     info = AnimationInfo(
         path=None,
@@ -384,34 +271,6 @@ def write_animation(
                          info.n_frames, info.n_bytes)
 
 
-# --------------------------------------------------------------------------
-# private helpers
-# --------------------------------------------------------------------------
-
-
-@dataclass
-class _Entry:
-    """One checked trajectory and the models it is drawn with."""
-
-    label: str
-    t: np.ndarray
-    Q: np.ndarray
-    model: object
-    visual_model: object
-
-
-class _RecordingWindow:
-    """Stands in for meshcat's ``ViewerWindow``: keeps commands, sends nothing."""
-
-    def __init__(self) -> None:
-        self.commands: list[bytes] = []
-
-    def send(self, command) -> None:
-        import umsgpack  # a dependency of meshcat
-
-        self.commands.append(umsgpack.packb(command.lower()))
-
-
 def _check_models(model, visual_model, where: str) -> None:
     import pinocchio as pin
 
@@ -497,141 +356,9 @@ def _check_trajectories(model0, visual0, trajectories, models) -> list[_Entry]:
     return out
 
 
-def _slug(label: str, used: set[str]) -> str:
-    base = re.sub(r"[^A-Za-z0-9_-]+", "_", label).strip("_") or "design"
-    slug, k = base, 2
-    while slug in used:
-        slug, k = f"{base}_{k}", k + 1
-    used.add(slug)
-    return slug
-
-
-def _time_grid(trajs, fps: float, max_frames: int) -> np.ndarray:
-    t0 = min(float(e.t[0]) for e in trajs)
-    t1 = max(float(e.t[-1]) for e in trajs)
-    duration = t1 - t0
-    if duration <= 0.0:
-        return np.array([t0])
-    n_int = max(1, int(math.ceil(duration * fps - 1e-9)))
-    n_int = min(n_int, max_frames - 1)
-    return t0 + duration * np.arange(n_int + 1) / n_int
-
-
-def _sample(model, t: np.ndarray, Q: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Configurations at the grid times (held constant outside [t[0], t[-1]])."""
-    import pinocchio as pin
-
-    out = np.empty((grid.shape[0], model.nq))
-    for k, tau in enumerate(grid):
-        if tau <= t[0]:
-            out[k] = Q[0]
-        elif tau >= t[-1]:
-            out[k] = Q[-1]
-        else:
-            i = int(np.searchsorted(t, tau, side="right")) - 1
-            alpha = (tau - t[i]) / (t[i + 1] - t[i])
-            out[k] = pin.interpolate(model, Q[i], Q[i + 1], float(alpha))
-    return out
-
-
-def _local_corners(geometry_object) -> np.ndarray:
-    """Corners (8, 3) of the object's bounding box in its own frame [m]."""
-    scale = np.asarray(geometry_object.meshScale, dtype=float).reshape(3)
-    try:
-        g = geometry_object.geometry
-        g.computeLocalAABB()
-        lo = np.asarray(g.aabb_local.min_, dtype=float)
-        hi = np.asarray(g.aabb_local.max_, dtype=float)
-        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))) or np.any(hi - lo > 1e3):
-            raise ValueError("unbounded geometry")
-    except Exception:  # a geometry without a usable box: a 0.1 m cube
-        lo, hi = -0.05 * np.ones(3), 0.05 * np.ones(3)
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                        for z in (lo[2], hi[2])])
-    return corners * scale
-
-
-def _placements(model, visual_model, Qs: np.ndarray):
-    """Geometry placements per frame and the trajectory's bounding box.
-
-    Returns
-    -------
-    positions : ndarray (n_frames, n_geoms, 3) [m]
-    quaternions : ndarray (n_frames, n_geoms, 4), [x, y, z, w]
-    lo, hi : ndarray (3,) [m]
-        Bounding box over all frames.
-    first : (ndarray (3,), ndarray (3,))
-        Bounding box of the first frame [m].
-    """
-    import pinocchio as pin
-
-    data = model.createData()
-    gdata = visual_model.createData()
-    n_g = visual_model.ngeoms
-    corners = [_local_corners(g) for g in visual_model.geometryObjects]
-    pos = np.empty((Qs.shape[0], n_g, 3))
-    quat = np.empty((Qs.shape[0], n_g, 4))
-    lo = np.full(3, np.inf)
-    hi = np.full(3, -np.inf)
-    first = None
-    for k, q in enumerate(Qs):
-        pin.forwardKinematics(model, data, q)
-        pin.updateGeometryPlacements(model, data, visual_model, gdata)
-        for j in range(n_g):
-            M = gdata.oMg[j]
-            R = np.asarray(M.rotation)
-            p = np.asarray(M.translation)
-            pos[k, j] = p
-            quat[k, j] = pin.Quaternion(R).coeffs()  # x, y, z, w
-            world = corners[j] @ R.T + p
-            lo = np.minimum(lo, world.min(axis=0))
-            hi = np.maximum(hi, world.max(axis=0))
-        if k == 0:
-            first = (lo.copy(), hi.copy())
-    return pos, quat, lo, hi, first
-
-
-def _auto_offsets(boxes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
-    """Side-by-side offsets along world x, centred on x = 0 [m]."""
-    n = len(boxes)
-    widths = np.array([hi[0] - lo[0] for lo, hi in boxes])
-    sizes = np.array([np.max(hi - lo) for lo, hi in boxes])
-    spacing = float(np.max(widths) + max(0.5, 0.3 * np.max(sizes)))
-    centres_x = np.array([0.5 * (lo[0] + hi[0]) for lo, hi in boxes])
-    offsets = np.zeros((n, 3))
-    for i in range(n):
-        offsets[i, 0] = (i - 0.5 * (n - 1)) * spacing - centres_x[i]
-    return offsets
-
-
-def _camera(points: np.ndarray):
-    """Camera target, camera offset from the target (world) and far plane.
-
-    The camera looks along ``-_VIEW_DIRECTION`` at the centre of the points'
-    bounding box, from the smallest distance at which every point (bounding
-    box corners, label anchors) lies inside 90 % of meshcat's 75 deg vertical
-    field of view in a 4:3 (or wider) window.
-    """
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    target = 0.5 * (lo + hi)
-    direction = _VIEW_DIRECTION / np.linalg.norm(_VIEW_DIRECTION)
-    forward = -direction
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
-    tan_v = 0.9 * math.tan(math.radians(_CAMERA_VFOV_DEG) / 2.0)
-    tan_h = tan_v * 4.0 / 3.0
-    rel = points - target
-    x, y, z = rel @ right, rel @ up, rel @ forward  # depth = d + z
-    d = float(np.max(np.concatenate([np.abs(x) / tan_h - z, np.abs(y) / tan_v - z, [0.5]])))
-    d = max(d, float(np.max(-z)) + 0.2)  # everything in front of the camera
-    extent = float(np.max(hi - lo))
-    return target, d * direction, max(100.0, 4.0 * d + 2.0 * extent)
-
-
-def _box_corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                     for z in (lo[2], hi[2])])
+def _bootstrap_js() -> str:
+    """The page's own script, read from the package data file ``viz/animation.js``."""
+    return importlib.resources.files("viz").joinpath(_BOOTSTRAP_FILE).read_text(encoding="utf-8")
 
 
 def _meshcat_js() -> str:
@@ -641,141 +368,3 @@ def _meshcat_js() -> str:
     if not path.is_file():
         raise VizInputError(f"meshcat's viewer bundle is missing: {path}; reinstall meshcat")
     return path.read_text(encoding="utf-8").replace("</script", "<\\/script")
-
-
-def _float32_ext(x: np.ndarray):
-    """A Float32Array for meshcat's msgpack decoder (extension type 0x17)."""
-    import umsgpack
-
-    return umsgpack.Ext(0x17, np.ascontiguousarray(x, dtype="<f4").tobytes())
-
-
-def _track(name: str, jstype: str, frames: np.ndarray, values: np.ndarray) -> dict:
-    """A three.js keyframe track: key times in frames, values flattened per key.
-
-    Equivalent to meshcat's ``AnimationTrack.lower()`` (``keys`` of
-    ``{time, value}``), in the compact ``times``/``values`` form that
-    ``THREE.KeyframeTrack`` parsing also accepts, as float32 typed arrays.
-    """
-    return {"name": name, "type": jstype, "times": _float32_ext(frames),
-            "values": _float32_ext(values.reshape(-1))}
-
-
-class _SetAnimation:
-    """The ``set_animation`` command of ``meshcat.commands.SetAnimation``."""
-
-    def __init__(self, clips: list[dict], *, play: bool = True, repetitions: float = 1):
-        self.clips, self.play, self.repetitions = clips, play, repetitions
-
-    def lower(self) -> dict:
-        return {"type": "set_animation", "animations": self.clips,
-                "options": {"play": self.play, "repetitions": self.repetitions}, "path": ""}
-
-
-def _import_meshcat():
-    with warnings.catch_warnings():
-        # meshcat 0.3 imports zmq.eventloop.ioloop (deprecated in pyzmq) at import
-        warnings.simplefilter("ignore", DeprecationWarning)
-        import meshcat
-        import meshcat.transformations
-        from pinocchio.visualize import MeshcatVisualizer
-    return meshcat, MeshcatVisualizer
-
-
-def _record(trajs: list[_Entry], offsets, fps, max_frames, colors, loop):
-    import pinocchio as pin
-
-    meshcat, MeshcatVisualizer = _import_meshcat()
-    mtf = meshcat.transformations
-
-    grid = _time_grid(trajs, fps, max_frames)
-    t0 = float(grid[0])
-    duration = float(grid[-1] - grid[0])
-    fps_eff = (grid.shape[0] - 1) / duration if duration > 0 else float(fps)
-
-    placements = [_placements(e.model, e.visual_model, _sample(e.model, e.t, e.Q, grid))
-                  for e in trajs]
-    boxes = [(lo, hi) for _, _, lo, hi, _ in placements]
-    if offsets is None:
-        offsets = _auto_offsets(boxes)
-    else:
-        offsets = np.asarray(offsets, dtype=float)
-        if offsets.shape != (len(trajs), 3) or not np.all(np.isfinite(offsets)):
-            raise VizInputError(
-                f"offsets has shape {offsets.shape}, expected ({len(trajs)}, 3) finite "
-                "values [m]: one world translation per trajectory"
-            )
-
-    window = _RecordingWindow()
-    vis = meshcat.Visualizer(window=window)
-    used: set[str] = set()
-    slugs = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        for e in trajs:
-            slug = _slug(e.label, used)
-            slugs.append(slug)
-            color = None
-            if colors is not None and e.label in colors:
-                color = list(np.asarray(colors[e.label], dtype=float).reshape(4))
-            pviz = MeshcatVisualizer(e.model, None, e.visual_model)
-            pviz.initViewer(viewer=vis)
-            pviz.loadViewerModel(rootNodeName=f"designs/{slug}", visual_color=color)
-    skipped = [str(w.message) for w in caught if "not supported" in str(w.message)
-               or "Unsupported" in str(w.message) or "Error while loading" in str(w.message)]
-    if skipped:
-        warnings.warn("animation: some geometry objects are not drawn: " + "; ".join(skipped),
-                      UserWarning, stacklevel=3)
-
-    view_points = []
-    clips = []
-    names_all = []
-    frames = np.arange(grid.shape[0], dtype=np.float32)
-    for i, (e, slug) in enumerate(zip(trajs, slugs)):
-        names = [g.name for g in e.visual_model.geometryObjects]
-        scales = [np.asarray(g.meshScale, dtype=float).reshape(3)
-                  for g in e.visual_model.geometryObjects]
-        names_all.append(names)
-        pos, quat, lo, hi, (lo0, hi0) = placements[i]
-        root = f"designs/{slug}"
-        vis[root].set_transform(mtf.translation_matrix(offsets[i]))
-        # label above the machine in its first pose
-        top = np.array([0.5 * (lo0[0] + hi0[0]), 0.5 * (lo0[1] + hi0[1]), hi0[2]])
-        top[2] += 0.08 * max(float(np.max(hi - lo)), 0.2)
-        vis[f"{root}/label_anchor"].set_transform(mtf.translation_matrix(top))
-        view_points.append(_box_corners(lo, hi) + offsets[i])
-        view_points.append((top + offsets[i])[None, :])
-        for j, name in enumerate(names):
-            node = f"{root}/visuals/{name}"
-            T = pin.SE3(pin.Quaternion(*np.roll(quat[0, j], 1)).matrix(), pos[0, j]).homogeneous
-            T = T @ np.diag(np.concatenate((scales[j], [1.0])))
-            vis[node].set_transform(T)
-            if pos.shape[0] > 1:
-                clips.append({
-                    "path": vis[node].path.lower(),
-                    "clip": {"fps": fps_eff, "name": "default", "tracks": [
-                        _track(".position", "vector3", frames, pos[:, j]),
-                        _track(".quaternion", "quaternion", frames, quat[:, j]),
-                    ]},
-                })
-    if len(grid) > 1:
-        window.send(_SetAnimation(clips, repetitions=math.inf if loop else 1))
-
-    target, cam_offset, far = _camera(np.vstack(view_points))
-    vis["/Cameras/default"].set_transform(mtf.translation_matrix(target))
-    cam = vis["/Cameras/default/rotated/<object>"]
-    # The camera lives in meshcat's y-up "rotated" frame: world (X, Y, Z) -> (X, Z, -Y).
-    cam.set_property("position", [float(cam_offset[0]), float(cam_offset[2]), float(-cam_offset[1])])
-    cam.set_property("far", float(far))
-    meta = {
-        "labels": [e.label for e in trajs],
-        "slugs": slugs,
-        "t0": t0,
-        "duration": duration,
-        "fps": fps_eff,
-        "n_frames": int(grid.shape[0]),
-        "speed": 1.0,
-        "offsets": offsets.tolist(),
-        "geoms": names_all,
-    }
-    return window.commands, meta, offsets

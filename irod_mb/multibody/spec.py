@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import math
 import pathlib
-import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from irod_mb.multibody.errors import SpecError
+from irod_mb.tomltable import DOC_KEYS, Table, read_toml
 
 __all__ = [
     "LoopSpec",
@@ -31,7 +31,7 @@ __all__ = [
 
 #: Axis letters accepted wherever the spec says ``axis``.
 AXES = {"x": 0, "y": 1, "z": 2}
-_DOC_KEYS = {"description", "note", "tag", "unit"}
+_DOC_KEYS = DOC_KEYS
 _PLANES = {"xz": (0, 2), "xy": (0, 1), "yz": (1, 2)}
 
 
@@ -165,83 +165,30 @@ _INERTIA_COMPONENTS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 _FORCE_FIELDS = ("stiffness", "damping", "preload", "rest_length")
 
 
-class _Table:
-    """A TOML table with key checking and located error messages."""
-
-    def __init__(self, data: Any, where: str, file: str):
-        if not isinstance(data, dict):
-            raise SpecError(f"{file}: {where} must be a table, found {type(data).__name__}")
-        self.data, self.where, self.file = data, where, file
-        self.used: set[str] = set()
-
-    def _err(self, msg: str) -> SpecError:
-        return SpecError(f"{self.file}: {self.where}: {msg}")
-
-    def get(self, key, kind, default=None, required=False):
-        self.used.add(key)
-        if key not in self.data:
-            if required:
-                raise self._err(f"missing required key '{key}'")
-            return default
-        val = self.data[key]
-        if kind is float:
-            if isinstance(val, bool) or not isinstance(val, (int, float)):
-                raise self._err(f"'{key}' must be a number, found {val!r}")
-            val = float(val)
-            if not math.isfinite(val):
-                raise self._err(f"'{key}' must be finite, found {val!r}")
-        elif kind is str:
-            if not isinstance(val, str) or not val:
-                raise self._err(f"'{key}' must be a non-empty string, found {val!r}")
-        elif kind == "vec3":
-            if (not isinstance(val, list) or len(val) != 3
-                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in val)):
-                raise self._err(f"'{key}' must be a list of 3 numbers, found {val!r}")
-            val = tuple(float(v) for v in val)
-        elif kind == "strlist":
-            if not isinstance(val, list) or not all(isinstance(v, str) for v in val):
-                raise self._err(f"'{key}' must be a list of strings, found {val!r}")
-            val = tuple(val)
-        elif kind == "numdict":
-            if not isinstance(val, dict) or not all(
-                    isinstance(v, (int, float)) and not isinstance(v, bool) for v in val.values()):
-                raise self._err(f"'{key}' must be a table of numbers, found {val!r}")
-            val = {k: float(v) for k, v in val.items()}
-        elif kind == "list":
-            if not isinstance(val, list):
-                raise self._err(f"'{key}' must be an array of tables")
-        return val
-
-    def finish(self):
-        unknown = set(self.data) - self.used - _DOC_KEYS
-        if unknown:
-            raise self._err(f"unknown key(s) {sorted(unknown)}; known: {sorted(self.used)}")
+def _table(data, where: str, file: str) -> Table:
+    return Table(data, where, file, SpecError, _DOC_KEYS)
 
 
-def _axis_vector(t: _Table, key: str):
+def _axis_vector(t: Table, key: str):
     raw = t.data.get(key)
+    t.used.add(key)
     if raw is None:
-        t.used.add(key)
         return None
     if isinstance(raw, str):
-        t.used.add(key)
         if raw.lstrip("-") not in AXES:
-            raise t._err(f"'{key}' must be x, y, z (optionally with '-') or 3 numbers, found {raw!r}")
+            raise t.err(f"'{key}' must be x, y, z (optionally with '-') or 3 numbers, found {raw!r}")
         v = [0.0, 0.0, 0.0]
         v[AXES[raw.lstrip('-')]] = -1.0 if raw.startswith("-") else 1.0
         return tuple(v)
     v = t.get(key, "vec3")
     n = math.sqrt(sum(c * c for c in v))
-    if n == 0.0:
-        raise t._err(f"'{key}' must not be the zero vector")
+    if n == 0.0 or not math.isfinite(n):
+        raise t.err(f"'{key}' must be a nonzero finite vector, found {list(v)}")
     return tuple(c / n for c in v)
 
 
-def _axis_letter(t: _Table, key: str, required=True):
-    val = t.get(key, str, required=required)
-    if val is not None and val not in AXES:
-        raise t._err(f"'{key}' must be one of x, y, z, found {val!r}")
-    return val
+def _axis_letter(t: Table, key: str, required=True):
+    return t.get(key, str, required=required, choices=tuple(AXES))
 
 
 def _unique(items, what, file):
@@ -252,13 +199,17 @@ def _unique(items, what, file):
         seen.add(it.name)
 
 
-def read_spec(path: str | pathlib.Path) -> MechanismSpec:
+def read_spec(path: str | pathlib.Path, check_urdf: bool = True) -> MechanismSpec:
     """Read and validate a mechanism spec.
 
     Parameters
     ----------
     path : str or pathlib.Path
         The ``.toml`` file; its ``[mechanism] urdf`` is relative to its folder.
+    check_urdf : bool
+        Also parse the URDF and check it physically
+        (:func:`irod_mb.multibody.urdf_check.check_urdf`: finite positive
+        masses, valid inertia tensors, a tree of declared links).
 
     Returns
     -------
@@ -267,16 +218,14 @@ def read_spec(path: str | pathlib.Path) -> MechanismSpec:
     Raises
     ------
     SpecError
-        Missing file, TOML syntax error, missing/unknown/ill-typed keys.
+        Missing or undecodable file, TOML syntax error, missing/unknown/ill-typed
+        keys, non-finite numbers, parameter effects that leave the physical range.
+    URDFError
+        The URDF is missing, malformed or unphysical (with ``check_urdf``).
     """
     path = pathlib.Path(path)
     file = str(path)
-    if not path.is_file():
-        raise SpecError(f"{file}: spec file not found")
-    try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise SpecError(f"{file}: TOML syntax error: {exc}") from None
+    raw = read_toml(path, "spec", SpecError)
     known_top = {"mechanism", "loop", "exogenous", "actuator", "force", "sensor",
                  "parameter", "operating_point", "linearize"}
     unknown = set(raw) - known_top
@@ -284,154 +233,202 @@ def read_spec(path: str | pathlib.Path) -> MechanismSpec:
         raise SpecError(f"{file}: unknown top-level table(s) {sorted(unknown)}; known: {sorted(known_top)}")
     if "mechanism" not in raw:
         raise SpecError(f"{file}: missing the [mechanism] table")
-    mt = _Table(raw["mechanism"], "[mechanism]", file)
-    name = mt.get("name", str, default=path.stem)
-    urdf = path.parent / mt.get("urdf", str, required=True)
-    planar = mt.get("planar", str)
-    if planar is not None and planar not in _PLANES:
-        raise mt._err(f"'planar' must be one of {sorted(_PLANES)}, found {planar!r}")
-    gravity = mt.get("gravity", "vec3", default=(0.0, 0.0, -9.81))
-    mt.finish()
-
-    def tables(key):
-        items = raw.get(key, [])
-        if not isinstance(items, list):
-            raise SpecError(f"{file}: '{key}' must be an array of tables ([[{key}]])")
-        return [_Table(d, f"[[{key}]] #{i + 1}" + (f" '{d.get('name')}'" if isinstance(d, dict) and "name" in d else ""), file)
-                for i, d in enumerate(items)]
-
-    loops = []
-    for t in tables("loop"):
-        typ = t.get("type", str, default="pin")
-        if typ != "pin":
-            raise t._err(f"'type' must be 'pin', found {typ!r}")
-        loops.append(LoopSpec(t.get("name", str, required=True), t.get("frame_a", str, required=True),
-                              t.get("frame_b", str, required=True), typ,
-                              t.get("anchor_a", "vec3", default=(0.0, 0.0, 0.0)),
-                              t.get("anchor_b", "vec3", default=(0.0, 0.0, 0.0))))
-        t.finish()
+    name, urdf, planar, gravity = _read_mechanism(raw["mechanism"], path)
+    tables = _ArrayReader(raw, file)
+    loops = [_read_loop(t) for t in tables("loop")]
     exo = []
     for t in tables("exogenous"):
         exo.append(t.get("name", str, required=True))
         t.finish()
     if len(set(exo)) != len(exo):
         raise SpecError(f"{file}: exogenous input names must be unique, found {exo}")
-
-    acts = []
-    for t in tables("actuator"):
-        typ = t.get("type", str, required=True)
-        if typ in ("prismatic_force", "joint_torque"):
-            a = ActuatorSpec(t.get("name", str, required=True), typ, joint=t.get("joint", str, required=True))
-        elif typ == "point_force":
-            a = ActuatorSpec(t.get("name", str, required=True), typ, frame_a=t.get("frame_a", str, required=True),
-                             frame_b=t.get("frame_b", str, required=True))
-        else:
-            raise t._err(f"'type' must be prismatic_force, joint_torque or point_force, found {typ!r}")
-        t.finish()
-        acts.append(a)
-
-    forces = []
-    for t in tables("force"):
-        typ = t.get("type", str, required=True)
-        nm = t.get("name", str, required=True)
-        common = dict(stiffness=t.get("stiffness", float, default=0.0), damping=t.get("damping", float, default=0.0),
-                      rest_length=t.get("rest_length", float), preload=t.get("preload", float),
-                      driven_by=t.get("driven_by", str))
-        if typ == "spring_damper":
-            frame = t.get("frame", str)
-            fa, fb = t.get("frame_a", str), t.get("frame_b", str)
-            if frame is None and (fa is None or fb is None):
-                raise t._err("a spring_damper needs 'frame' (to ground) or both 'frame_a' and 'frame_b'")
-            if frame is not None and (fa is not None or fb is not None):
-                raise t._err("give either 'frame' or 'frame_a'/'frame_b', not both")
-            axis = _axis_vector(t, "axis")
-            if frame is not None and axis is None:
-                raise t._err("a spring_damper to ground needs 'axis' (world direction)")
-            f = ForceSpec(nm, typ, frame=frame, frame_a=fa, frame_b=fb, axis=axis, **common)
-        elif typ == "joint_spring_damper":
-            f = ForceSpec(nm, typ, joint=t.get("joint", str, required=True), **common)
-        else:
-            raise t._err(f"'type' must be spring_damper or joint_spring_damper, found {typ!r}")
-        if f.driven_by is not None and f.driven_by not in exo:
-            raise t._err(f"'driven_by' names '{f.driven_by}', which is not an [[exogenous]] input {exo}")
-        t.finish()
-        forces.append(f)
-
-    sensors = []
-    for t in tables("sensor"):
-        typ = t.get("type", str, required=True)
-        nm = t.get("name", str, required=True)
-        raw_axis = t.data.get("axis")
-        sign = 1.0
-        if isinstance(raw_axis, str) and raw_axis.startswith("-"):
-            sign = -1.0
-            t.data = {**t.data, "axis": raw_axis[1:]}
-        if typ == "position":
-            s = SensorSpec(nm, typ, frame=t.get("frame", str, required=True), axis=_axis_letter(t, "axis"))
-        elif typ == "angle":
-            s = SensorSpec(nm, typ, frame=t.get("frame", str, required=True), axis=_axis_letter(t, "axis", False) or "y")
-        elif typ == "joint":
-            s = SensorSpec(nm, typ, joint=t.get("joint", str, required=True))
-        elif typ == "distance":
-            s = SensorSpec(nm, typ, frame_a=t.get("frame_a", str, required=True), frame_b=t.get("frame_b", str, required=True))
-        else:
-            raise t._err(f"'type' must be position, angle, joint or distance, found {typ!r}")
-        if sign < 0 and typ not in ("position", "angle"):
-            raise t._err("a negative axis ('-x', '-y', '-z') applies to position and angle sensors only")
-        subtract = t.get("subtract", str)
-        if subtract is not None and subtract not in exo:
-            raise t._err(f"'subtract' names '{subtract}', which is not an [[exogenous]] input {exo}")
-        from dataclasses import replace as _replace
-        s = _replace(s, sign=sign, subtract=subtract)
-        t.finish()
-        sensors.append(s)
-
-    params = []
-    for t in tables("parameter"):
-        nm = t.get("name", str, required=True)
-        nominal = t.get("nominal", float, required=True)
-        bounds = t.get("bounds", "list", default=[-math.inf, math.inf])
-        if (len(bounds) != 2 or not all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in bounds)
-                or not bounds[0] <= nominal <= bounds[1]):
-            raise t._err(f"'bounds' must be [lo, hi] with lo <= nominal <= hi, found {bounds!r} (nominal {nominal})")
-        effects = []
-        for j, e in enumerate(t.get("effect", "list", required=True)):
-            et = _Table(e, f"{t.where} effect #{j + 1}", file)
-            kind = et.get("kind", str, required=True)
-            if kind not in _KINDS:
-                raise et._err(f"'kind' must be one of {sorted(_KINDS)}, found {kind!r}")
-            kw = {}
-            for key in _KINDS[kind]:
-                kw[key] = et.get(key, str, required=True)
-            if "axis" in kw and kw["axis"] not in AXES:
-                raise et._err(f"'axis' must be x, y or z, found {kw['axis']!r}")
-            if kind == "loop_anchor" and kw["side"] not in ("a", "b"):
-                raise et._err(f"'side' must be 'a' or 'b', found {kw['side']!r}")
-            if kind == "inertia" and kw["component"] not in _INERTIA_COMPONENTS:
-                raise et._err(f"'component' must be one of {_INERTIA_COMPONENTS}, found {kw['component']!r}")
-            if kind == "force" and kw["field"] not in _FORCE_FIELDS:
-                raise et._err(f"'field' must be one of {_FORCE_FIELDS}, found {kw['field']!r}")
-            effects.append(EffectSpec(kind, et.get("scale", float, default=1.0), et.get("offset", float, default=0.0), **kw))
-            et.finish()
-        if not effects:
-            raise t._err("a parameter needs at least one [[parameter.effect]]")
-        params.append(ParameterSpec(nm, nominal, (float(bounds[0]), float(bounds[1])), t.data.get("unit", ""), tuple(effects)))
-        t.finish()
-
-    op_raw = raw.get("operating_point", {})
-    ot = _Table(op_raw, "[operating_point]", file)
+    acts = [_read_actuator(t) for t in tables("actuator")]
+    forces = [_read_force(t, exo) for t in tables("force")]
+    sensors = [_read_sensor(t, exo) for t in tables("sensor")]
+    params = [_read_parameter(t, forces) for t in tables("parameter")]
+    ot = _table(raw.get("operating_point", {}), "[operating_point]", file)
     op = OperatingPointSpec(ot.get("targets", "numdict", default={}), ot.get("free_inputs", "strlist", default=()),
                             ot.get("guess", "numdict", default={}), ot.get("inputs", "numdict", default={}),
                             ot.get("exogenous", "numdict", default={}))
     ot.finish()
-    lt = _Table(raw.get("linearize", {}), "[linearize]", file)
+    lt = _table(raw.get("linearize", {}), "[linearize]", file)
     lock = lt.get("lock", "strlist", default=())
     independent = lt.get("independent", "strlist")
     lt.finish()
-
     for items, what in ((loops, "[[loop]]"), (acts, "[[actuator]]"), (forces, "[[force]]"),
                         (sensors, "[[sensor]]"), (params, "[[parameter]]")):
         _unique(items, what, file)
+    if check_urdf:
+        from irod_mb.multibody.urdf_check import check_urdf as _check
+
+        _check(urdf, named_by=f"{file}: [mechanism] urdf")
     return MechanismSpec(path, name, urdf, _PLANES[planar] if planar else None, gravity, tuple(loops), tuple(exo),
                          tuple(acts), tuple(forces), tuple(sensors), tuple(params), op, tuple(lock),
                          tuple(independent) if independent is not None else None)
+
+
+class _ArrayReader:
+    """``reader("loop")``: the ``[[loop]]`` entries as located tables."""
+
+    def __init__(self, raw: dict, file: str):
+        self.raw, self.file = raw, file
+
+    def __call__(self, key: str) -> list[Table]:
+        items = self.raw.get(key, [])
+        if not isinstance(items, list):
+            raise SpecError(f"{self.file}: '{key}' must be an array of tables ([[{key}]])")
+        out = []
+        for i, d in enumerate(items):
+            label = f" '{d.get('name')}'" if isinstance(d, dict) and isinstance(d.get("name"), str) else ""
+            out.append(_table(d, f"[[{key}]] #{i + 1}{label}", self.file))
+        return out
+
+
+def _read_mechanism(data, path: pathlib.Path):
+    mt = _table(data, "[mechanism]", str(path))
+    name = mt.get("name", str, default=path.stem)
+    urdf = path.parent / mt.get("urdf", str, required=True)
+    planar = mt.get("planar", str, choices=tuple(sorted(_PLANES)))
+    gravity = mt.get("gravity", "vec3", default=(0.0, 0.0, -9.81))
+    mt.finish()
+    return name, urdf, planar, gravity
+
+
+def _read_loop(t: Table) -> LoopSpec:
+    typ = t.get("type", str, default="pin")
+    if typ != "pin":
+        raise t.err(f"'type' must be 'pin', found {typ!r}")
+    loop = LoopSpec(t.get("name", str, required=True), t.get("frame_a", str, required=True),
+                    t.get("frame_b", str, required=True), typ,
+                    t.get("anchor_a", "vec3", default=(0.0, 0.0, 0.0)),
+                    t.get("anchor_b", "vec3", default=(0.0, 0.0, 0.0)))
+    t.finish()
+    return loop
+
+
+def _read_actuator(t: Table) -> ActuatorSpec:
+    typ = t.get("type", str, required=True)
+    if typ in ("prismatic_force", "joint_torque"):
+        a = ActuatorSpec(t.get("name", str, required=True), typ, joint=t.get("joint", str, required=True))
+    elif typ == "point_force":
+        a = ActuatorSpec(t.get("name", str, required=True), typ, frame_a=t.get("frame_a", str, required=True),
+                         frame_b=t.get("frame_b", str, required=True))
+    else:
+        raise t.err(f"'type' must be prismatic_force, joint_torque or point_force, found {typ!r}")
+    t.finish()
+    return a
+
+
+def _read_force(t: Table, exo: list[str]) -> ForceSpec:
+    typ = t.get("type", str, required=True)
+    nm = t.get("name", str, required=True)
+    common = dict(stiffness=t.get("stiffness", float, default=0.0), damping=t.get("damping", float, default=0.0),
+                  rest_length=t.get("rest_length", float), preload=t.get("preload", float),
+                  driven_by=t.get("driven_by", str))
+    if typ == "spring_damper":
+        frame = t.get("frame", str)
+        fa, fb = t.get("frame_a", str), t.get("frame_b", str)
+        if frame is None and (fa is None or fb is None):
+            raise t.err("a spring_damper needs 'frame' (to ground) or both 'frame_a' and 'frame_b'")
+        if frame is not None and (fa is not None or fb is not None):
+            raise t.err("give either 'frame' or 'frame_a'/'frame_b', not both")
+        axis = _axis_vector(t, "axis")
+        if frame is not None and axis is None:
+            raise t.err("a spring_damper to ground needs 'axis' (world direction)")
+        f = ForceSpec(nm, typ, frame=frame, frame_a=fa, frame_b=fb, axis=axis, **common)
+    elif typ == "joint_spring_damper":
+        f = ForceSpec(nm, typ, joint=t.get("joint", str, required=True), **common)
+    else:
+        raise t.err(f"'type' must be spring_damper or joint_spring_damper, found {typ!r}")
+    if f.driven_by is not None and f.driven_by not in exo:
+        raise t.err(f"'driven_by' names '{f.driven_by}', which is not an [[exogenous]] input {exo}")
+    t.finish()
+    return f
+
+
+def _read_sensor(t: Table, exo: list[str]) -> SensorSpec:
+    typ = t.get("type", str, required=True)
+    nm = t.get("name", str, required=True)
+    raw_axis = t.data.get("axis")
+    sign = 1.0
+    if isinstance(raw_axis, str) and raw_axis.startswith("-"):
+        sign = -1.0
+        t.data = {**t.data, "axis": raw_axis[1:]}
+    if typ == "position":
+        s = SensorSpec(nm, typ, frame=t.get("frame", str, required=True), axis=_axis_letter(t, "axis"))
+    elif typ == "angle":
+        s = SensorSpec(nm, typ, frame=t.get("frame", str, required=True), axis=_axis_letter(t, "axis", False) or "y")
+    elif typ == "joint":
+        s = SensorSpec(nm, typ, joint=t.get("joint", str, required=True))
+    elif typ == "distance":
+        s = SensorSpec(nm, typ, frame_a=t.get("frame_a", str, required=True),
+                       frame_b=t.get("frame_b", str, required=True))
+    else:
+        raise t.err(f"'type' must be position, angle, joint or distance, found {typ!r}")
+    if sign < 0 and typ not in ("position", "angle"):
+        raise t.err("a negative axis ('-x', '-y', '-z') applies to position and angle sensors only")
+    subtract = t.get("subtract", str)
+    if subtract is not None and subtract not in exo:
+        raise t.err(f"'subtract' names '{subtract}', which is not an [[exogenous]] input {exo}")
+    t.finish()
+    return replace(s, sign=sign, subtract=subtract)
+
+
+def _read_bounds(t: Table, nominal: float) -> tuple[float, float]:
+    bounds = t.get("bounds", "list", default=[-math.inf, math.inf])
+    ok = len(bounds) == 2 and all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in bounds)
+    if ok and any(math.isnan(b) for b in bounds):
+        raise t.err(f"'bounds' must not contain NaN (not finite), found {bounds!r}")
+    if not ok or not bounds[0] <= nominal <= bounds[1]:
+        raise t.err(f"'bounds' must be [lo, hi] with lo <= nominal <= hi, found {bounds!r} (nominal {nominal})")
+    return float(bounds[0]), float(bounds[1])
+
+
+def _read_effect(et: Table) -> EffectSpec:
+    kind = et.get("kind", str, required=True, choices=tuple(sorted(_KINDS)))
+    kw = {key: et.get(key, str, required=True) for key in _KINDS[kind]}
+    if "axis" in kw and kw["axis"] not in AXES:
+        raise et.err(f"'axis' must be x, y or z, found {kw['axis']!r}")
+    if kind == "loop_anchor" and kw["side"] not in ("a", "b"):
+        raise et.err(f"'side' must be 'a' or 'b', found {kw['side']!r}")
+    if kind == "inertia" and kw["component"] not in _INERTIA_COMPONENTS:
+        raise et.err(f"'component' must be one of {_INERTIA_COMPONENTS}, found {kw['component']!r}")
+    if kind == "force" and kw["field"] not in _FORCE_FIELDS:
+        raise et.err(f"'field' must be one of {_FORCE_FIELDS}, found {kw['field']!r}")
+    eff = EffectSpec(kind, et.get("scale", float, default=1.0), et.get("offset", float, default=0.0), **kw)
+    et.finish()
+    return eff
+
+
+def _check_effect_range(et: Table, e: EffectSpec, name: str, values, forces) -> None:
+    """The field an effect overwrites stays finite (and a mass or diagonal inertia positive) over the bounds."""
+    for v in values:
+        target = e.scale * v + e.offset
+        if not math.isfinite(target):
+            raise et.err(f"parameter '{name}' = {v:.6g} gives {e.kind} {target!r}, which is not finite; "
+                         "check 'scale' and 'offset'")
+        positive = e.kind == "mass" or (e.kind == "inertia" and e.component in ("ixx", "iyy", "izz"))
+        if positive and target <= 0:
+            raise et.err(f"parameter '{name}' = {v:.6g} gives {e.kind} {target:.6g} <= 0 (must be positive); "
+                         "narrow 'bounds' or fix 'scale'/'offset'")
+    if e.kind == "force" and e.force not in [f.name for f in forces]:
+        raise et.err(f"'force' names '{e.force}', which is not a [[force]] of this spec")
+
+
+def _read_parameter(t: Table, forces: list[ForceSpec]) -> ParameterSpec:
+    nm = t.get("name", str, required=True)
+    nominal = t.get("nominal", float, required=True)
+    bounds = _read_bounds(t, nominal)
+    effects = []
+    for j, e in enumerate(t.get("effect", "list", required=True)):
+        et = _table(e, f"{t.where} effect #{j + 1}", t.file)
+        eff = _read_effect(et)
+        _check_effect_range(et, eff, nm, [nominal] + [b for b in bounds if math.isfinite(b)], forces)
+        effects.append(eff)
+    if not effects:
+        raise t.err("a parameter needs at least one [[parameter.effect]]")
+    unit = t.data.get("unit", "")
+    if not isinstance(unit, str):
+        raise t.err(f"'unit' must be a string, found {unit!r}")
+    t.finish()
+    return ParameterSpec(nm, nominal, bounds, unit, tuple(effects))

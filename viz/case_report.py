@@ -11,11 +11,10 @@ from __future__ import annotations
 import json
 import os
 import pathlib
-import shutil
-import tempfile
 
 import numpy as np
 
+from irod_mb.outdir import staged_dir
 from viz import report as R
 
 __all__ = ["write_case_outputs"]
@@ -125,9 +124,7 @@ def write_case_outputs(result, out_dir: str | os.PathLike, *, animation: bool = 
         ``out_dir``.
     """
     out = pathlib.Path(out_dir)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
-    try:
+    with staged_dir(out, {"case": result.spec.name}) as tmp:
         (tmp / "results.json").write_text(json.dumps(result.results, indent=2, default=_json_default))
         R.write_report(tmp / "report.html", result.spec.title, _report_sections(result),
                        intro="irod_mb design run: nominal H-infinity, robust H-infinity and IROD designs, "
@@ -141,14 +138,4 @@ def write_case_outputs(result, out_dir: str | os.PathLike, *, animation: bool = 
                             {"nominal H-inf": (s0["t"], s0["q"]), "IROD": (s2["t"], s2["q"])},
                             models={"IROD": (irod.model, irod.visual_model)},
                             title=f"{result.spec.title}: nonlinear runs")
-        if out.exists():
-            old = pathlib.Path(tempfile.mkdtemp(prefix=f".{out.name}-old-", dir=out.parent))
-            os.replace(out, old / out.name)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out

@@ -48,10 +48,7 @@ import concurrent.futures as cf
 import functools
 import json
 import math
-import os
 import pathlib
-import shutil
-import tempfile
 import time
 from dataclasses import asdict, dataclass
 
@@ -59,6 +56,7 @@ import numpy as np
 import sympy as sp
 
 from irod_mb.errors import InputError
+from irod_mb.outdir import staged_dir
 from irod_mb.parallel import map_ordered
 from irod_mb.progress import Progress
 from irod_mb.rfl import (CompiledClosedLoop, build_closed_loop, from_expressions,
@@ -659,26 +657,12 @@ def run_case(out_dir: pathlib.Path, quick: bool, executor: cf.Executor | None = 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     with Progress("hydraulic", total=14) as bar:
         res, runs, fds = study(settings, executor, bar)
-        out_dir.parent.mkdir(parents=True, exist_ok=True)
-        tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-        try:
+        with staged_dir(out_dir, {"case": "hydraulic"}) as tmp:
             res["figures"] = _figures(tmp, runs, fds)
             res["timing"]["wall_s"] = time.perf_counter() - wall0
             res["timing"]["cpu_s_main_process"] = time.process_time() - cpu0
             res["quick"] = bool(quick)
             (tmp / "results.json").write_text(json.dumps(res, indent=2) + "\n")
             (tmp / "report.md").write_text(_report(res))
-            if out_dir.exists():
-                old = out_dir.with_name(out_dir.name + ".old")
-                if old.exists():
-                    shutil.rmtree(old)
-                os.replace(out_dir, old)
-                os.replace(tmp, out_dir)
-                shutil.rmtree(old)
-            else:
-                os.replace(tmp, out_dir)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
         bar.update(note=f"wrote {out_dir}")
     return 0

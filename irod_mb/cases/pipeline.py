@@ -42,7 +42,8 @@ from irod_mb.cases.machine_plant import unscale_controller
 from irod_mb.multibody.mechanism import load_mechanism
 from irod_mb.multibody.operating import find_operating_point
 from irod_mb.parallel import SerialExecutor, default_executor
-from irod_mb.cases.pipeline_spec import PipelineError, PipelineSpec, read_pipeline
+from irod_mb.cases.pipeline_spec import PipelineSpec, read_pipeline
+from irod_mb.cases.preflight import ScenarioError, preflight
 from irod_mb.progress import Progress
 from irod_mb.cases.scenario import scenario_inputs
 from irod_mb.control.sensitivity import Controller
@@ -51,15 +52,11 @@ from irod_mb.control.synthesis import certify, certify_models, synthesize
 from irod_mb.control.synthesis.comparators import nominal_hinf, robust_hinf
 
 __all__ = ["BUILTIN_PIPELINES", "CaseResult", "DesignOutcome", "ScenarioError", "pipeline_path",
-           "run_case"]
+           "preflight", "run_case"]
 
 #: Directory of the shipped pipeline files.
 PIPELINE_DIR = pathlib.Path(__file__).resolve().parents[2] / "pipelines"
 BUILTIN_PIPELINES = ("harvester", "excavator")
-
-
-class ScenarioError(PipelineError):
-    """The test scenario drives the mechanism out of its range (assembly or joint limits)."""
 
 
 def pipeline_path(case: str) -> pathlib.Path:
@@ -255,17 +252,38 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
     Raises
     ------
     PipelineError, ScenarioError, IrodError
-        Bad pipeline file, scenario out of range, failed synthesis or simulation.
+        Bad pipeline file, scenario out of range (:func:`~irod_mb.cases.preflight.preflight`,
+        before any design), failed synthesis or simulation.
     """
     t_start = time.perf_counter()
-    spec = read_pipeline(pipeline_path(str(case)))
+    spec = preflight(pipeline_path(str(case)), quick=quick)
     settings = spec.settings(quick)
     study = CaseStudy(spec)
-    timing: dict[str, float] = {}
+    timing: dict[str, float] = {"pre-flight checks": time.perf_counter() - t_start}
+    designs, models, irod_history = _designs(study, settings, timing)
+    h = float(spec.scenario.get("sensitivity_step", 1e-3 * abs(study.nominal[spec.uncertain_parameter])))
+    t0 = time.perf_counter()
+    sims = _simulations(spec, study, designs, settings, h, executor)
+    timing["nonlinear simulations"] = time.perf_counter() - t0
+    metrics = _metrics(designs, sims, settings["steady_after"], h)
+    t = sims["irod_small"]["t"]
+    y_lin = _linear_response(models["irod"], spec, designs["irod"].controller_si, t, 1e-3)
+    y_nl = sims["irod_small"]["tracked"]
+    lin_err = float(np.max(np.abs(y_nl - y_lin)) / max(np.max(np.abs(y_lin)), 1e-300))
+
+    timing["total"] = time.perf_counter() - t_start
+    timing["linearizations"] = study.timing["linearize"]
+    results = _results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h)
+    return CaseResult(spec=spec, results=results, designs=designs, simulations=sims,
+                      models=models, history=list(irod_history), study=study)
+
+
+def _designs(study: CaseStudy, settings: dict, timing: dict):
+    """The three designs (nominal, robust, IROD) with the dynamic pre-flight run after the first."""
+    spec = study.spec
     p_des, p_unc = spec.design_parameter, spec.uncertain_parameter
     nominal = dict(study.nominal)
     order = spec.order
-
     # no wall-clock limits anywhere: iteration counts only, so a run is reproducible
     synth_kw = {"order": order, "polish_iter": settings["polish_iter"], "max_steps": settings["bmi_steps"]}
     with Progress(f"{spec.name}: designs", total=3) as bar:
@@ -279,11 +297,11 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
         # objective is the nominal loop's norm) and the better certified design is kept.
         res_nom0 = nominal_hinf(cm0.plant, bmi=False, lmi_starts=False, polish_iter=settings["polish_iter"],
                                 lower_bound=settings["lower_bound"] is not False)
-        # pre-flight: the scenario under the first design must stay in the mechanism's range,
-        # so a bad scenario is refused before the long work
+        # dynamic pre-flight: the scenario under the first design must stay in the mechanism's
+        # range (the quasi-static check ran before any design)
         t1 = time.perf_counter()
         _simulate_job(_job(spec, {}, unscale_controller(spec, res_nom0.controller), settings["duration"]))
-        preflight = time.perf_counter() - t1
+        preflight_s = time.perf_counter() - t1
         res_rob = robust_hinf([g.plant for g in grid_design], order=order, warm_start=res_nom0.controller,
                               polish_iter=settings["polish_iter"], max_steps=settings["bmi_steps"],
                               bmi=settings["robust_bmi"], lower_bound=settings["lower_bound"] is not False)
@@ -296,8 +314,8 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
         rob = _outcome(study, "robust", {p_des: nominal[p_des]}, res_rob,
                        f"worst nominal loop over {len(grid_design)} {p_unc} values", cm0, grid_check)
         bar.update(note=f"robust gamma={rob.gamma_objective:.4g}")
-        timing["synthesis (nominal, robust)"] = time.perf_counter() - t0 - preflight
-        timing["pre-flight simulation"] = preflight
+        timing["synthesis (nominal, robust)"] = time.perf_counter() - t0 - preflight_s
+        timing["pre-flight simulation"] = preflight_s
         t0 = time.perf_counter()
         best_aug = min((nom, rob), key=lambda d: d.gamma_augmented)
         b_star, irod_synth, irod_history = _irod_search(study, settings, synth_kw | {"order": settings["irod_order"]},
@@ -310,10 +328,14 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
                         cm_star, grid_star)
         timing["IROD outer loop"] = time.perf_counter() - t0
         bar.update(note=f"IROD gamma={irod.gamma_objective:.4g} at {p_des}={b_star:.4g}")
-    designs = {"nominal": nom, "robust": rob, "irod": irod}
+    return {"nominal": nom, "robust": rob, "irod": irod}, {"nominal": cm0, "irod": cm_star}, irod_history
 
-    # --- nonlinear simulations -------------------------------------------------------------
-    h = float(spec.scenario.get("sensitivity_step", 1e-3 * abs(nominal[p_unc])))
+
+def _simulations(spec: PipelineSpec, study: CaseStudy, designs: dict, settings: dict, h: float,
+                 executor: cf.Executor | None) -> dict:
+    """Nonlinear runs of each design at the uncertain parameter and +- h, plus the small-input run."""
+    p_unc = spec.uncertain_parameter
+    nominal = study.nominal
     jobs = {}
     for key, d in designs.items():
         base = dict(d.params)
@@ -324,7 +346,6 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
     small = dict(jobs["irod"])
     small["amplitude_scale"] = 1e-3
     jobs["irod_small"] = small
-    t0 = time.perf_counter()
     own = executor is None
     ex = (default_executor() if own else executor)
     sims: dict[str, dict] = {}
@@ -338,10 +359,11 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
     finally:
         if own:
             ex.shutdown(cancel_futures=True)
-    timing["nonlinear simulations"] = time.perf_counter() - t0
+    return sims
 
-    # --- metrics ---------------------------------------------------------------------------
-    ts = settings["steady_after"]
+
+def _metrics(designs: dict, sims: dict, ts: float, h: float) -> dict:
+    """Steady-state metrics of each design (RMS error, max |sensitivity|, energy, drift)."""
     metrics = {}
     for key in designs:
         s0, sp, sm = sims[key], sims[key + "+"], sims[key + "-"]
@@ -354,16 +376,7 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
             "control_energy": control_energy(s0["u"], s0["av"], t, ts),
             "constraint_drift": max(s0["drift"], sp["drift"], sm["drift"]),
         }
-    t = sims["irod_small"]["t"]
-    y_lin = _linear_response(cm_star, spec, irod.controller_si, t, 1e-3)
-    y_nl = sims["irod_small"]["tracked"]
-    lin_err = float(np.max(np.abs(y_nl - y_lin)) / max(np.max(np.abs(y_lin)), 1e-300))
-
-    timing["total"] = time.perf_counter() - t_start
-    timing["linearizations"] = study.timing["linearize"]
-    results = _results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h)
-    return CaseResult(spec=spec, results=results, designs=designs, simulations=sims,
-                      models={"nominal": cm0, "irod": cm_star}, history=list(irod_history), study=study)
+    return metrics
 
 
 def _num(x):

@@ -11,13 +11,14 @@ format is documented in README.md ("Design runs").
 from __future__ import annotations
 
 import dataclasses
-import math
 import pathlib
-import tomllib
 from typing import Any
+
+import numpy as np
 
 from irod_mb.errors import InputError
 from irod_mb.multibody.mechanism import Mechanism, load_mechanism
+from irod_mb.tomltable import Table, read_toml
 
 __all__ = [
     "PipelineError",
@@ -122,6 +123,7 @@ class PipelineSpec:
     scenario: dict
     quick: dict
     raw: dict = dataclasses.field(repr=False, default_factory=dict)
+    design_settings: dict = dataclasses.field(default_factory=dict)
 
     def uncertain_range(self, nominal: float) -> tuple[float, float]:
         """``(lo, hi)`` of the uncertain parameter around ``nominal``."""
@@ -129,71 +131,118 @@ class PipelineSpec:
         return nominal - h, nominal + h
 
     def settings(self, quick: bool) -> dict:
-        """Grid sizes and scenario durations, with ``[quick]`` overrides when ``quick``."""
-        d = self.raw.get("designs", {})
+        """Grid sizes, scenario durations and design settings, with ``[quick]`` overrides when ``quick``.
+
+        Every value was checked by :func:`read_pipeline` (types, ranges, and
+        ``0 <= steady_after < duration`` with and without the overrides).
+        """
         s = {"grid_design": self.grid_design, "grid_check": self.grid_check,
              "duration": float(self.scenario["duration"]), "steady_after": float(self.scenario["steady_after"]),
-             "outer_grid": int(d.get("outer_grid", 5)), "outer_iterations": int(d.get("outer_iterations", 12)),
-             "irod_order": d.get("irod_order", self.order), "bmi_steps": int(d.get("bmi_steps", 6)),
-             "polish_iter": int(d.get("polish_iter", 200)), "outer_xatol": float(d.get("outer_xatol", 0.005)),
-             "irod_bmi": str(d.get("irod_bmi", "final")), "robust_bmi": bool(d.get("robust_bmi", False)),
-             "lower_bound": d.get("lower_bound", "nominal")}
+             **self.design_settings}
         if quick:
-            for k, v in self.quick.items():
-                # numbers take the type of the default (duration 25 -> 25.0); anything else as given
-                numeric = k in s and isinstance(s[k], (int, float)) and not isinstance(s[k], bool)
-                s[k] = type(s[k])(v) if numeric and isinstance(v, (int, float)) else v
+            s.update(self.quick)
         return s
+
+
+#: Top-level tables of a pipeline file (``[thesis]`` is free-form: figures printed beside ours).
+TABLES = ("pipeline", "signal", "feed", "channels", "measurement", "performance", "design", "uncertain",
+          "designs", "scenario", "quick", "thesis")
+#: Caps that keep a run bounded on one machine (a larger value is refused with this reason).
+MAX_GRID = 401              # plants per uncertain grid (each is a linearization and a norm)
+MAX_ITERATIONS = 10_000     # outer-loop, BFGS and bisection iteration counts
+MAX_DURATION = 3600.0       # s of simulated time per nonlinear run
+MAX_PADE_ORDER = 10         # higher Pade orders are numerically meaningless
+#: ``[designs]`` settings (and the ``[quick]`` overrides): key -> (kind, range, default).
+DESIGN_SETTINGS = {
+    "outer_grid": (int, (1, MAX_GRID), 5),
+    "outer_iterations": (int, (1, MAX_ITERATIONS), 12),
+    "irod_order": ("order", None, None),
+    "bmi_steps": (int, (0, 100), 6),
+    "polish_iter": (int, (0, MAX_ITERATIONS), 200),
+    "outer_xatol": (float, (0.0, None), 0.005),
+    "irod_bmi": (str, ("none", "final", "all"), "final"),
+    "robust_bmi": (bool, None, False),
+    "lower_bound": ("lower_bound", None, "nominal"),
+}
+_QUICK_GRIDS = ("grid_design", "grid_check")
 
 
 def _fail(path, msg: str):
     raise PipelineError(f"{path}: {msg}")
 
 
-def _weight(path, where: str, value) -> Weight:
+def _tab(data, where: str, path) -> Table:
+    return Table(data, where, str(path), PipelineError)
+
+
+def _array(raw: dict, key: str, path, required: bool = True) -> list[Table]:
+    items = raw.get(key)
+    if items is None:
+        if required:
+            _fail(path, f"missing [[{key}]] section")
+        return []
+    if not isinstance(items, list):
+        _fail(path, f"[[{key}]] must be a list of tables ([[{key}]] entries), found {type(items).__name__}")
+    return [_tab(d, f"[[{key}]] #{k + 1}", path) for k, d in enumerate(items)]
+
+
+def _weight(t: Table, key: str = "weight") -> Weight:
+    t.used.add(key)
+    value = t.data.get(key)
     if value is None:
         return Weight((1.0,), (1.0,))
     if isinstance(value, (int, float)) and not isinstance(value, bool):
-        if not math.isfinite(value):
-            _fail(path, f"{where}: weight must be finite, got {value}")
-        return Weight((float(value),), (1.0,))
-    if isinstance(value, dict) and set(value) == {"num", "den"}:
-        try:
-            num = tuple(float(x) for x in value["num"])
-            den = tuple(float(x) for x in value["den"])
-        except (TypeError, ValueError):
-            _fail(path, f"{where}: weight num/den must be lists of numbers")
-        if not den or den[0] == 0 or len(num) > len(den) or not all(map(math.isfinite, num + den)):
-            _fail(path, f"{where}: weight must be proper with a nonzero leading denominator coefficient, "
-                        f"got num={list(num)} den={list(den)}")
-        return Weight(num, den)
-    _fail(path, f"{where}: weight must be a number or {{num = [...], den = [...]}}, got {value!r}")
+        return Weight((t.get(key, float),), (1.0,))
+    if not (isinstance(value, dict) and set(value) == {"num", "den"}):
+        raise t.err(f"'{key}' must be a number or {{num = [...], den = [...]}}, found {value!r}")
+    wt = _tab(value, f"{t.where} {key}", t.file)
+    num, den = wt.get("num", "numlist", required=True), wt.get("den", "numlist", required=True)
+    if not den or den[0] == 0 or not num or len(num) > len(den):
+        raise t.err(f"'{key}' must be proper with a nonzero leading denominator coefficient, "
+                    f"found num={list(num)} den={list(den)}")
+    poles = np.roots(den) if len(den) > 1 else np.zeros(0)
+    if np.any(poles.real >= 0):
+        raise t.err(f"'{key}' must be stable (denominator roots in the left half plane), found poles "
+                    f"{', '.join(f'{p:.4g}' for p in poles)}")
+    return Weight(num, den)
 
 
-def _table(path, data, key, required=True, kind=dict):
-    if key not in data:
-        if required:
-            _fail(path, f"missing [{key}] section")
-        return kind()
-    val = data[key]
-    if not isinstance(val, kind):
-        _fail(path, f"[{key}] must be a {'table' if kind is dict else 'list of tables'}")
-    return val
-
-
-def _str(path, table: dict, key: str, where: str, default=None) -> str:
-    v = table.get(key, default)
-    if not isinstance(v, str) or not v:
-        _fail(path, f"{where}: key {key!r} must be a non-empty string, got {v!r}")
+def _order(t: Table, key: str, default):
+    t.used.add(key)
+    v = t.data.get(key, default)
+    if not (v == "full" or (isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= MAX_ITERATIONS)):
+        raise t.err(f"'{key}' must be \"full\" or an integer >= 0, found {v!r}")
     return v
 
 
-def _minus(path, table, where) -> tuple:
-    m = table.get("minus", ())
+def _setting(t: Table, key: str, order_default):
+    kind, rng, default = DESIGN_SETTINGS[key]
+    if kind == "order":
+        return _order(t, key, order_default)
+    if kind == "lower_bound":
+        t.used.add(key)
+        v = t.data.get(key, default)
+        if v not in (True, False, "nominal") or isinstance(v, (int, float)) and not isinstance(v, bool):
+            raise t.err(f"'{key}' must be true, false or \"nominal\", found {v!r}")
+        return v
+    if kind is str:
+        return t.get(key, str, default=default, choices=rng)
+    if kind is bool:
+        return t.get(key, bool, default=default)
+    lo, hi = rng
+    return t.get(key, kind, default=default, lo=lo, hi=hi, lo_open=kind is float)
+
+
+def _minus(t: Table, known: list[str]) -> tuple:
+    t.used.add("minus")
+    m = t.data.get("minus", ())
     if isinstance(m, str):
-        m = (m,)
+        m = [m]
     if not isinstance(m, (list, tuple)) or not all(isinstance(x, str) for x in m):
-        _fail(path, f"{where}: 'minus' must be a signal name or a list of names")
+        raise t.err(f"'minus' must be a signal name or a list of names, found {m!r}")
+    for n in m:
+        if n not in known:
+            raise t.err(f"unknown signal {n!r}; signals are {known}")
     return tuple(m)
 
 
@@ -215,155 +264,224 @@ def read_pipeline(path: str | pathlib.Path, mech: Mechanism | None = None) -> Pi
     Raises
     ------
     PipelineError
-        Malformed TOML, a missing key, an unknown channel or parameter name,
-        design bounds that exclude the nominal value, a bad scenario.
+        An unreadable or malformed file; a missing, unknown or ill-typed key
+        in any table; an unknown channel or parameter name; design bounds
+        that exclude the nominal value; an uncertain range that leaves the
+        parameter's admissible range; a bad scenario or ``[quick]`` override.
     """
     path = pathlib.Path(path)
-    if not path.is_file():
-        raise PipelineError(f"pipeline file {path} does not exist")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise PipelineError(f"{path}: malformed TOML: {exc}") from None
-    head = _table(path, data, "pipeline")
-    name = _str(path, head, "name", "[pipeline]")
-    mech_path = (path.parent / _str(path, head, "mechanism", "[pipeline]")).resolve()
+    data = read_toml(path, "pipeline", PipelineError)
+    unknown = sorted(set(data) - set(TABLES))
+    if unknown:
+        _fail(path, f"unknown top-level table(s) {unknown}; known: {list(TABLES)}")
+    if "pipeline" not in data:
+        _fail(path, "missing [pipeline] section")
+    head = _tab(data["pipeline"], "[pipeline]", path)
+    name = head.get("name", str, required=True)
+    title = head.get("title", str, default=name)
+    mech_rel = head.get("mechanism", str, required=True)
+    head.finish()
+    mech_path = (path.parent / mech_rel).resolve()
     if mech is None:
+        if mech_path.is_dir():
+            _fail(path, f"[pipeline] mechanism: {mech_path} is a directory, expected a mechanism spec .toml")
         if not mech_path.is_file():
             _fail(path, f"[pipeline] mechanism: {mech_path} does not exist")
         mech = load_mechanism(mech_path)
+    signals, feeds = _read_signals(data, path, mech)
+    sig_names = [s.name for s in signals]
+    controls, tau, measurements, perf = _read_channels(data, path, mech, sig_names)
+    par = _read_parameters(data, path, mech)
+    dt = _tab(data.get("designs", {}), "[designs]", path)
+    order = _order(dt, "order", "full")
+    sweight = dt.get("sensitivity_weight", float, default=1.0, lo=0.0)
+    design_settings = {k: _setting(dt, k, order) for k in DESIGN_SETTINGS}
+    dt.finish()
+    scen = _read_scenario(data, path, mech, sig_names, [m.name for m in measurements])
+    quick = _read_quick(data, path, scen, order)
+    _check_uncertain_range(path, mech, par, scen)
+    thesis = data.get("thesis", {})
+    if not isinstance(thesis, dict):
+        _fail(path, "[thesis] must be a table")
+    return PipelineSpec(path=path, name=name, title=title, mechanism_path=mech_path,
+                        signals=tuple(signals), feeds=tuple(feeds), controls=tuple(controls),
+                        measurements=tuple(measurements), performance=tuple(perf), rate_filter_tau=tau,
+                        order=order, sensitivity_weight=sweight, scenario=scen, quick=quick, raw=data,
+                        design_settings=design_settings, **par)
 
+
+def _read_signals(data: dict, path, mech: Mechanism):
     signals = []
-    for k, s in enumerate(_table(path, data, "signal", kind=list)):
-        where = f"[[signal]] #{k + 1}"
-        signals.append(Signal(_str(path, s, "name", where), _weight(path, where, s.get("weight")),
-                              str(s.get("unit", ""))))
+    for t in _array(data, "signal", path):
+        unit = t.data.get("unit", "")
+        if not isinstance(unit, str):
+            raise t.err(f"'unit' must be a string, found {unit!r}")
+        signals.append(Signal(t.get("name", str, required=True), _weight(t), unit))
+        t.finish()
     sig_names = [s.name for s in signals]
     if not signals:
         _fail(path, "at least one [[signal]] (exogenous design input) is required")
     if len(set(sig_names)) != len(sig_names):
         _fail(path, f"duplicate [[signal]] names in {sig_names}")
-
-    def known_signal(n, where):
-        if n not in sig_names:
-            _fail(path, f"{where}: unknown signal {n!r}; signals are {sig_names}")
-
     feeds = []
-    for k, f in enumerate(_table(path, data, "feed", required=False, kind=list)):
-        where = f"[[feed]] #{k + 1}"
-        inp, sig = _str(path, f, "input", where), _str(path, f, "signal", where)
-        if inp not in mech.exogenous:
-            _fail(path, f"{where}: unknown mechanism exogenous input {inp!r}; {mech.name} has {list(mech.exogenous)}")
-        known_signal(sig, where)
-        delay = float(f.get("delay", 0.0))
-        order = int(f.get("pade_order", 1))
-        if not (math.isfinite(delay) and delay >= 0) or order < 1:
-            _fail(path, f"{where}: delay must be >= 0 s and pade_order >= 1, got {delay}, {order}")
+    for t in _array(data, "feed", path, required=False):
+        inp = t.get("input", str, required=True, choices=tuple(mech.exogenous))
+        sig = t.get("signal", str, required=True, choices=tuple(sig_names))
+        delay = t.get("delay", float, default=0.0, lo=0.0, hi=MAX_DURATION)
+        order = t.get("pade_order", int, default=1, lo=1, hi=MAX_PADE_ORDER)
+        t.finish()
         feeds.append(Feed(inp, sig, delay, order))
+    fed = [f.input for f in feeds]
+    if len(set(fed)) != len(fed):
+        _fail(path, f"[[feed]]: an exogenous input is fed twice in {fed}")
+    return signals, feeds
 
-    ch = _table(path, data, "channels")
-    controls = ch.get("controls")
-    if not isinstance(controls, list) or not controls:
-        _fail(path, "[channels] controls must be a non-empty list of actuator names")
+
+def _read_channels(data: dict, path, mech: Mechanism, sig_names: list[str]):
+    if "channels" not in data:
+        _fail(path, "missing [channels] section")
+    ch = _tab(data["channels"], "[channels]", path)
+    controls = ch.get("controls", "strlist", required=True)
+    if not controls or len(set(controls)) != len(controls):
+        raise ch.err(f"'controls' must be a non-empty list of distinct actuator names, found {list(controls)}")
     for c in controls:
         if c not in mech.actuators:
-            _fail(path, f"[channels] controls: unknown actuator {c!r}; {mech.name} has {list(mech.actuators)}")
-    tau = float(ch.get("rate_filter_tau", 1e-3))
-    if not tau > 0:
-        _fail(path, f"[channels] rate_filter_tau must be > 0 s, got {tau}")
-
+            raise ch.err(f"controls: unknown actuator {c!r}; {mech.name} has {list(mech.actuators)}")
+    tau = ch.get("rate_filter_tau", float, default=1e-3, lo=0.0, lo_open=True)
+    ch.finish()
     measurements = []
-    for k, m in enumerate(_table(path, data, "measurement", kind=list)):
-        where = f"[[measurement]] #{k + 1}"
-        sensor = _str(path, m, "sensor", where)
+    for t in _array(data, "measurement", path):
+        sensor = t.get("sensor", str, required=True)
         if sensor not in mech.sensors:
-            _fail(path, f"{where}: unknown sensor {sensor!r}; {mech.name} has {list(mech.sensors)}")
-        minus = _minus(path, m, where)
-        for n in minus:
-            known_signal(n, where)
-        noise = m.get("noise", 0.0)
-        if not isinstance(noise, (int, float)) or not (math.isfinite(noise) and noise >= 0):
-            _fail(path, f"{where}: noise must be a number >= 0, got {noise!r}")
-        measurements.append(Measurement(_str(path, m, "name", where, sensor), sensor, minus, float(noise)))
+            raise t.err(f"unknown sensor {sensor!r}; {mech.name} has {list(mech.sensors)}")
+        minus = _minus(t, sig_names)
+        noise = t.get("noise", float, default=0.0, lo=0.0)
+        measurements.append(Measurement(t.get("name", str, default=sensor), sensor, minus, noise))
+        t.finish()
     if not measurements:
         _fail(path, "at least one [[measurement]] is required")
-
     perf = []
-    for k, p in enumerate(_table(path, data, "performance", kind=list)):
-        where = f"[[performance]] #{k + 1}"
-        sensor, control = p.get("sensor"), p.get("control")
+    for t in _array(data, "performance", path):
+        sensor, control = t.get("sensor", str), t.get("control", str)
         if (sensor is None) == (control is None):
-            _fail(path, f"{where}: give exactly one of 'sensor' or 'control'")
+            raise t.err("give exactly one of 'sensor' or 'control'")
         if sensor is not None and sensor not in mech.sensors:
-            _fail(path, f"{where}: unknown sensor {sensor!r}; {mech.name} has {list(mech.sensors)}")
+            raise t.err(f"unknown sensor {sensor!r}; {mech.name} has {list(mech.sensors)}")
         if control is not None and control not in controls:
-            _fail(path, f"{where}: control {control!r} is not in [channels] controls {controls}")
-        minus = _minus(path, p, where)
-        for n in minus:
-            known_signal(n, where)
-        perf.append(Performance(_str(path, p, "name", where), _weight(path, where, p.get("weight")),
-                                sensor, control, minus))
+            raise t.err(f"control {control!r} is not in [channels] controls {list(controls)}")
+        perf.append(Performance(t.get("name", str, required=True), _weight(t), sensor, control,
+                                _minus(t, sig_names)))
+        t.finish()
     if not perf:
         _fail(path, "at least one [[performance]] output is required")
+    for what, names in (("[[measurement]]", [m.name for m in measurements]),
+                        ("[[performance]]", [p.name for p in perf])):
+        if len(set(names)) != len(names):
+            _fail(path, f"duplicate {what} names in {names}")
+    return controls, tau, measurements, perf
 
-    design = _table(path, data, "design")
-    dpar = _str(path, design, "parameter", "[design]")
+
+def _read_parameters(data: dict, path, mech: Mechanism) -> dict:
+    if "design" not in data:
+        _fail(path, "missing [design] section")
+    dt = _tab(data["design"], "[design]", path)
+    dpar = dt.get("parameter", str, required=True)
     if dpar not in mech.parameters:
-        _fail(path, f"[design] parameter: unknown parameter {dpar!r}; {mech.name} has {list(mech.parameters)}")
-    bounds = design.get("bounds")
-    if not (isinstance(bounds, list) and len(bounds) == 2 and all(isinstance(b, (int, float)) for b in bounds)
-            and bounds[0] < bounds[1]):
-        _fail(path, f"[design] bounds must be [lo, hi] with lo < hi, got {bounds!r}")
+        raise dt.err(f"parameter: unknown parameter {dpar!r}; {mech.name} has {list(mech.parameters)}")
+    bounds = dt.get("bounds", "numlist", required=True)
+    if len(bounds) != 2 or not bounds[0] < bounds[1]:
+        raise dt.err(f"bounds must be [lo, hi] with lo < hi, found {list(bounds)}")
+    dt.finish()
     nominal = mech.parameters[dpar]
     if not bounds[0] <= nominal <= bounds[1]:
-        _fail(path, f"[design] bounds {bounds} exclude the nominal {dpar} = {nominal}; "
+        _fail(path, f"[design] bounds {list(bounds)} exclude the nominal {dpar} = {nominal}; "
                     "widen them so the nominal design is admissible")
     plo, phi = mech.parameter_spec(dpar).bounds
     if bounds[0] < plo or bounds[1] > phi:
-        _fail(path, f"[design] bounds {bounds} leave the admissible range [{plo}, {phi}] of {dpar} "
+        _fail(path, f"[design] bounds {list(bounds)} leave the admissible range [{plo}, {phi}] of {dpar} "
                     f"in the mechanism spec")
-
-    unc = _table(path, data, "uncertain")
-    upar = _str(path, unc, "parameter", "[uncertain]")
+    if "uncertain" not in data:
+        _fail(path, "missing [uncertain] section")
+    ut = _tab(data["uncertain"], "[uncertain]", path)
+    upar = ut.get("parameter", str, required=True)
     if upar not in mech.parameters:
-        _fail(path, f"[uncertain] parameter: unknown parameter {upar!r}; {mech.name} has {list(mech.parameters)}")
-    if ("half_range" in unc) == ("half_range_relative" in unc):
-        _fail(path, "[uncertain]: give exactly one of half_range (parameter units) or half_range_relative")
-    relative = "half_range_relative" in unc
-    half = float(unc["half_range_relative" if relative else "half_range"])
-    if not half > 0:
-        _fail(path, f"[uncertain] half range must be > 0, got {half}")
-    grids = {k: int(unc.get(k, d)) for k, d in (("grid_design", 5), ("grid_check", 11))}
-    if min(grids.values()) < 2:
-        _fail(path, f"[uncertain] grids need at least 2 points, got {grids}")
+        raise ut.err(f"parameter: unknown parameter {upar!r}; {mech.name} has {list(mech.parameters)}")
+    if ut.has("half_range") == ut.has("half_range_relative"):
+        raise ut.err("give exactly one of half_range (parameter units) or half_range_relative")
+    relative = "half_range_relative" in ut.data
+    half = ut.get("half_range_relative" if relative else "half_range", float, lo=0.0, lo_open=True)
+    grids = {k: ut.get(k, int, default=d, lo=2, hi=MAX_GRID) for k, d in (("grid_design", 5), ("grid_check", 11))}
+    ut.finish()
+    return dict(design_parameter=dpar, design_bounds=(float(bounds[0]), float(bounds[1])),
+                uncertain_parameter=upar, uncertain_half_range=half, uncertain_relative=relative, **grids)
 
-    designs = _table(path, data, "designs", required=False)
-    order = designs.get("order", "full")
-    if not (order == "full" or (isinstance(order, int) and order >= 0)):
-        _fail(path, f"[designs] order must be 'full' or an integer >= 0, got {order!r}")
-    sweight = float(designs.get("sensitivity_weight", 1.0))
 
-    scen = _table(path, data, "scenario")
-    ssig = _str(path, scen, "signal", "[scenario]")
-    known_signal(ssig, "[scenario]")
-    for key in ("amplitude", "frequency_hz", "duration", "steady_after"):
-        if not isinstance(scen.get(key), (int, float)) or not math.isfinite(scen[key]):
-            _fail(path, f"[scenario] {key} must be a number")
-    if not 0 <= scen["steady_after"] < scen["duration"]:
-        _fail(path, f"[scenario] steady_after must lie in [0, duration), got {scen['steady_after']}")
-    tracked = _str(path, scen, "tracked", "[scenario]")
-    if tracked not in [m.name for m in measurements]:
-        _fail(path, f"[scenario] tracked {tracked!r} is not a [[measurement]] name")
-    for joint, lim in scen.get("limits", {}).items():
+def _read_scenario(data: dict, path, mech: Mechanism, sig_names, meas_names) -> dict:
+    if "scenario" not in data:
+        _fail(path, "missing [scenario] section")
+    t = _tab(data["scenario"], "[scenario]", path)
+    sc = {"signal": t.get("signal", str, required=True, choices=tuple(sig_names)),
+          "amplitude": t.get("amplitude", float, required=True),
+          "frequency_hz": t.get("frequency_hz", float, required=True, lo=0.0, lo_open=True, hi=1e4),
+          "duration": t.get("duration", float, required=True, lo=0.0, lo_open=True, hi=MAX_DURATION),
+          "steady_after": t.get("steady_after", float, required=True, lo=0.0),
+          "tracked": t.get("tracked", str, required=True, choices=tuple(meas_names))}
+    if sc["amplitude"] == 0:
+        raise t.err("'amplitude' must be nonzero (the metrics divide by the response)")
+    for key in ("fade", "sensitivity_step"):
+        if t.has(key):
+            sc[key] = t.get(key, float, lo=0.0, lo_open=True)
+    if not sc["steady_after"] < sc["duration"]:
+        raise t.err(f"'steady_after' = {sc['steady_after']} must be < 'duration' = {sc['duration']}")
+    lt = t.sub("limits", "[scenario] limits")
+    limits = {}
+    for joint in list(lt.data):
         if joint not in mech.joint_names:
-            _fail(path, f"[scenario] limits: unknown joint {joint!r}")
-        if not (isinstance(lim, list) and len(lim) == 2 and lim[0] < lim[1]):
-            _fail(path, f"[scenario] limits.{joint} must be [lo, hi], got {lim!r}")
-    quick = _table(path, data, "quick", required=False)
-    return PipelineSpec(path=path, name=name, title=str(head.get("title", name)), mechanism_path=mech_path,
-                        signals=tuple(signals), feeds=tuple(feeds), controls=tuple(controls),
-                        measurements=tuple(measurements), performance=tuple(perf), rate_filter_tau=tau,
-                        design_parameter=dpar, design_bounds=(float(bounds[0]), float(bounds[1])),
-                        uncertain_parameter=upar, uncertain_half_range=half, uncertain_relative=relative,
-                        grid_design=grids["grid_design"], grid_check=grids["grid_check"], order=order,
-                        sensitivity_weight=sweight, scenario=dict(scen), quick=dict(quick), raw=data)
+            raise lt.err(f"unknown joint {joint!r}; {mech.name} has {list(mech.joint_names)}")
+        lim = lt.get(joint, "numlist")
+        if len(lim) != 2 or not lim[0] < lim[1]:
+            raise lt.err(f"'{joint}' must be [lo, hi] with lo < hi, found {list(lim)}")
+        limits[joint] = lim
+    lt.finish()
+    if limits:
+        sc["limits"] = limits
+    t.finish()
+    return sc
+
+
+def _read_quick(data: dict, path, scen: dict, order) -> dict:
+    qt = _tab(data.get("quick", {}), "[quick]", path)
+    quick = {}
+    for key in list(qt.data):
+        if key in _QUICK_GRIDS:
+            quick[key] = qt.get(key, int, lo=2, hi=MAX_GRID)
+        elif key == "duration":
+            quick[key] = qt.get(key, float, lo=0.0, lo_open=True, hi=MAX_DURATION)
+        elif key == "steady_after":
+            quick[key] = qt.get(key, float, lo=0.0)
+        elif key in DESIGN_SETTINGS:
+            quick[key] = _setting(qt, key, order)
+    qt.finish()
+    d = quick.get("duration", scen["duration"])
+    s = quick.get("steady_after", scen["steady_after"])
+    if not s < d:
+        raise qt.err(f"'steady_after' = {s} must be < 'duration' = {d} (with the [quick] overrides)")
+    return quick
+
+
+def _check_uncertain_range(path, mech: Mechanism, par: dict, scen: dict) -> None:
+    """The uncertain grid and the sensitivity runs stay inside the parameter's admissible range."""
+    upar, half, rel = par["uncertain_parameter"], par["uncertain_half_range"], par["uncertain_relative"]
+    plo, phi = mech.parameter_spec(upar).bounds
+    same = upar == par["design_parameter"]
+    centers = par["design_bounds"] if same else (mech.parameters[upar],)
+    step = scen.get("sensitivity_step", 1e-3 * abs(mech.parameters[upar]))
+    for c in centers:
+        h = half * (abs(c) if rel else 1.0)
+        for v, what in ((c - h, "the uncertain range"), (c + h, "the uncertain range"),
+                        (c - step, "a sensitivity run"), (c + step, "a sensitivity run")):
+            if not plo <= v <= phi:
+                where = f"around the design bound {c:g} " if same else ""
+                _fail(path, f"[uncertain] {upar}: {what} {where}reaches {v:.6g}, outside its admissible range "
+                            f"[{plo:g}, {phi:g}] in the mechanism spec; reduce the half range"
+                            + (" or narrow [design] bounds" if same else ""))

@@ -1,8 +1,15 @@
-"""``irod run CASE|PATH.toml [--out DIR] [--quick]``: run a design case end to end.
+"""``irod run CASE|PATH.toml [--out DIR] [--force] [--quick] [--check]``: run a design case end to end.
 
 Built-in cases are looked up in :data:`CASES` (``name -> "module:function"``);
 anything ending in ``.toml`` is a user pipeline file. The case function takes
 ``(out_dir: pathlib.Path, quick: bool)`` and returns an exit status.
+
+Before any computation ``--out`` is checked (:func:`irod_mb.outdir.check_out_dir`):
+an existing file, an unwritable location, or an existing folder that no irod
+run wrote (no ``.irod-run`` marker) is refused, the last one unless
+``--force``. A pipeline file is then validated completely, with the
+scenario pre-flight check (:func:`irod_mb.cases.pipeline.preflight`);
+``--check`` stops there.
 """
 
 from __future__ import annotations
@@ -28,8 +35,12 @@ def add_parser(subparsers) -> None:
     p.add_argument("case", help="harvester | excavator | hydraulic | PATH.toml")
     p.add_argument("--out", type=pathlib.Path, default=None,
                    help="output directory (default: results/<case>)")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing --out directory even if no irod run wrote it")
     p.add_argument("--quick", action="store_true",
                    help="coarser grids and shorter runs (what the test suite uses)")
+    p.add_argument("--check", action="store_true",
+                   help="validate the inputs and --out, run the pre-flight checks, and stop")
     p.set_defaults(func=run)
 
 
@@ -74,9 +85,24 @@ def _resolve(case: str):
 
 
 def run(args: argparse.Namespace) -> int:
+    """Check ``--out`` and the inputs, then run the case (see the module docstring)."""
+    from irod_mb.outdir import check_out_dir
+
     func = _resolve(args.case)
     stem = pathlib.Path(args.case).stem if args.case.endswith(".toml") else args.case
     out = args.out if args.out is not None else pathlib.Path("results") / stem
     if func is run_pipeline:
+        from irod_mb.cases.pipeline import pipeline_path, preflight
+
+        path = pipeline_path(args.case)
+        check_out_dir(out, force=args.force, inputs=[path])
+        spec = preflight(path, quick=args.quick)
+        if args.check:
+            print(f"{spec.name}: inputs and --out {out} checked; nothing computed (--check)")
+            return 0
         return run_pipeline(args.case, out, args.quick)
+    check_out_dir(out, force=args.force)
+    if args.check:
+        print(f"{args.case}: --out {out} checked; nothing computed (--check)")
+        return 0
     return int(func(out, args.quick) or 0)

@@ -1,0 +1,156 @@
+"""Pre-flight checks of a design run, done before any design (seconds, not minutes).
+
+:func:`preflight` reads and validates the pipeline file (which loads and
+checks the mechanism, :func:`irod_mb.cases.pipeline_spec.read_pipeline`) and
+then follows the test scenario *quasi-statically with perfect tracking*:
+at sample times of the scenario, the static equilibrium in which every
+measurement is at its reference (``sensor = operating value + sum of its
+minus signals``, solved for the controls, the other actuators at their
+operating inputs) with the exogenous inputs of the scenario. A scenario
+the mechanism cannot follow even so (the loops do not close, no
+equilibrium, a joint leaves the ``[scenario] limits`` or its URDF limits)
+cannot be followed by any controller, and is refused before the designs.
+The dynamic check with the first design
+(:func:`irod_mb.cases.pipeline._simulate_job`) follows later.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+import warnings
+
+import numpy as np
+
+from irod_mb.cases.pipeline_spec import PipelineError, PipelineSpec, read_pipeline
+from irod_mb.cases.scenario import scenario_inputs
+from irod_mb.errors import IrodError
+from irod_mb.multibody.operating import find_operating_point
+
+__all__ = ["ScenarioError", "preflight", "quasi_static_path", "SAMPLES_PER_PERIOD"]
+
+#: Scenario samples per period of the driven sine (a period is 2 pi / omega).
+SAMPLES_PER_PERIOD = 24
+
+
+class ScenarioError(PipelineError):
+    """The test scenario drives the mechanism out of its range (assembly or joint limits)."""
+
+
+def _sample_times(spec: PipelineSpec, duration: float) -> np.ndarray:
+    sc = spec.scenario
+    periods = duration * float(sc["frequency_hz"])
+    delays = max([f.delay for f in spec.feeds], default=0.0)
+    n = int(min(max(periods, 1.0), 2.0) * SAMPLES_PER_PERIOD)      # one or two periods are representative
+    fade = float(sc.get("fade", 1.0 / float(sc["frequency_hz"])))
+    t_end = min(duration, fade + delays + 2.0 / float(sc["frequency_hz"]))
+    return np.linspace(0.0, t_end, max(n, 2 * SAMPLES_PER_PERIOD) + 1)[1:]
+
+
+def quasi_static_path(spec: PipelineSpec, mech, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """The perfect-tracking quasi-static path of the scenario (see the module docstring).
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+    mech : Mechanism
+        At its nominal parameters.
+    duration : float
+        Scenario duration (s).
+
+    Returns
+    -------
+    t : (k,) array
+        Sample times (s).
+    q : (k, nq) array
+        Configurations along the path.
+
+    Raises
+    ------
+    ScenarioError
+        No assembled equilibrium at some sample time.
+    """
+    op0 = find_operating_point(mech)
+    exo, ref, _ = scenario_inputs(spec, mech.exogenous)
+    y0 = mech.sensor_values(op0.q, w=op0.w_vector(mech))
+    sensors = [m.sensor for m in spec.measurements]
+    square = len(set(sensors)) == len(sensors) == len(spec.controls)
+    held = {k: v for k, v in op0.u.items() if k not in spec.controls}
+    t = _sample_times(spec, duration)
+    qs, q = [], op0.q
+    for tk in t:
+        w, _ = exo(tk)
+        wd = {n: op0.w.get(n, 0.0) + float(w[i]) for i, n in enumerate(mech.exogenous)}
+        if square:
+            r = ref(tk)
+            targets = {s: float(y0[s] + r[i]) for i, s in enumerate(sensors)}
+            kw = dict(targets=targets, free_inputs=list(spec.controls), inputs=held)
+        else:
+            kw = {}
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                op = find_operating_point(mech, w=wd, q_guess=q, **kw)
+        except IrodError as exc:
+            raise ScenarioError(
+                f"{spec.path}: [scenario] amplitude {spec.scenario['amplitude']:g}: at t = {tk:.3g} s even a "
+                f"perfectly tracking controller has no assembled equilibrium ({' '.join(str(exc).split())[:160]}); "
+                "reduce [scenario] amplitude") from None
+        q = op.q
+        qs.append(q)
+    return t, np.array(qs)
+
+
+def _check_limits(spec: PipelineSpec, mech, t: np.ndarray, q: np.ndarray) -> None:
+    limits = dict(spec.scenario.get("limits", {}))
+    model = mech.model
+    for joint in mech.joint_names:
+        k = mech.joint_index(joint)
+        lo, hi = limits.get(joint, (None, None))
+        source = "its [scenario] limits"
+        if lo is None:
+            jid = model.getJointId(joint)
+            if model.nqs[jid] != 1:
+                continue
+            iq = model.idx_qs[jid]
+            lo, hi = float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])
+            source = "its URDF <limit>"
+            if not (math.isfinite(lo) and math.isfinite(hi)) or lo >= hi:
+                continue
+        qj = q[:, k]
+        bad = np.flatnonzero((qj < lo) | (qj > hi))
+        if bad.size:
+            raise ScenarioError(
+                f"{spec.path}: [scenario] amplitude {spec.scenario['amplitude']:g} drives joint {joint!r} to "
+                f"{qj[bad[0]]:.4g} at t = {t[bad[0]]:.3g} s (with perfect tracking), outside {source} "
+                f"[{lo:.4g}, {hi:.4g}]; reduce [scenario] amplitude")
+
+
+def preflight(path: str | pathlib.Path, quick: bool = False) -> PipelineSpec:
+    """Validate a pipeline file and its scenario before any design.
+
+    Parameters
+    ----------
+    path : str or Path
+        The pipeline ``.toml``.
+    quick : bool
+        Use the ``[quick]`` scenario duration.
+
+    Returns
+    -------
+    PipelineSpec
+        The validated spec.
+
+    Raises
+    ------
+    PipelineError, ScenarioError, IrodError
+        A bad file, mechanism or scenario.
+    """
+    from irod_mb.multibody.mechanism import load_mechanism
+
+    spec = read_pipeline(path)
+    mech = load_mechanism(spec.mechanism_path)
+    duration = spec.settings(quick)["duration"]
+    t, q = quasi_static_path(spec, mech, duration)
+    _check_limits(spec, mech, t, q)
+    return spec

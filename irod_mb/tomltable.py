@@ -57,7 +57,7 @@ def read_text(path: str | pathlib.Path, what: str, error: type[InputError] = Inp
     if path.is_dir():
         raise error(f"{path}: is a directory, expected a {what} file")
     if not path.exists():
-        raise error(f"{path}: {what} file not found")
+        raise error(f"{path}: {what} file not found (the path does not exist)")
     try:
         data = path.read_bytes()
     except OSError as exc:

@@ -23,7 +23,6 @@ parameter-independent filters are applied to it with ``derivative=True``.
 from __future__ import annotations
 
 import dataclasses
-import json
 import pathlib
 from typing import Sequence
 
@@ -270,20 +269,18 @@ class GeneralizedPlant:
     def from_compleib(cls, path: str | pathlib.Path) -> "GeneralizedPlant":
         """Read a COMPleib JSON plant (keys A, B1, B, C1, C, D11, D12, D21, D22).
 
-        Refuses files the library marks discrete-time (REA4, DIS5).
+        Every check is made by :func:`irod_mb.control.plant_file.read_plant_file`,
+        whose messages name the file and its keys (``B``, not ``B2``); files
+        the library marks discrete-time (REA4, DIS5) are refused.
+
+        Raises
+        ------
+        PlantFileError
+            (an :class:`~irod_mb.errors.InputError`) The file cannot be read or is not a plant.
         """
-        path = pathlib.Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise InputError(f"plant file {path} does not exist") from None
-        except (OSError, json.JSONDecodeError) as exc:
-            raise PlantInputError(f"cannot read plant file {path}: {exc}") from None
-        notes = " ".join(str(v) for v in np.atleast_1d(data.get("notes", [])))
-        if "discrete" in notes.lower():
-            raise ModelError(f"{path.name}: COMPleib marks this problem discrete-time; "
-                             "only continuous-time plants are supported")
-        return cls.from_dict(data, name=path.stem)
+        from irod_mb.control.plant_file import read_plant_file
+
+        return cls(**read_plant_file(path))
 
     def to_dict(self) -> dict:
         """COMPleib-style dict of lists (keys A, B1, B, C1, C, D11, D12, D21, D22)."""

@@ -41,11 +41,21 @@ def _parse_set(items):
         name, sep, val = it.partition("=")
         if not sep or not name.strip():
             raise InputError(f"--set expects NAME=VALUE, found {it!r}")
+        name = name.strip()
+        if name in out:
+            raise InputError(f"--set {name} is given twice; give each parameter once")
         try:
-            out[name.strip()] = float(val)
+            out[name] = float(val)
         except ValueError:
-            raise InputError(f"--set {name.strip()}: value {val!r} is not a number") from None
+            raise InputError(f"--set {name}: value {val!r} is not a number") from None
     return out
+
+
+def _unique(items, flag: str) -> list:
+    if items and len(set(items)) != len(items):
+        twice = sorted({x for x in items if items.count(x) > 1})
+        raise InputError(f"{flag} {', '.join(twice)} is given twice; give each name once")
+    return items
 
 
 def _mat(X):
@@ -78,8 +88,11 @@ def run(args: argparse.Namespace) -> int:
     from irod_mb.multibody.mechanism import load_mechanism
     from irod_mb.multibody.operating import find_operating_point
 
+    values = _parse_set(args.set)
+    _unique(args.derivative, "--derivative")
+    _unique(args.lock, "--lock")
     mech = load_mechanism(args.spec)
-    for name, value in _parse_set(args.set).items():
+    for name, value in values.items():
         mech.set_parameter(name, value)
     op = find_operating_point(mech)
     lm = linearize(mech, op, lock=args.lock)

@@ -99,6 +99,9 @@ def _shapes(file: str, mats: dict) -> dict:
         sizes[dim] = M.shape[0] if M.size else 0
         if M.size and M.shape[1] != n:
             raise PlantFileError(f"{file}: '{key}' has {M.shape[1]} columns, expected {n} (the columns of A)")
+    for dim, what in (("nu", "control input (B is empty)"), ("ny", "measured output (C is empty)")):
+        if sizes[dim] == 0:
+            raise PlantFileError(f"{file}: the plant has no {what}; nothing to design a controller for")
     for internal, (r, c) in (("D11", ("nz", "nw")), ("D12", ("nz", "nu")), ("D21", ("ny", "nw")),
                              ("D22", ("ny", "nu"))):
         if internal in mats:
@@ -147,12 +150,11 @@ def read_plant_file(path: str | pathlib.Path) -> dict:
     for k in _SIZE_KEYS:
         if k in data:
             v = data[k]
-            if isinstance(v, bool) or not isinstance(v, int) or v != sizes[k]:
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise PlantFileError(f"{file}: '{k}' must be an integer (the {k} of the matrices), found {v!r}")
+            if v != sizes[k]:
                 raise PlantFileError(f"{file}: '{k}' = {v!r} contradicts the matrices ({k} = {sizes[k]}); "
                                      "correct it or remove it")
-    for dim, what in (("nu", "control input (B)"), ("ny", "measured output (C)")):
-        if sizes[dim] == 0:
-            raise PlantFileError(f"{file}: the plant has no {what}; nothing to design a controller for")
     n = sizes["n"]
     out = {}
     for internal, (key, M) in mats.items():

@@ -8,7 +8,7 @@ Before any computation ``--out`` is checked (:func:`irod_mb.outdir.check_out_dir
 an existing file, an unwritable location, or an existing folder that no irod
 run wrote (no ``.irod-run`` marker) is refused, the last one unless
 ``--force``. A pipeline file is then validated completely, with the
-scenario pre-flight check (:func:`irod_mb.cases.pipeline.preflight`);
+scenario pre-flight check (:func:`irod_mb.cases.preflight.preflight`);
 ``--check`` stops there.
 """
 
@@ -92,7 +92,8 @@ def run(args: argparse.Namespace) -> int:
     stem = pathlib.Path(args.case).stem if args.case.endswith(".toml") else args.case
     out = args.out if args.out is not None else pathlib.Path("results") / stem
     if func is run_pipeline:
-        from irod_mb.cases.pipeline import pipeline_path, preflight
+        from irod_mb.cases.pipeline import pipeline_path
+        from irod_mb.cases.preflight import preflight
 
         path = pipeline_path(args.case)
         check_out_dir(out, force=args.force, inputs=[path])

@@ -168,7 +168,11 @@ def _check_inertial(name: str, mass: float, inertia: np.ndarray, path: pathlib.P
         if np.any(inertia != 0):
             raise URDFError(f"{where}: mass 0 kg with a nonzero inertia tensor; give the mass or drop <inertial>")
         return
-    ev = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
+    with np.errstate(over="ignore", invalid="ignore"):
+        ev = np.linalg.eigvalsh(0.5 * inertia + 0.5 * inertia.T) if np.all(np.abs(inertia) < 1e150) else None
+    if ev is None or not np.all(np.isfinite(ev)) or not math.isfinite(mass * 1e6):
+        raise URDFError(f"{where}: mass {mass:g} kg or the inertia tensor is too large to compute with (> 1e150); "
+                        "check the units")
     if ev[0] <= 0:
         raise URDFError(f"{where}: the inertia tensor (kg m^2) is not positive definite (principal moments "
                         f"{', '.join(f'{e:.6g}' for e in ev)}); check ixx, iyy, izz and the products")

@@ -106,3 +106,41 @@ def test_filter_of_derivative_plant_matches_finite_differences():
     for k in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21"):
         fd = J * (getattr(hi, k) - getattr(lo, k)) / (2 * h)  # dc_motor returns J dG/dJ
         np.testing.assert_allclose(getattr(dp, k), fd, rtol=1e-5, atol=1e-6 * max(1, np.abs(fd).max()))
+
+
+def test_plant_file_round_trip_and_file_key_names(tmp_path, compleib_dir):
+    import json
+
+    from irod_mb.control.plant_file import PlantFileError, read_plant_file
+
+    pl = GeneralizedPlant.from_compleib(compleib_dir / "AC4.json")
+    p = tmp_path / "rt.json"
+    p.write_text(json.dumps(pl.to_dict()))
+    back = GeneralizedPlant.from_compleib(p)
+    for k, M in pl.matrices().items():
+        np.testing.assert_array_equal(getattr(back, k), M)
+    assert back.w_names == pl.w_names
+    doc = pl.to_dict()
+    doc["B"] = [row[:-1] for row in doc["B"]] if pl.nu > 1 else doc["B"][:-1]
+    p.write_text(json.dumps(doc))
+    with pytest.raises(PlantFileError, match=r"rt.json: 'B' has 3 rows, expected 4"):
+        read_plant_file(p)
+    doc = pl.to_dict()
+    doc["n"] = 99
+    p.write_text(json.dumps(doc))
+    with pytest.raises(PlantFileError, match="'n' = 99 contradicts the matrices \\(n = 4\\)"):
+        read_plant_file(p)
+
+
+def test_lmi_size_guard_says_the_limit():
+    from irod_mb.control.plant_file import MAX_LMI_STATES, PlantFileError, check_lmi_size
+
+    def plant(n):
+        return GeneralizedPlant(-np.eye(n), np.ones((n, 1)), np.ones((n, 1)), np.ones((1, n)), np.ones((1, n)),
+                                name=f"p{n}")
+    check_lmi_size(plant(MAX_LMI_STATES))
+    check_lmi_size(plant(MAX_LMI_STATES // 2), [plant(MAX_LMI_STATES // 2)])
+    with pytest.raises(PlantFileError, match=f"exceed the {MAX_LMI_STATES} states"):
+        check_lmi_size(plant(MAX_LMI_STATES + 1))
+    with pytest.raises(PlantFileError, match="sensitivity block"):
+        check_lmi_size(plant(MAX_LMI_STATES // 2 + 1), [plant(MAX_LMI_STATES // 2 + 1)])

@@ -185,3 +185,11 @@ def test_check_flag_validates_and_writes_nothing(tmp_path, capsys):
     assert main(["run", "harvester", "--quick", "--check", "--force", "--out", str(mine)]) == 0
     assert "nothing computed" in capsys.readouterr().out
     assert _tree(tmp_path) == {"mine": None, "mine/a.txt": b"x"}
+
+
+def test_cli_finds_the_shipped_pipelines_where_the_library_does():
+    from irod_mb.cases.pipeline import pipeline_path
+    from irod_mb.cli import run as R
+
+    for case in ("harvester", "excavator"):
+        assert R.PIPELINE_DIR / f"{case}.toml" == pipeline_path(case)

@@ -66,14 +66,22 @@ def run_pipeline(case: str, out: pathlib.Path, quick: bool) -> int:
     return 0
 
 
-def _resolve(case: str):
+#: Folder of the shipped pipeline files (the same as :data:`irod_mb.cases.pipeline.PIPELINE_DIR`,
+#: found here without importing the computation modules, so ``--out`` is checked first).
+PIPELINE_DIR = pathlib.Path(__file__).resolve().parents[2] / "pipelines"
+
+
+def _is_pipeline(case: str) -> bool:
     if case.endswith(".toml") or CASES.get(case, "") is None:
-        return run_pipeline
-    if case in CASES:
-        target = CASES[case]
-    else:
+        return True
+    if case not in CASES:
         raise InputError(
             f"unknown case {case!r}: expected one of {', '.join(sorted(CASES))} or a .toml pipeline file")
+    return False
+
+
+def _resolve(case: str):
+    target = CASES[case]
     module_name, func_name = target.split(":")
     try:
         module = importlib.import_module(module_name)
@@ -88,22 +96,21 @@ def run(args: argparse.Namespace) -> int:
     """Check ``--out`` and the inputs, then run the case (see the module docstring)."""
     from irod_mb.outdir import check_out_dir
 
-    func = _resolve(args.case)
+    pipeline = _is_pipeline(args.case)
     stem = pathlib.Path(args.case).stem if args.case.endswith(".toml") else args.case
     out = args.out if args.out is not None else pathlib.Path("results") / stem
-    if func is run_pipeline:
-        from irod_mb.cases.pipeline import pipeline_path
+    if pipeline:
+        path = pathlib.Path(args.case) if args.case.endswith(".toml") else PIPELINE_DIR / f"{args.case}.toml"
+        check_out_dir(out, force=args.force, inputs=[path])      # before any import of the computation
         from irod_mb.cases.preflight import preflight
 
-        path = pipeline_path(args.case)
-        check_out_dir(out, force=args.force, inputs=[path])
         spec = preflight(path, quick=args.quick)
         if args.check:
             print(f"{spec.name}: inputs and --out {out} checked; nothing computed (--check)")
             return 0
-        return run_pipeline(args.case, out, args.quick)
+        return run_pipeline(str(path), out, args.quick)
     check_out_dir(out, force=args.force)
     if args.check:
         print(f"{args.case}: --out {out} checked; nothing computed (--check)")
         return 0
-    return int(func(out, args.quick) or 0)
+    return int(_resolve(args.case)(out, args.quick) or 0)

@@ -27,11 +27,11 @@ import signal
 import tempfile
 import threading
 import time
-from typing import Iterator
+from collections.abc import Iterator
 
 from irod_mb.errors import InputError
 
-__all__ = ["MARKER", "OutputDirError", "check_out_dir", "staged_dir", "umask_mode", "fix_mode"]
+__all__ = ["MARKER", "OutputDirError", "check_out_dir", "fix_mode", "staged_dir", "umask_mode"]
 
 #: Written into every result folder; a folder with it may be replaced by a later run.
 MARKER = ".irod-run"

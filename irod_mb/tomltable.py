@@ -23,7 +23,7 @@ from typing import Any
 
 from irod_mb.errors import InputError
 
-__all__ = ["Table", "read_text", "read_toml", "DOC_KEYS"]
+__all__ = ["DOC_KEYS", "Table", "read_text", "read_toml"]
 
 #: Keys allowed anywhere for documentation only (never read by the code).
 DOC_KEYS = frozenset({"description", "note", "tag", "unit"})
@@ -69,7 +69,7 @@ def read_text(path: str | pathlib.Path, what: str, error: type[InputError] = Inp
     except UnicodeDecodeError as exc:
         raise error(f"{path}: the {what} file is not UTF-8 text (undecodable byte 0x{data[exc.start]:02x} "
                     f"at offset {exc.start}); save it as UTF-8") from None
-    return text[1:] if text.startswith("\ufeff") else text
+    return text.removeprefix("\ufeff")
 
 
 def read_toml(path: str | pathlib.Path, what: str, error: type[InputError] = InputError) -> dict:
@@ -171,7 +171,7 @@ class Table:
             raise self.err(f"'{key}' must be one of {', '.join(map(repr, choices))}, found {val!r}")
         return val
 
-    def sub(self, key: str, where: str | None = None, required: bool = False) -> "Table":
+    def sub(self, key: str, where: str | None = None, required: bool = False) -> Table:
         """The sub-table ``key`` (an empty table when absent and not required)."""
         data = self.get(key, "table", default={}, required=required)
         return Table(data, where or f"{self.where}.{key}", self.file, self.error, self.doc_keys)

@@ -104,10 +104,9 @@ def test_failed_write_leaves_the_old_result_and_nothing_else(tmp_path):
     out.mkdir()
     (out / "old.txt").write_text("old")
     before = _tree(tmp_path)
-    with pytest.raises(RuntimeError):
-        with staged_dir(out) as tmp:
-            (tmp / "half.txt").write_text("partial")
-            raise RuntimeError("figure failed")
+    with pytest.raises(RuntimeError), staged_dir(out) as tmp:
+        (tmp / "half.txt").write_text("partial")
+        raise RuntimeError("figure failed")
     assert _tree(tmp_path) == before
 
 

@@ -36,20 +36,25 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from irod_mb.cases.casestudy import CaseModel, CaseStudy, with_parameters
-from irod_mb.control.design import integrated_design
-from irod_mb.errors import InputError, NumericalError
 from irod_mb.cases.machine_plant import unscale_controller
+from irod_mb.cases.pipeline_spec import PipelineSpec, read_pipeline
+from irod_mb.cases.preflight import ScenarioError, preflight
+from irod_mb.cases.scenario import scenario_inputs
+from irod_mb.cases.simulate import (
+    SimulationError,
+    control_energy,
+    rms,
+    simulate_closed_loop,
+)
+from irod_mb.control.design import integrated_design
+from irod_mb.control.sensitivity import Controller
+from irod_mb.control.synthesis import certify, certify_models, synthesize
+from irod_mb.control.synthesis.comparators import nominal_hinf, robust_hinf
+from irod_mb.errors import InputError, NumericalError
 from irod_mb.multibody.mechanism import load_mechanism
 from irod_mb.multibody.operating import find_operating_point
 from irod_mb.parallel import SerialExecutor, default_executor
-from irod_mb.cases.pipeline_spec import PipelineSpec, read_pipeline
-from irod_mb.cases.preflight import ScenarioError, preflight
 from irod_mb.progress import Progress
-from irod_mb.cases.scenario import scenario_inputs
-from irod_mb.control.sensitivity import Controller
-from irod_mb.cases.simulate import SimulationError, control_energy, rms, simulate_closed_loop
-from irod_mb.control.synthesis import certify, certify_models, synthesize
-from irod_mb.control.synthesis.comparators import nominal_hinf, robust_hinf
 
 __all__ = ["BUILTIN_PIPELINES", "CaseResult", "DesignOutcome", "ScenarioError", "pipeline_path",
            "preflight", "run_case"]

@@ -27,7 +27,7 @@ from irod_mb.cases.scenario import scenario_inputs
 from irod_mb.errors import IrodError
 from irod_mb.multibody.operating import find_operating_point
 
-__all__ = ["ScenarioError", "preflight", "quasi_static_path", "SAMPLES_PER_PERIOD"]
+__all__ = ["SAMPLES_PER_PERIOD", "ScenarioError", "preflight", "quasi_static_path"]
 
 #: Scenario samples per period of the driven sine (a period is 2 pi / omega).
 SAMPLES_PER_PERIOD = 24

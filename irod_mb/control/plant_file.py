@@ -23,7 +23,7 @@ from irod_mb.control.plant import PlantInputError
 from irod_mb.errors import ModelError
 from irod_mb.tomltable import read_text
 
-__all__ = ["PlantFileError", "read_plant_file", "check_lmi_size", "MAX_LMI_STATES", "FILE_KEYS"]
+__all__ = ["FILE_KEYS", "MAX_LMI_STATES", "PlantFileError", "check_lmi_size", "read_plant_file"]
 
 #: Matrix keys as written in the file -> the internal name (None: same).
 FILE_KEYS = {"A": "A", "B1": "B1", "B": "B2", "B2": "B2", "C1": "C1", "C": "C2", "C2": "C2",

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 import pathlib
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 from irod_mb.multibody.errors import SpecError
 from irod_mb.tomltable import DOC_KEYS, Table, read_toml

@@ -23,7 +23,7 @@ import numpy as np
 from irod_mb.multibody.errors import URDFError
 from irod_mb.tomltable import read_text
 
-__all__ = ["check_urdf", "TRIANGLE_RTOL"]
+__all__ = ["TRIANGLE_RTOL", "check_urdf"]
 
 #: Relative tolerance of the triangle inequality (a thin rod or a disc meets it with equality).
 TRIANGLE_RTOL = 1e-6

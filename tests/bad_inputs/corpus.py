@@ -22,7 +22,7 @@ FOURBAR = "fourbar"
 # ---------------------------------------------------------------- helpers
 def _replace(text: str, old: str, new: str, regex: bool = False) -> str:
     if regex:
-        out, n = re.subn(old, new, text, count=1, flags=re.S)
+        out, n = re.subn(old, new, text, count=1, flags=re.DOTALL)
         assert n == 1, f"pattern {old!r} not found"
         return out
     assert old in text, f"{old!r} not in the shipped file"

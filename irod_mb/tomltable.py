@@ -23,10 +23,13 @@ from typing import Any
 
 from irod_mb.errors import InputError
 
-__all__ = ["DOC_KEYS", "Table", "read_text", "read_toml"]
+__all__ = ["DOC_KEYS", "MAX_MAGNITUDE", "Table", "read_text", "read_toml"]
 
 #: Keys allowed anywhere for documentation only (never read by the code).
 DOC_KEYS = frozenset({"description", "note", "tag", "unit"})
+#: Largest magnitude of an input number: finite but larger values overflow the computation (1e308 * 10 = inf),
+#: and no physical quantity of a machine comes near it in SI units.
+MAX_MAGNITUDE = 1e100
 _UTF16_BOMS = (codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE, codecs.BOM_UTF32_LE, codecs.BOM_UTF32_BE)
 
 
@@ -183,6 +186,13 @@ class Table:
             raise self.err(f"unknown key(s) {sorted(unknown)}; known: {sorted(self.used)}")
 
 
+def _magnitude(t: Table, key: str, values) -> None:
+    big = [v for v in values if abs(v) > MAX_MAGNITUDE]
+    if big:
+        raise t.err(f"'{key}' = {big[0]!r} is too large (magnitude above {MAX_MAGNITUDE:g}, which overflows "
+                    "the computation); check the units")
+
+
 def _convert(t: Table, key: str, val, kind):
     if kind is float:
         if not _is_number(val):
@@ -190,6 +200,7 @@ def _convert(t: Table, key: str, val, kind):
         val = float(val)
         if not math.isfinite(val):
             raise t.err(f"'{key}' must be finite, found {val!r} (not finite)")
+        _magnitude(t, key, [val])
         return val
     if kind is int:
         if isinstance(val, bool) or not isinstance(val, int):
@@ -209,6 +220,7 @@ def _convert(t: Table, key: str, val, kind):
             raise t.err(f"'{key}' must be {what}, found {val!r}")
         if not all(math.isfinite(v) for v in val):
             raise t.err(f"'{key}' must be finite, found {val!r} (not finite)")
+        _magnitude(t, key, val)
         return tuple(float(v) for v in val)
     if kind == "strlist":
         if not isinstance(val, list) or not all(isinstance(v, str) and v for v in val):
@@ -220,6 +232,7 @@ def _convert(t: Table, key: str, val, kind):
         bad = [k for k, v in val.items() if not math.isfinite(v)]
         if bad:
             raise t.err(f"'{key}.{bad[0]}' must be finite, found {val[bad[0]]!r} (not finite)")
+        _magnitude(t, key, list(val.values()))
         return {k: float(v) for k, v in val.items()}
     if kind == "list":
         if not isinstance(val, list):

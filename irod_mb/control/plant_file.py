@@ -21,7 +21,7 @@ import numpy as np
 
 from irod_mb.control.plant import PlantInputError
 from irod_mb.errors import ModelError
-from irod_mb.tomltable import read_text
+from irod_mb.tomltable import MAX_MAGNITUDE, read_text
 
 __all__ = ["FILE_KEYS", "MAX_LMI_STATES", "PlantFileError", "check_lmi_size", "read_plant_file"]
 
@@ -59,6 +59,9 @@ def _matrix(file: str, key: str, value) -> np.ndarray:
             if not math.isfinite(v):
                 raise PlantFileError(f"{where} row {i}, column {j}: {v} is a non-finite entry (not finite: "
                                      "NaN or inf); every plant matrix must be finite")
+            if abs(v) > MAX_MAGNITUDE:
+                raise PlantFileError(f"{where} row {i}, column {j}: {v!r} is too large (magnitude above "
+                                     f"{MAX_MAGNITUDE:g}, which overflows the computation); rescale the model")
     widths = {len(r) for r in value}
     if len(widths) != 1:
         raise PlantFileError(f"{where}: rows of different lengths {sorted(widths)}")

@@ -21,7 +21,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from irod_mb.multibody.errors import URDFError
-from irod_mb.tomltable import read_text
+from irod_mb.tomltable import MAX_MAGNITUDE, read_text
 
 __all__ = ["TRIANGLE_RTOL", "check_urdf"]
 
@@ -101,6 +101,9 @@ def _check_numbers(root: ET.Element, path: pathlib.Path) -> None:
                 raise URDFError(f"{where}: expected {count} number(s), found {len(vals)}")
             if not all(map(math.isfinite, vals)):
                 raise URDFError(f"{where}: not finite (NaN or inf); give finite numbers")
+            if any(abs(v) > MAX_MAGNITUDE for v in vals):
+                raise URDFError(f"{where}: too large (magnitude above {MAX_MAGNITUDE:g}, which overflows the "
+                                "computation); check the units")
 
 
 def _load(path: pathlib.Path):

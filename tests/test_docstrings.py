@@ -44,7 +44,6 @@ CHECKED_PACKAGES = [
     "irod_mb.cases.machine_plant",
     "irod_mb.cases.scenario",
     "irod_mb.cases.metrics",
-    "irod_mb.cases.outputs",
     "irod_mb.cases.errors",
     "irod_mb.rfl",
     "viz",

@@ -14,7 +14,7 @@ import pathlib
 
 import numpy as np
 
-from irod_mb.cases.outputs import replace_directory
+from irod_mb.outdir import staged_dir
 from viz import report as R
 
 __all__ = ["write_case_outputs"]
@@ -124,7 +124,7 @@ def write_case_outputs(result, out_dir: str | os.PathLike, *, animation: bool = 
         ``out_dir``.
     """
     out = pathlib.Path(out_dir)
-    with replace_directory(out) as tmp:
+    with staged_dir(out, {"case": result.spec.name}) as tmp:
         (tmp / "results.json").write_text(json.dumps(result.results, indent=2, default=_json_default))
         R.write_report(tmp / "report.html", result.spec.title, _report_sections(result),
                        intro="irod_mb design run: nominal H-infinity, robust H-infinity and IROD designs, "

@@ -1,8 +1,15 @@
-"""``irod run CASE|PATH.toml [--out DIR] [--quick]``: run a design case end to end.
+"""``irod run CASE|PATH.toml [--out DIR] [--force] [--quick] [--check]``: run a design case end to end.
 
 Built-in cases are looked up in :data:`CASES` (``name -> "module:function"``);
 anything ending in ``.toml`` is a user pipeline file. The case function takes
 ``(out_dir: pathlib.Path, quick: bool)`` and returns an exit status.
+
+Before any computation ``--out`` is checked (:func:`irod_mb.outdir.check_out_dir`):
+an existing file, an unwritable location, or an existing folder that no irod
+run wrote (no ``.irod-run`` marker) is refused, the last one unless
+``--force``. A pipeline file is then validated completely, with the
+scenario pre-flight check (:func:`irod_mb.cases.preflight.preflight`);
+``--check`` stops there.
 """
 
 from __future__ import annotations
@@ -28,8 +35,12 @@ def add_parser(subparsers) -> None:
     p.add_argument("case", help="harvester | excavator | hydraulic | PATH.toml")
     p.add_argument("--out", type=pathlib.Path, default=None,
                    help="output directory (default: results/<case>)")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing --out directory even if no irod run wrote it")
     p.add_argument("--quick", action="store_true",
                    help="coarser grids and shorter runs (what the test suite uses)")
+    p.add_argument("--check", action="store_true",
+                   help="validate the inputs and --out, run the pre-flight checks, and stop")
     p.set_defaults(func=run)
 
 
@@ -55,14 +66,22 @@ def run_pipeline(case: str, out: pathlib.Path, quick: bool) -> int:
     return 0
 
 
-def _resolve(case: str):
+#: Folder of the shipped pipeline files (the same as :data:`irod_mb.cases.pipeline.PIPELINE_DIR`,
+#: found here without importing the computation modules, so ``--out`` is checked first).
+PIPELINE_DIR = pathlib.Path(__file__).resolve().parents[2] / "pipelines"
+
+
+def _is_pipeline(case: str) -> bool:
     if case.endswith(".toml") or CASES.get(case, "") is None:
-        return run_pipeline
-    if case in CASES:
-        target = CASES[case]
-    else:
+        return True
+    if case not in CASES:
         raise InputError(
             f"unknown case {case!r}: expected one of {', '.join(sorted(CASES))} or a .toml pipeline file")
+    return False
+
+
+def _resolve(case: str):
+    target = CASES[case]
     module_name, func_name = target.split(":")
     try:
         module = importlib.import_module(module_name)
@@ -74,9 +93,24 @@ def _resolve(case: str):
 
 
 def run(args: argparse.Namespace) -> int:
-    func = _resolve(args.case)
+    """Check ``--out`` and the inputs, then run the case (see the module docstring)."""
+    from irod_mb.outdir import check_out_dir
+
+    pipeline = _is_pipeline(args.case)
     stem = pathlib.Path(args.case).stem if args.case.endswith(".toml") else args.case
     out = args.out if args.out is not None else pathlib.Path("results") / stem
-    if func is run_pipeline:
-        return run_pipeline(args.case, out, args.quick)
-    return int(func(out, args.quick) or 0)
+    if pipeline:
+        path = pathlib.Path(args.case) if args.case.endswith(".toml") else PIPELINE_DIR / f"{args.case}.toml"
+        check_out_dir(out, force=args.force, inputs=[path])      # before any import of the computation
+        from irod_mb.cases.preflight import preflight
+
+        spec = preflight(path, quick=args.quick)
+        if args.check:
+            print(f"{spec.name}: inputs and --out {out} checked; nothing computed (--check)")
+            return 0
+        return run_pipeline(str(path), out, args.quick)
+    check_out_dir(out, force=args.force)
+    if args.check:
+        print(f"{args.case}: --out {out} checked; nothing computed (--check)")
+        return 0
+    return int(_resolve(args.case)(out, args.quick) or 0)

@@ -9,7 +9,7 @@ import time
 
 from irod_mb.cases.hydraulic.study import study
 from irod_mb.cases.hydraulic.model import HydraulicSettings
-from irod_mb.cases.outputs import replace_directory
+from irod_mb.outdir import staged_dir
 from irod_mb.errors import InputError
 from irod_mb.progress import Progress
 
@@ -134,7 +134,7 @@ def run_case(out_dir: pathlib.Path, quick: bool, executor: cf.Executor | None = 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     with Progress("hydraulic", total=14) as bar:
         res, runs, fds = study(settings, executor, bar)
-        with replace_directory(out_dir) as tmp:
+        with staged_dir(out_dir, {"case": "hydraulic"}) as tmp:
             res["figures"] = _figures(tmp, runs, fds)
             res["timing"]["wall_s"] = time.perf_counter() - wall0
             res["timing"]["cpu_s_main_process"] = time.process_time() - cpu0

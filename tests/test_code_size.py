@@ -19,8 +19,6 @@ MAX_MODULE_LINES = 500
 
 #: ``"path" -> lines`` for modules and ``"path:qualified.name" -> lines`` for functions.
 ALLOWED: dict[str, int] = {
-    "irod_mb/cases/pipeline.py:run_case": 131,
-    "irod_mb/cases/pipeline_spec.py:read_pipeline": 170,
     "irod_mb/control/design.py:integrated_design": 121,
     "irod_mb/control/synthesis/bmi.py": 528,
     "irod_mb/control/synthesis/bmi.py:bmi_bisection": 85,
@@ -29,7 +27,6 @@ ALLOWED: dict[str, int] = {
     "irod_mb/control/synthesis/lmi.py:state_feedback_lmi": 89,
     "irod_mb/control/synthesis/lmi.py:output_feedback_lmi": 123,
     "irod_mb/control/synthesis/lmi.py:full_order_bound": 81,
-    "irod_mb/multibody/spec.py:read_spec": 183,
 }
 
 

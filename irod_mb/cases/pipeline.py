@@ -44,6 +44,7 @@ from irod_mb.multibody.operating import find_operating_point
 from irod_mb.parallel import SerialExecutor, default_executor
 from irod_mb.cases.pipeline_spec import PipelineError, PipelineSpec, read_pipeline
 from irod_mb.progress import Progress
+from irod_mb.resources import pipeline_file
 from irod_mb.cases.scenario import scenario_inputs
 from irod_mb.control.sensitivity import Controller
 from irod_mb.cases.simulate import SimulationError, control_energy, rms, simulate_closed_loop
@@ -53,8 +54,6 @@ from irod_mb.control.synthesis.comparators import nominal_hinf, robust_hinf
 __all__ = ["BUILTIN_PIPELINES", "CaseResult", "DesignOutcome", "ScenarioError", "pipeline_path",
            "run_case"]
 
-#: Directory of the shipped pipeline files.
-PIPELINE_DIR = pathlib.Path(__file__).resolve().parents[2] / "pipelines"
 BUILTIN_PIPELINES = ("harvester", "excavator")
 
 
@@ -64,9 +63,8 @@ class ScenarioError(PipelineError):
 
 def pipeline_path(case: str) -> pathlib.Path:
     """The shipped pipeline file of a built-in case, or ``case`` itself if it is a path."""
-    if case in BUILTIN_PIPELINES:
-        return PIPELINE_DIR / f"{case}.toml"
-    return pathlib.Path(case)
+    shipped = None if case.endswith(".toml") else pipeline_file(case)   # installed or source tree
+    return shipped if shipped is not None else pathlib.Path(case)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,8 +1,10 @@
-"""``irod run CASE|PATH.toml [--out DIR] [--quick]``: run a design case end to end.
+"""``irod run CASE|PATH.toml [--out DIR] [--quick]``, ``irod run --list``: run a design case end to end.
 
-Built-in cases are looked up in :data:`CASES` (``name -> "module:function"``);
-anything ending in ``.toml`` is a user pipeline file. The case function takes
-``(out_dir: pathlib.Path, quick: bool)`` and returns an exit status.
+Built-in cases are the shipped pipeline files (:func:`irod_mb.resources.builtin_pipelines`,
+found in an installed wheel or the source tree) and the cases in :data:`CASES`
+(``name -> "module:function"``); anything ending in ``.toml`` is a user
+pipeline file. A case function takes ``(out_dir: pathlib.Path, quick: bool)``
+and returns an exit status.
 """
 
 from __future__ import annotations
@@ -12,8 +14,9 @@ import importlib
 import pathlib
 
 from irod_mb.errors import InputError
+from irod_mb.resources import builtin_pipelines, pipeline_file
 
-__all__ = ["CASES", "add_parser", "run"]
+__all__ = ["CASES", "CASE_TITLES", "add_parser", "list_cases", "run"]
 
 #: Built-in case studies: name -> "module:function" (``None``: a shipped pipeline file).
 CASES: dict[str, str | None] = {
@@ -21,11 +24,14 @@ CASES: dict[str, str | None] = {
     "harvester": None,
     "excavator": None,
 }
+#: Titles of the built-in cases that are not pipeline files (for ``--list``).
+CASE_TITLES = {"hydraulic": "Hydraulic actuator: sensitivity-based robust feedback linearization (chapter 5)"}
 
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("run", help="run a case study or a pipeline file end to end")
-    p.add_argument("case", help="harvester | excavator | hydraulic | PATH.toml")
+    p.add_argument("case", nargs="?", help="a built-in case (see --list) or PATH.toml")
+    p.add_argument("--list", action="store_true", help="print the built-in cases with their titles and exit")
     p.add_argument("--out", type=pathlib.Path, default=None,
                    help="output directory (default: results/<case>)")
     p.add_argument("--quick", action="store_true",
@@ -55,14 +61,30 @@ def run_pipeline(case: str, out: pathlib.Path, quick: bool) -> int:
     return 0
 
 
+def list_cases() -> int:
+    """Print the built-in cases, one ``name  title`` line each (``irod run --list``)."""
+    rows = {c.name: c.title for c in builtin_pipelines()}
+    rows.update({k: CASE_TITLES.get(k, k) for k, v in CASES.items() if v is not None})
+    width = max(map(len, rows))
+    for name in sorted(rows):
+        print(f"{name:{width}s}  {rows[name]}")
+    return 0
+
+
+def _is_pipeline(case: str) -> bool:
+    """A ``.toml`` path or a shipped pipeline name."""
+    return case.endswith(".toml") or CASES.get(case, "") is None or pipeline_file(case) is not None
+
+
 def _resolve(case: str):
-    if case.endswith(".toml") or CASES.get(case, "") is None:
+    if _is_pipeline(case):
         return run_pipeline
     if case in CASES:
         target = CASES[case]
     else:
         raise InputError(
-            f"unknown case {case!r}: expected one of {', '.join(sorted(CASES))} or a .toml pipeline file")
+            f"unknown case {case!r}: expected one of {', '.join(_case_names())} (irod run --list) "
+            "or a .toml pipeline file")
     module_name, func_name = target.split(":")
     try:
         module = importlib.import_module(module_name)
@@ -73,7 +95,15 @@ def _resolve(case: str):
     return getattr(module, func_name)
 
 
+def _case_names() -> list[str]:
+    return sorted({c.name for c in builtin_pipelines()} | {k for k, v in CASES.items() if v is not None})
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.list:
+        return list_cases()
+    if args.case is None:
+        raise InputError("give a case to run (irod run --list shows the built-in ones) or a PATH.toml")
     func = _resolve(args.case)
     stem = pathlib.Path(args.case).stem if args.case.endswith(".toml") else args.case
     out = args.out if args.out is not None else pathlib.Path("results") / stem

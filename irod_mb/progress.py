@@ -1,21 +1,46 @@
-"""A small progress display for long runs, written to stderr.
+"""Progress of long runs: a :mod:`tqdm` bar on a terminal, log lines everywhere.
 
-It draws a one-line bar when stderr is a terminal and prints one line per
-step otherwise (so CI logs stay readable). Set ``IROD_PROGRESS=0`` to
-silence it.
+The bar is drawn on stderr only when stderr is a terminal (``IROD_PROGRESS=0``
+turns it off, ``IROD_PROGRESS=1`` forces it on, e.g. in a notebook); CI logs
+and redirected output get no bar. Every step is also logged at INFO level on
+the ``irod_mb.progress`` logger, which ``irod --verbose`` prints and the
+run's log keeps.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import sys
 import time
 
-__all__ = ["Progress"]
+from tqdm.auto import tqdm
+
+__all__ = ["Progress", "bar_enabled"]
+
+_log = logging.getLogger("irod_mb.progress")
+
+
+def bar_enabled(stream=None) -> bool:
+    """Whether a bar is drawn on ``stream`` (default stderr): ``IROD_PROGRESS``, else a terminal."""
+    setting = os.environ.get("IROD_PROGRESS", "")
+    if setting in ("0", "1"):
+        return setting == "1"
+    stream = stream if stream is not None else sys.stderr
+    return bool(getattr(stream, "isatty", lambda: False)())
 
 
 class Progress:
-    """Progress over ``total`` steps of a task named ``label``.
+    """Progress over ``total`` steps (``None``: unknown) of a task named ``label``.
+
+    Parameters
+    ----------
+    label : str
+        Shown before the bar and in each log line.
+    total : int, optional
+        Number of steps, if known.
+    stream : file, optional
+        Where the bar goes (default stderr).
 
     Examples
     --------
@@ -26,12 +51,13 @@ class Progress:
 
     def __init__(self, label: str, total: int | None = None, stream=None):
         self.label, self.total, self.count = label, total, 0
-        self.stream = stream if stream is not None else sys.stderr
-        self.enabled = os.environ.get("IROD_PROGRESS", "1") != "0"
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        stream = stream if stream is not None else sys.stderr
+        self.enabled = bar_enabled(stream)
         self.t0 = time.perf_counter()
+        self._bar = tqdm(total=total, desc=label, file=stream, disable=not self.enabled, leave=True,
+                         dynamic_ncols=True, unit="step")
 
-    def __enter__(self) -> "Progress":
+    def __enter__(self) -> Progress:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -40,22 +66,13 @@ class Progress:
     def update(self, n: int = 1, note: str = "") -> None:
         """Advance by ``n`` steps and show ``note`` beside the bar."""
         self.count += n
-        if not self.enabled:
-            return
         elapsed = time.perf_counter() - self.t0
-        if self.total:
-            frac = min(self.count / self.total, 1.0)
-            bar = "#" * int(20 * frac) + "-" * (20 - int(20 * frac))
-            text = f"{self.label} [{bar}] {self.count}/{self.total} {elapsed:6.1f}s {note}"
-        else:
-            text = f"{self.label} {self.count} {elapsed:6.1f}s {note}"
-        if self.tty:
-            self.stream.write("\r" + text[:120].ljust(120))
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
+        of = f"/{self.total}" if self.total else ""
+        _log.info("%s %d%s %.1fs %s", self.label, self.count, of, elapsed, note)
+        if note:
+            self._bar.set_postfix_str(note, refresh=False)
+        self._bar.update(n)
 
     def close(self) -> None:
-        if self.enabled and self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
+        """Finish the bar (idempotent)."""
+        self._bar.close()

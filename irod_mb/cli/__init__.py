@@ -1,29 +1,46 @@
-"""The ``irod`` command-line interface.
+"""The irod command-line interface.
 
 Each subcommand lives in its own module under :mod:`irod_mb.cli` and
 provides ``add_parser(subparsers)``, which registers the parser and sets
 ``func`` (a callable taking the parsed namespace and returning an exit
 status). Errors derived from :class:`irod_mb.errors.IrodError`, and argument
 errors, are printed as one line ``error: ...`` on stderr with exit status 2.
+
+Warnings (solver accuracy notes, numpy RuntimeWarnings) and progress notes
+go to the :mod:`logging` system, not to the terminal: :func:`run_log` holds
+them for the command's own log file (``irod run`` writes ``DIR/log.txt`` and
+a ``warnings`` list in ``results.json``); ``--verbose`` also prints them on
+stderr.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import logging
+import os
 import sys
-from typing import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
 
+import irod_mb
 from irod_mb.errors import IrodError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "run_log", "captured_warnings"]
 
 #: Subcommand modules, imported when the parser is built.
 COMMAND_MODULES = (
     "irod_mb.cli.linearize",
     "irod_mb.cli.synthesize",
     "irod_mb.cli.run",
+    "irod_mb.cli.init",
 )
+
+DESCRIPTION = ("irod: integrated robust optimal design of controlled mechanisms "
+               "(multibody linearization, sensitivity H-infinity synthesis, case-study runs).")
+EPILOG = "Run 'irod COMMAND --help' for a command's options; 'irod run --list' for the built-in cases."
+_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
 
 
 class _UsageError(Exception):
@@ -37,11 +54,55 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(f"{self.prog}: {message}")
 
 
+class _Collector(logging.Handler):
+    """Keeps every record of one command (for its log file and ``results.json``)."""
+
+    def __init__(self):
+        super().__init__(logging.DEBUG)
+        self.records: list[logging.LogRecord] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.records.append(record)
+
+
+_current: list[_Collector] = []
+
+
+def run_log() -> list[str]:
+    """The current command's log lines so far (empty outside :func:`main`)."""
+    if not _current:
+        return []
+    fmt = logging.Formatter(_FORMAT)
+    return [fmt.format(r) for r in _current[-1].records]
+
+
+def captured_warnings() -> list[str]:
+    """The warnings captured so far in the current command, one line each (category: message)."""
+    if not _current:
+        return []
+    return [" ".join(r.getMessage().split()) for r in _current[-1].records if r.name == "py.warnings"]
+
+
+def _add_verbose(parser: argparse.ArgumentParser, default) -> None:
+    parser.add_argument("-v", "--verbose", action="store_true", default=default,
+                        help="print warnings and progress notes on stderr (they always go to the run's log)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the ``irod`` parser with every available subcommand."""
-    parser = _Parser(prog="irod", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="irod", description=DESCRIPTION, epilog=EPILOG)
+    parser.add_argument("--version", action="version", version=f"irod {irod_mb.__version__}")
+    _add_verbose(parser, False)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
+    add = sub.add_parser
+
+    def add_with_verbose(*args, **kwargs):   # every subcommand also takes --verbose after its name
+        p = add(*args, **kwargs)
+        _add_verbose(p, argparse.SUPPRESS)
+        return p
+
+    sub.add_parser = add_with_verbose
     for name in COMMAND_MODULES:
         try:
             module = importlib.import_module(name)
@@ -53,11 +114,51 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@contextlib.contextmanager
+def _captured(verbose: bool) -> Iterator[_Collector]:
+    """Route warnings and ``irod_mb`` log records to a collector (and to stderr if ``verbose``)."""
+    collector = _Collector()
+    handlers: list[logging.Handler] = [collector]
+    if verbose:
+        echo = logging.StreamHandler(sys.stderr)
+        echo.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+        handlers.append(echo)
+    loggers = [logging.getLogger("irod_mb"), logging.getLogger("py.warnings")]
+    saved = [(lg, lg.level, lg.propagate) for lg in loggers]
+    env = os.environ.get("PYTHONWARNINGS")
+    _current.append(collector)
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")          # each distinct warning once per location
+        logging.captureWarnings(True)
+        for lg in loggers:
+            lg.setLevel(logging.INFO)
+            lg.propagate = False
+            for h in handlers:
+                lg.addHandler(h)
+        if not verbose:                           # worker processes started by spawn/forkserver
+            os.environ["PYTHONWARNINGS"] = "ignore"
+        try:
+            yield collector
+        finally:
+            logging.captureWarnings(False)
+            for lg, level, propagate in saved:
+                for h in handlers:
+                    lg.removeHandler(h)
+                lg.setLevel(level)
+                lg.propagate = propagate
+            if env is None:
+                os.environ.pop("PYTHONWARNINGS", None)
+            else:
+                os.environ["PYTHONWARNINGS"] = env
+            _current.pop()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``irod`` and return its exit status."""
     try:
         args = build_parser().parse_args(argv)
-        return int(args.func(args) or 0)
+        with _captured(bool(getattr(args, "verbose", False))):
+            return int(args.func(args) or 0)
     except (_UsageError, IrodError) as exc:
         message = " ".join(str(exc).split())
         print(f"error: {message}", file=sys.stderr)
@@ -65,6 +166,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:                        # e.g. `irod linearize ... | head`
+        with contextlib.suppress(Exception):
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - replaces the closed pipe until exit
+        return 0
 
 
 if __name__ == "__main__":

@@ -13,10 +13,11 @@ import argparse
 import importlib
 import pathlib
 
+from irod_mb.cli import captured_warnings, run_log
 from irod_mb.errors import InputError
 from irod_mb.resources import builtin_pipelines, pipeline_file
 
-__all__ = ["CASES", "CASE_TITLES", "add_parser", "list_cases", "run"]
+__all__ = ["CASES", "CASE_TITLES", "add_parser", "list_cases", "run", "write_run_log"]
 
 #: Built-in case studies: name -> "module:function" (``None``: a shipped pipeline file).
 CASES: dict[str, str | None] = {
@@ -48,6 +49,7 @@ def run_pipeline(case: str, out: pathlib.Path, quick: bool) -> int:
     from irod_mb.cases.pipeline import run_case
 
     result = run_case(case, quick=quick)
+    result.results["warnings"] = captured_warnings()       # also in DIR/log.txt (see write_run_log)
     writer = importlib.import_module("viz.case_report")
     path = writer.write_case_outputs(result, out)
     timing = result.results["timing_seconds"]
@@ -108,5 +110,14 @@ def run(args: argparse.Namespace) -> int:
     stem = pathlib.Path(args.case).stem if args.case.endswith(".toml") else args.case
     out = args.out if args.out is not None else pathlib.Path("results") / stem
     if func is run_pipeline:
-        return run_pipeline(args.case, out, args.quick)
-    return int(func(out, args.quick) or 0)
+        status = run_pipeline(args.case, out, args.quick)
+    else:
+        status = int(func(out, args.quick) or 0)
+    write_run_log(out)
+    return status
+
+
+def write_run_log(out: pathlib.Path) -> None:
+    """Write the command's log (warnings, progress notes) to ``out/log.txt`` once ``out`` exists."""
+    if pathlib.Path(out).is_dir():
+        (pathlib.Path(out) / "log.txt").write_text("".join(line + "\n" for line in run_log()))

@@ -1,0 +1,142 @@
+"""``irod init NAME [--template boom|CASE] [--dir DIR] [--force]``: start a machine of your own.
+
+Copies a shipped pipeline and its mechanism (URDF, spec, notes, and any mesh
+files the URDF names by a relative path) into ``DIR`` (default: the current
+folder) under the new name, with the relative paths adjusted::
+
+    NAME.toml            the pipeline ([pipeline] mechanism = "urdf/NAME.toml")
+    urdf/NAME.toml       the mechanism spec ([mechanism] urdf = "NAME.urdf")
+    urdf/NAME.urdf       the URDF
+    urdf/NAME.md         the model notes, when the template has them
+
+so that ``irod linearize urdf/NAME.toml`` and ``irod run NAME.toml`` run there
+as they are. The copy is checked by parsing it (pipeline and mechanism)
+before the command returns. Template ``boom`` is the cylinder-driven lift arm
+of the tutorial (``docs/your-machine.md``); any built-in pipeline name works too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import re
+import shutil
+
+from irod_mb.errors import InputError
+from irod_mb.resources import builtin_pipelines, pipeline_file
+
+__all__ = ["TEMPLATES", "add_parser", "init_machine", "run"]
+
+#: Template names that are not pipeline names: template -> shipped pipeline.
+TEMPLATES = {"boom": "liftarm"}
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]{0,63}$")
+_MESH = re.compile(r'filename="([^":]+)"')     # relative mesh paths (no package:// or file:// URL)
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("init", help="copy a template machine and pipeline to start your own")
+    p.add_argument("name", help="name of the new machine (letters, digits, _ and -)")
+    p.add_argument("--template", default="boom",
+                   help="boom (a cylinder-driven lift arm, the default) or a built-in case (irod run --list)")
+    p.add_argument("--dir", type=pathlib.Path, default=pathlib.Path("."),
+                   help="folder to write into (default: the current folder)")
+    p.add_argument("--force", action="store_true", help="overwrite files that exist")
+    p.set_defaults(func=run)
+
+
+def _replace_key(text: str, key: str, value: str, where: str) -> str:
+    """Replace the first top-level ``key = "..."`` line (the one in the file's first table)."""
+    pattern = re.compile(rf'^(\s*{key}\s*=\s*)"[^"]*"', re.MULTILINE)
+    new, n = pattern.subn(lambda m: f'{m.group(1)}"{value}"', text, count=1)
+    if n != 1:
+        raise InputError(f"template {where} has no {key} = \"...\" line to adjust")
+    return new
+
+
+def _template_files(template: str) -> tuple[pathlib.Path, pathlib.Path, pathlib.Path]:
+    """(pipeline, mechanism spec, URDF) of a template, with the spec read from the pipeline."""
+    import tomllib
+
+    case = TEMPLATES.get(template, template)
+    pipe = pipeline_file(case)
+    if pipe is None:
+        names = sorted(set(TEMPLATES) | {c.name for c in builtin_pipelines()})
+        raise InputError(f"unknown template {template!r}: expected one of {', '.join(names)}")
+    spec = (pipe.parent / tomllib.loads(pipe.read_text())["pipeline"]["mechanism"]).resolve()
+    urdf = (spec.parent / tomllib.loads(spec.read_text())["mechanism"]["urdf"]).resolve()
+    return pipe, spec, urdf
+
+
+def init_machine(name: str, template: str = "boom", dest: str | pathlib.Path = ".",
+                 force: bool = False) -> list[pathlib.Path]:
+    """Write a new machine ``name`` into ``dest``, copied from a template (see the module docstring).
+
+    Parameters
+    ----------
+    name : str
+        New machine name: a letter, then letters, digits, ``_`` or ``-``.
+    template : str
+        ``"boom"`` or a built-in pipeline name.
+    dest : str or Path
+        Target folder (created if missing).
+    force : bool
+        Overwrite existing files instead of refusing.
+
+    Returns
+    -------
+    list of Path
+        The files written, pipeline first.
+
+    Raises
+    ------
+    InputError
+        A bad name, an unknown template, or a target file that exists (without ``force``).
+    """
+    if not _NAME.match(name):
+        raise InputError(f"machine name {name!r} must start with a letter and use only letters, digits, "
+                         "_ and - (at most 64 characters)")
+    pipe, spec, urdf = _template_files(template)
+    dest = pathlib.Path(dest)
+    udir = dest / "urdf"
+    urdf_text = urdf.read_text()
+    meshes = [m for m in dict.fromkeys(_MESH.findall(urdf_text)) if (urdf.parent / m).is_file()]
+    notes = urdf.with_suffix(".md")
+    plan = {dest / f"{name}.toml": None, udir / f"{name}.toml": None, udir / f"{name}.urdf": None}
+    if notes.is_file():
+        plan[udir / f"{name}.md"] = notes
+    for m in meshes:
+        plan[udir / m] = urdf.parent / m
+    existing = [str(p) for p in plan if p.exists()]
+    if existing and not force:
+        raise InputError(f"{', '.join(existing)} already exist; choose another name or pass --force")
+
+    pipe_text = _replace_key(pipe.read_text(), "name", name, f"pipeline {pipe.name}")
+    pipe_text = _replace_key(pipe_text, "mechanism", f"urdf/{name}.toml", f"pipeline {pipe.name}")
+    spec_text = _replace_key(spec.read_text(), "name", name, f"mechanism spec {spec.name}")
+    spec_text = _replace_key(spec_text, "urdf", f"{name}.urdf", f"mechanism spec {spec.name}")
+    udir.mkdir(parents=True, exist_ok=True)
+    written = list(plan)
+    written[0].write_text(pipe_text)
+    written[1].write_text(spec_text)
+    written[2].write_text(urdf_text)
+    for target, source in plan.items():
+        if source is not None:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(source, target)
+    _check(written[0])
+    return written
+
+
+def _check(pipeline: pathlib.Path) -> None:
+    """Parse the copy (pipeline and mechanism): a template that does not load is our bug, said plainly."""
+    from irod_mb.cases.pipeline_spec import read_pipeline
+
+    read_pipeline(pipeline)
+
+
+def run(args: argparse.Namespace) -> int:
+    written = init_machine(args.name, args.template, args.dir, args.force)
+    print(f"{args.name}: wrote " + ", ".join(str(p) for p in written))
+    spec = written[1]
+    print(f"next: irod linearize {spec}    then: irod run {written[0]} --quick")
+    return 0

@@ -15,7 +15,7 @@ from mech_helpers import ROOT
 
 
 def _example():
-    for path in (ROOT / "README.md", ROOT / "docs_draft" / "spec_format.md"):
+    for path in (ROOT / "docs" / "formats.md", ROOT / "README.md", ROOT / "docs_draft" / "spec_format.md"):
         if path.is_file():
             text = path.read_text()
             if "## Mechanism spec format" in text:

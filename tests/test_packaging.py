@@ -29,7 +29,7 @@ def test_every_python_package_is_in_the_wheel_configuration():
     on_disk = {".".join(p.parent.relative_to(ROOT).parts)
                for top in ("irod_mb", "viz") for p in (ROOT / top).rglob("__init__.py")}
     missing = on_disk - declared
-    assert not missing, f"add these packages to [tool.setuptools] packages in pyproject.toml: {sorted(missing)}"
+    assert not missing, f"add to [tool.setuptools] packages in pyproject.toml: {sorted(missing)}"
     mapped = PYPROJECT["tool"]["setuptools"]["package-dir"]
     for pkg in declared - on_disk:          # data-only packages: mapped folders or folders in irod_mb/
         folder = ROOT / mapped[pkg] if pkg in mapped else ROOT.joinpath(*pkg.split("."))
@@ -90,7 +90,8 @@ def test_installed_layout_is_preferred(tmp_path, monkeypatch):
 # ---------------------------------------------------------------------------------------------
 def _run(cmd, cwd, env, timeout=1800):
     proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
-    assert proc.returncode == 0, f"{cmd} failed ({proc.returncode}):\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    tail = f"{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    assert proc.returncode == 0, f"{cmd} failed ({proc.returncode}):\n{tail}"
     return proc
 
 

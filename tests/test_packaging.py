@@ -12,6 +12,7 @@ import os
 import pathlib
 import subprocess
 import sys
+import time
 import tomllib
 
 import pytest
@@ -108,7 +109,9 @@ def test_wheel_installs_into_a_fresh_venv_and_runs_from_anywhere(tmp_path):
     venv = tmp_path / "venv"
     _run([sys.executable, "-m", "venv", str(venv)], tmp_path, env)
     py = venv / "bin" / "python"
+    t0 = time.perf_counter()
     _run([str(py), "-m", "pip", "install", str(wheel)], tmp_path, env)
+    print(f"fresh venv: wheel and its dependencies installed in {time.perf_counter() - t0:.0f} s")
     irod = str(venv / "bin" / "irod")
     work = tmp_path / "empty"
     work.mkdir()
@@ -121,7 +124,9 @@ def test_wheel_installs_into_a_fresh_venv_and_runs_from_anywhere(tmp_path):
     assert "harvester" in listing and "Combine harvester" in listing
     lin = _run([irod, "linearize", str(shipped / "harvester.toml"), "--json"], work, env)
     assert json.loads(lin.stdout)["order"] == 6
+    t0 = time.perf_counter()
     run = _run([irod, "run", "harvester", "--quick", "--out", "out"], work, env)
+    print(f"irod run harvester --quick from the venv: {time.perf_counter() - t0:.0f} s")
     res = json.loads((work / "out" / "results.json").read_text())
     assert set(res["designs"]) == {"nominal", "robust", "irod"} and res["quick"] is True
     assert (work / "out" / "report.html").is_file() and (work / "out" / "log.txt").is_file()

@@ -32,7 +32,8 @@ def steps(text: str) -> list[tuple[str, str, str | None]]:
     out: list[tuple[str, str, str | None]] = []
     for info, body in blocks(text):
         if info == "sh":
-            out += [("sh", line.strip(), None) for line in body.splitlines() if line.strip().startswith("irod ")]
+            commands = [line.strip() for line in body.splitlines()]
+            out += [("sh", c, None) for c in commands if c.startswith("irod ")]
         elif info == "text" and out and out[-1][0] == "sh":
             out[-1] = ("sh", out[-1][1], body)
         elif info == "python":
@@ -65,7 +66,7 @@ def test_tutorial_runs_as_written(tmp_path):
             assert "warning" not in proc.stderr.lower(), proc.stderr
             got = {_squash(line) for line in proc.stdout.splitlines()}
             for line in (expected or "").splitlines():
-                assert _squash(line) in got, f"{body}: the page says\n  {line}\nbut the output is\n{proc.stdout}"
+                assert _squash(line) in got, f"{body}: the page says\n  {line}\nbut it printed\n{proc.stdout}"
         else:
             cwd = os.getcwd()
             try:

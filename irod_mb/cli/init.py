@@ -21,6 +21,7 @@ import argparse
 import pathlib
 import re
 import shutil
+import tomllib
 
 from irod_mb.errors import InputError
 from irod_mb.resources import builtin_pipelines, pipeline_file
@@ -55,8 +56,6 @@ def _replace_key(text: str, key: str, value: str, where: str) -> str:
 
 def _template_files(template: str) -> tuple[pathlib.Path, pathlib.Path, pathlib.Path]:
     """(pipeline, mechanism spec, URDF) of a template, with the spec read from the pipeline."""
-    import tomllib
-
     case = TEMPLATES.get(template, template)
     pipe = pipeline_file(case)
     if pipe is None:

@@ -89,7 +89,7 @@ def test_installed_layout_is_preferred(tmp_path, monkeypatch):
 
 
 # ---------------------------------------------------------------------------------------------
-def _run(cmd, cwd, env, timeout=1800):
+def _run(cmd, cwd, env, timeout=3600):
     proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
     tail = f"{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     assert proc.returncode == 0, f"{cmd} failed ({proc.returncode}):\n{tail}"

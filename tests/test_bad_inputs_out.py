@@ -191,4 +191,4 @@ def test_cli_finds_the_shipped_pipelines_where_the_library_does():
     from irod_mb.cli import run as R
 
     for case in ("harvester", "excavator"):
-        assert R.PIPELINE_DIR / f"{case}.toml" == pipeline_path(case)
+        assert R._pipeline_path(case) == pipeline_path(case)

@@ -55,20 +55,18 @@ from irod_mb.multibody.mechanism import load_mechanism
 from irod_mb.multibody.operating import find_operating_point
 from irod_mb.parallel import SerialExecutor, default_executor
 from irod_mb.progress import Progress
+from irod_mb.resources import pipeline_file
 
 __all__ = ["BUILTIN_PIPELINES", "CaseResult", "DesignOutcome", "ScenarioError", "pipeline_path",
            "preflight", "run_case"]
 
-#: Directory of the shipped pipeline files.
-PIPELINE_DIR = pathlib.Path(__file__).resolve().parents[2] / "pipelines"
 BUILTIN_PIPELINES = ("harvester", "excavator")
 
 
 def pipeline_path(case: str) -> pathlib.Path:
     """The shipped pipeline file of a built-in case, or ``case`` itself if it is a path."""
-    if case in BUILTIN_PIPELINES:
-        return PIPELINE_DIR / f"{case}.toml"
-    return pathlib.Path(case)
+    shipped = None if case.endswith(".toml") else pipeline_file(case)   # installed or source tree
+    return shipped if shipped is not None else pathlib.Path(case)
 
 
 @dataclasses.dataclass(frozen=True)

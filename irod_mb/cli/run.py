@@ -1,7 +1,9 @@
-"""``irod run CASE|PATH.toml [--out DIR] [--force] [--quick] [--check]``: run a design case end to end.
+"""``irod run CASE|PATH.toml [--out DIR] [--force] [--quick] [--check]``, ``irod run --list``.
 
-Built-in cases are looked up in :data:`CASES` (``name -> "module:function"``);
-anything ending in ``.toml`` is a user pipeline file. The case function takes
+Runs a design case end to end. Built-in cases are the shipped pipeline files
+(:func:`irod_mb.resources.builtin_pipelines`, found in an installed wheel or
+the source tree) and the cases in :data:`CASES` (``name -> "module:function"``);
+anything ending in ``.toml`` is a user pipeline file. A case function takes
 ``(out_dir: pathlib.Path, quick: bool)`` and returns an exit status.
 
 Before any computation ``--out`` is checked (:func:`irod_mb.outdir.check_out_dir`):
@@ -18,9 +20,11 @@ import argparse
 import importlib
 import pathlib
 
+from irod_mb.cli import captured_warnings, run_log
 from irod_mb.errors import InputError
+from irod_mb.resources import builtin_pipelines, pipeline_file
 
-__all__ = ["CASES", "add_parser", "run"]
+__all__ = ["CASES", "CASE_TITLES", "add_parser", "list_cases", "run", "write_run_log"]
 
 #: Built-in case studies: name -> "module:function" (``None``: a shipped pipeline file).
 CASES: dict[str, str | None] = {
@@ -28,11 +32,21 @@ CASES: dict[str, str | None] = {
     "harvester": None,
     "excavator": None,
 }
+#: Titles of the built-in cases that are not pipeline files (for ``--list``).
+CASE_TITLES = {"hydraulic": "Hydraulic actuator: sensitivity-based robust feedback linearization (chapter 5)"}
 
 
 def add_parser(subparsers) -> None:
+    """Register ``irod run``.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``irod`` parser's subcommands.
+    """
     p = subparsers.add_parser("run", help="run a case study or a pipeline file end to end")
-    p.add_argument("case", help="harvester | excavator | hydraulic | PATH.toml")
+    p.add_argument("case", nargs="?", help="a built-in case (see --list) or PATH.toml")
+    p.add_argument("--list", action="store_true", help="print the built-in cases with their titles and exit")
     p.add_argument("--out", type=pathlib.Path, default=None,
                    help="output directory (default: results/<case>)")
     p.add_argument("--force", action="store_true",
@@ -49,10 +63,25 @@ def run_pipeline(case: str, out: pathlib.Path, quick: bool) -> int:
 
     The pictures come from :mod:`viz`, imported here in the command layer
     only: the library (:mod:`irod_mb.cases.pipeline` and below) never imports it.
+
+    Parameters
+    ----------
+    case : str
+        Path of the pipeline file.
+    out : pathlib.Path
+        Result folder (already checked).
+    quick : bool
+        The ``[quick]`` settings.
+
+    Returns
+    -------
+    int
+        Exit status.
     """
     from irod_mb.cases.pipeline import run_case
 
     result = run_case(case, quick=quick)
+    result.results["warnings"] = captured_warnings()       # also in DIR/log.txt (see write_run_log)
     writer = importlib.import_module("viz.case_report")
     path = writer.write_case_outputs(result, out)
     timing = result.results["timing_seconds"]
@@ -66,18 +95,34 @@ def run_pipeline(case: str, out: pathlib.Path, quick: bool) -> int:
     return 0
 
 
-#: Folder of the shipped pipeline files (the same as :data:`irod_mb.cases.pipeline.PIPELINE_DIR`,
-#: found here without importing the computation modules, so ``--out`` is checked first).
-PIPELINE_DIR = pathlib.Path(__file__).resolve().parents[2] / "pipelines"
+def list_cases() -> int:
+    """Print the built-in cases, one ``name  title`` line each (``irod run --list``).
+
+    Returns
+    -------
+    int
+        Exit status (0).
+    """
+    rows = {c.name: c.title for c in builtin_pipelines()}
+    rows.update({k: CASE_TITLES.get(k, k) for k, v in CASES.items() if v is not None})
+    width = max(map(len, rows))
+    for name in sorted(rows):
+        print(f"{name:{width}s}  {rows[name]}")
+    return 0
 
 
-def _is_pipeline(case: str) -> bool:
-    if case.endswith(".toml") or CASES.get(case, "") is None:
-        return True
-    if case not in CASES:
-        raise InputError(
-            f"unknown case {case!r}: expected one of {', '.join(sorted(CASES))} or a .toml pipeline file")
-    return False
+def _pipeline_path(case: str) -> pathlib.Path | None:
+    """The pipeline file of ``case`` (a ``.toml`` path or a shipped name), ``None`` for other cases."""
+    if case.endswith(".toml"):
+        return pathlib.Path(case)
+    if CASES.get(case, "") is None or case not in CASES:
+        shipped = pipeline_file(case)
+        if shipped is not None:
+            return shipped
+    if case in CASES and CASES[case] is not None:
+        return None
+    raise InputError(f"unknown case {case!r}: expected one of {', '.join(_case_names())} (irod run --list) "
+                     "or a .toml pipeline file")
 
 
 def _resolve(case: str):
@@ -92,15 +137,33 @@ def _resolve(case: str):
     return getattr(module, func_name)
 
 
+def _case_names() -> list[str]:
+    return sorted({c.name for c in builtin_pipelines()} | {k for k, v in CASES.items() if v is not None})
+
+
 def run(args: argparse.Namespace) -> int:
-    """Check ``--out`` and the inputs, then run the case (see the module docstring)."""
+    """Check ``--out`` and the inputs, then run the case (see the module docstring).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``irod run`` arguments.
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     from irod_mb.outdir import check_out_dir
 
-    pipeline = _is_pipeline(args.case)
+    if args.list:
+        return list_cases()
+    if args.case is None:
+        raise InputError("give a case to run (irod run --list shows the built-in ones) or a PATH.toml")
+    path = _pipeline_path(args.case)
     stem = pathlib.Path(args.case).stem if args.case.endswith(".toml") else args.case
     out = args.out if args.out is not None else pathlib.Path("results") / stem
-    if pipeline:
-        path = pathlib.Path(args.case) if args.case.endswith(".toml") else PIPELINE_DIR / f"{args.case}.toml"
+    if path is not None:
         check_out_dir(out, force=args.force, inputs=[path])      # before any import of the computation
         from irod_mb.cases.preflight import preflight
 
@@ -108,9 +171,24 @@ def run(args: argparse.Namespace) -> int:
         if args.check:
             print(f"{spec.name}: inputs and --out {out} checked; nothing computed (--check)")
             return 0
-        return run_pipeline(str(path), out, args.quick)
-    check_out_dir(out, force=args.force)
-    if args.check:
-        print(f"{args.case}: --out {out} checked; nothing computed (--check)")
-        return 0
-    return int(_resolve(args.case)(out, args.quick) or 0)
+        status = run_pipeline(str(path), out, args.quick)
+    else:
+        check_out_dir(out, force=args.force)
+        if args.check:
+            print(f"{args.case}: --out {out} checked; nothing computed (--check)")
+            return 0
+        status = int(_resolve(args.case)(out, args.quick) or 0)
+    write_run_log(out)
+    return status
+
+
+def write_run_log(out: pathlib.Path) -> None:
+    """Write the command's log (warnings, progress notes) to ``out/log.txt`` once ``out`` exists.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The result folder.
+    """
+    if pathlib.Path(out).is_dir():
+        (pathlib.Path(out) / "log.txt").write_text("".join(line + "\n" for line in run_log()))

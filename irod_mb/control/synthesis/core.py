@@ -283,9 +283,10 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     statuses: dict = {}
     lower: dict = {}
     # 1. nominal full-order LMI (controller, and the start of the lower bounds) ---
+    # (only a start when lmi_starts, only a bound when lower_bound: skipped otherwise)
     nominal_full = []
     nominal_cert = []
-    for i, (pl, dps, ws) in enumerate(models):
+    for i, (pl, dps, ws) in enumerate(models if (lmi_starts or lower_bound) else ()):
         r = full_order_lmi(pl, solver_opts=solver_opts)
         statuses[f"full-order LMI (nominal) model {i}"] = f"{r.status}, primal gamma={r.gamma:.6g}"
         nominal_full.append(r.controller)

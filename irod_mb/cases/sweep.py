@@ -1,0 +1,354 @@
+"""Sweeps of the achievable H-infinity performance over one or two mechanism parameters.
+
+``irod sweep harvester --grid LB=1.3:1.75:10`` evaluates, at every grid point
+``b`` (thesis section 3.4, the inner problem of eq. 3.35):
+
+* ``gamma_nominal``: the best certified norm of the nominal loop ``w -> z``;
+* ``gamma_augmented``: the best certified norm of the sensitivity-augmented
+  loop ``w -> [z; W z_b]`` (eq. 3.6), the quantity IROD minimizes over ``b``;
+* its two parts for the augmented design's controller: the *performance part*
+  ``||T_wz||`` (the nominal-loop channels) and the *sensitivity part*
+  ``||W T_wz_b||`` (the sensitivity channels), each certified by
+  :func:`irod_mb.control.norms.hinf_norm_certified`. Since the augmented loop
+  stacks the two, ``max(parts) <= gamma_augmented <= sqrt(sum of squares)``;
+* the lower bound where :func:`~irod_mb.control.synthesis.synthesize` computes
+  one (not with ``--quick``).
+
+The grid is cut into chains (1-D: runs of ``chain`` neighbouring points; 2-D:
+one chain per value of the first parameter, along the second); each design
+is warm-started from its neighbour's (:mod:`irod_mb.cases.chains`), chains
+run in parallel on the executor, and each point is stored as it finishes.
+The IROD optimum is marked from a given ``irod run`` results.json when the
+user passes one, else as the grid minimum of ``gamma_augmented`` (labelled so).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import math
+import os
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+from irod_mb.cases.casestudy import CaseStudy
+from irod_mb.cases.chains import (PointStore, file_fingerprint, finite_or_none, point_key, run_chains,
+                                  write_json_atomic)
+from irod_mb.cases.pipeline import pipeline_path
+from irod_mb.cases.pipeline_spec import PipelineSpec, read_pipeline
+from irod_mb.control.norms import hinf_norm_certified
+from irod_mb.control.sensitivity import Controller, sensitivity_closed_loop
+from irod_mb.control.synthesis import synthesize
+from irod_mb.errors import InputError, NumericalError
+
+__all__ = ["GridAxis", "SweepResult", "parse_grid", "run_sweep", "sweep_point", "augmented_parts"]
+
+
+@dataclasses.dataclass(frozen=True)
+class GridAxis:
+    """``n`` values of parameter ``name`` from ``lo`` to ``hi`` (``spacing`` "lin" or "log")."""
+
+    name: str
+    lo: float
+    hi: float
+    n: int
+    spacing: str = "lin"
+
+    @property
+    def values(self) -> np.ndarray:
+        """The grid values, shape (n,)."""
+        if self.spacing == "log":
+            return np.geomspace(self.lo, self.hi, self.n)
+        return np.linspace(self.lo, self.hi, self.n)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def parse_grid(text: str, spacing: str = "lin") -> GridAxis:
+    """Parse ``NAME=LO:HI:N`` (optionally ``:lin`` or ``:log``) into a :class:`GridAxis`.
+
+    Raises
+    ------
+    InputError
+        Malformed text, non-numeric bounds, ``LO >= HI``, ``N < 1`` (``N = 1``
+        needs ``LO == HI``), non-positive bounds for log spacing.
+    """
+    form = "NAME=LO:HI:N (e.g. LB=1.3:1.75:10), optionally :log"
+    if not isinstance(text, str) or text.count("=") != 1:
+        raise InputError(f"grid {text!r} must look like {form}")
+    name, rest = (s.strip() for s in text.split("="))
+    parts = rest.split(":")
+    if not name or len(parts) not in (3, 4):
+        raise InputError(f"grid {text!r} must look like {form}")
+    if len(parts) == 4:
+        spacing = parts.pop().strip()
+        if spacing not in ("lin", "log"):
+            raise InputError(f"grid {text!r}: spacing must be 'lin' or 'log', got {spacing!r}")
+    try:
+        lo, hi = float(parts[0]), float(parts[1])
+        n = int(parts[2])
+    except ValueError:
+        raise InputError(f"grid {text!r}: LO and HI must be numbers and N an integer ({form})") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise InputError(f"grid {text!r}: LO and HI must be finite")
+    if n < 1 or (n == 1 and lo != hi) or (n > 1 and not lo < hi):
+        raise InputError(f"grid {text!r}: need LO < HI and N >= 2 (or N = 1 with LO = HI), got "
+                         f"LO={lo:g}, HI={hi:g}, N={n}")
+    if spacing == "log" and lo <= 0:
+        raise InputError(f"grid {text!r}: log spacing needs LO > 0")
+    return GridAxis(name, lo, hi, n, spacing)
+
+
+def check_axes(spec: PipelineSpec, mech, axes: list[GridAxis]) -> None:
+    """Refuse axes that name no mechanism parameter or leave its admissible range."""
+    if not 1 <= len(axes) <= 2:
+        raise InputError(f"a sweep takes one or two --grid parameters, got {len(axes)}")
+    names = [a.name for a in axes]
+    if len(set(names)) != len(names):
+        raise InputError(f"--grid names a parameter twice: {names}")
+    for a in axes:
+        if a.name not in mech.parameters:
+            raise InputError(f"--grid {a.name}: {spec.name}'s mechanism has no parameter {a.name!r}; "
+                             f"it has {sorted(mech.parameters)}")
+        plo, phi = mech.parameter_spec(a.name).bounds
+        if a.lo < plo or a.hi > phi:
+            raise InputError(f"--grid {a.name}={a.lo:g}:{a.hi:g}: outside the admissible range "
+                             f"[{plo:g}, {phi:g}] of {a.name} in the mechanism spec")
+
+
+def augmented_parts(plant, dplant, K: Controller, weight: float) -> tuple[float, float]:
+    """Certified norms of the two output blocks of the sensitivity-augmented loop.
+
+    Parameters
+    ----------
+    plant, dplant : GeneralizedPlant
+        ``G(b)`` and ``dG/db``.
+    K : Controller
+    weight : float
+        The sensitivity weight ``W``.
+
+    Returns
+    -------
+    performance, sensitivity : float
+        ``||T_{w->z}||_inf`` and ``||T_{w->W z_b}||_inf`` of the augmented closed loop.
+    """
+    T = sensitivity_closed_loop(plant, [dplant], K, [weight])
+    A, B, C, D = (np.asarray(M, dtype=float) for M in (T.A, T.B, T.C, T.D))
+    nz = plant.nz
+    perf = hinf_norm_certified((A, B, C[:nz], D[:nz])).value
+    sens = hinf_norm_certified((A, B, C[nz:], D[nz:])).value
+    return float(perf), float(sens)
+
+
+def _controller(d: dict | None) -> Controller | None:
+    return None if d is None else Controller(**{k: np.asarray(v, dtype=float) for k, v in d.items()})
+
+
+_STUDIES: dict = {}
+
+
+def _study(path: str, fingerprint: str) -> CaseStudy:
+    """The worker's CaseStudy of a pipeline (kept per process: tasks of one run share it)."""
+    key = (path, fingerprint)
+    if key not in _STUDIES:
+        _STUDIES.clear()
+        _STUDIES[key] = CaseStudy(read_pipeline(path))
+    return _STUDIES[key]
+
+
+def sweep_point(job: dict) -> dict:
+    """Worker: the nominal and augmented designs at one grid point (picklable dict in and out).
+
+    ``job`` holds ``pipeline`` (path), ``fingerprint``, ``params`` (name -> value),
+    ``settings`` (``polish_iter``, ``lower_bound``, ``quick``) and ``warm``
+    (``{"nominal": K, "augmented": K}`` as dicts, or None). A failed design
+    gives a record with ``error`` set and the gammas None.
+    """
+    t0 = time.perf_counter()
+    st = job["settings"]
+    study = _study(job["pipeline"], job["fingerprint"])
+    spec = study.spec
+    warm = job.get("warm") or {}
+    Kn0, Ka0 = _controller(warm.get("nominal")), _controller(warm.get("augmented"))
+    rec: dict = {"params": dict(job["params"]), "error": "", "seconds": {}}
+    sec = rec["seconds"]
+    try:
+        cm = study.model_at(job["params"])
+        sec["model"] = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        lb = st["lower_bound"] if not st["quick"] else False
+        # the nominal design as in irod run: the direct (nonsmooth BFGS) minimization of the
+        # certified norm from the neighbour's controller (the LMI starts (3.25)/(3.31) fail on
+        # these plants and the full-order LMI's controller reconstruction is inaccurate)
+        rn = synthesize(cm.plant, (), order=spec.order, warm_start=Kn0, bmi=False, lmi_starts=False,
+                        polish_iter=st["polish_iter"], lower_bound=lb)
+        sec["nominal design"] = time.perf_counter() - t1
+        t1 = time.perf_counter()
+        w = spec.sensitivity_weight
+        ra = synthesize(cm.plant, [cm.dplant], weights=[w], order=spec.order,
+                        warm_start=Ka0 if Ka0 is not None else rn.controller, bmi=False, lmi_starts=False,
+                        polish_iter=st["polish_iter"], lower_bound=lb is True)
+        sec["augmented design"] = time.perf_counter() - t1
+        t1 = time.perf_counter()
+        perf, sens = augmented_parts(cm.plant, cm.dplant, ra.controller, w)
+        sec["norm parts"] = time.perf_counter() - t1
+    except NumericalError as exc:
+        rec["error"] = " ".join(str(exc).split())[:300]
+        rec["seconds"]["total"] = time.perf_counter() - t0
+        return rec
+    # the nominal full-order bound is valid for the augmented loop too (its norm is at least the nominal's)
+    aug_lb = max(rn.gamma_lower, ra.gamma_lower)
+    aug_method = rn.gamma_lower_method if rn.gamma_lower >= ra.gamma_lower else ra.gamma_lower_method
+    rec.update({
+        "gamma_nominal": float(rn.gamma),
+        "gamma_nominal_lower": float(rn.gamma_lower) if rn.gamma_lower > 0 else None,
+        "gamma_nominal_lower_method": rn.gamma_lower_method if rn.gamma_lower > 0 else "none (not computed)",
+        "gamma_augmented": float(ra.gamma),
+        "gamma_augmented_lower": float(aug_lb) if aug_lb > 0 else None,
+        "gamma_augmented_lower_method": aug_method if aug_lb > 0 else "none (not computed)",
+        "performance_part": perf,
+        "sensitivity_part": sens,
+        "spectral_abscissa": float(ra.spectral_abscissa),
+        "controller_nominal": rn.controller.to_dict(),
+        "controller_augmented": ra.controller.to_dict(),
+    })
+    rec["seconds"]["total"] = time.perf_counter() - t0
+    return rec
+
+
+def _warm_from(rec: dict):
+    if rec.get("error") or "controller_augmented" not in rec:
+        return None
+    return {"nominal": rec["controller_nominal"], "augmented": rec["controller_augmented"]}
+
+
+def grid_chains(axes: list[GridAxis], chain: int) -> list[list[dict]]:
+    """The grid as chains of parameter dicts (see the module docstring).
+
+    1-D: consecutive runs of at most ``chain`` points; 2-D: one chain per
+    value of the first axis, along the second. The layout depends on the
+    grid only, so a parallel run warm-starts exactly as a serial one.
+    """
+    if chain < 1:
+        raise InputError(f"--chain must be >= 1, got {chain}")
+    vals = [a.values for a in axes]
+    if len(axes) == 1:
+        pts = [{axes[0].name: float(v)} for v in vals[0]]
+        return [pts[i:i + chain] for i in range(0, len(pts), chain)]
+    return [[{axes[0].name: float(u), axes[1].name: float(v)} for v in vals[1]] for u in vals[0]]
+
+
+@dataclasses.dataclass
+class SweepResult:
+    """A finished sweep: ``results`` (what goes to results.json) and the per-point records."""
+
+    spec: PipelineSpec
+    results: dict
+    records: list
+
+
+def _optimum(axes, records, irod_results: dict | None, spec) -> dict:
+    ok = [r for r in records if r.get("gamma_augmented") is not None]
+    if irod_results is not None:
+        d = irod_results.get("designs", {}).get("irod")
+        if d is not None and all(a.name in d.get("parameters", {}) for a in axes):
+            return {"source": "IROD design (irod run results.json)",
+                    "params": {a.name: d["parameters"][a.name] for a in axes},
+                    "gamma_augmented": d.get("gamma_augmented")}
+    if not ok:
+        return {"source": "none (no point succeeded)", "params": {}, "gamma_augmented": None}
+    best = min(ok, key=lambda r: r["gamma_augmented"])
+    return {"source": "grid minimum of gamma_augmented (IROD estimate on the grid)",
+            "params": dict(best["params"]), "gamma_augmented": best["gamma_augmented"]}
+
+
+def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None, out_dir: str | os.PathLike = "sweep",
+              *, quick: bool = False, executor: cf.Executor | None = None, chain: int = 5,
+              irod_results: dict | None = None, stop_after: int | None = None) -> SweepResult:
+    """Run (or resume) a sweep and write ``out_dir/results.json`` and ``out_dir/points/``.
+
+    Parameters
+    ----------
+    case : str or path
+        ``harvester``, ``excavator`` or a pipeline file.
+    axes : list of GridAxis, optional
+        One or two mechanism parameters (default: the design parameter over
+        its ``[design] bounds``, 10 points, 5 with ``quick``).
+    out_dir : path
+    quick : bool
+        ``[quick]`` settings of the pipeline and no lower bounds.
+    executor : concurrent.futures.Executor, optional
+        Default: :class:`irod_mb.parallel.SerialExecutor`.
+    chain : int
+        Points per warm-start chain (1-D sweeps).
+    irod_results : dict, optional
+        An ``irod run`` results.json: its IROD design marks the optimum.
+    stop_after : int, optional
+        Stop after this many new points (see :func:`irod_mb.cases.chains.run_chains`).
+
+    Returns
+    -------
+    SweepResult
+    """
+    from irod_mb.parallel import SerialExecutor
+
+    t0 = time.perf_counter()
+    path = pipeline_path(str(case)).resolve()
+    spec = read_pipeline(path)
+    study = CaseStudy(spec)
+    if axes is None:
+        lo, hi = spec.design_bounds
+        axes = [GridAxis(spec.design_parameter, lo, hi, 5 if quick else 10)]
+    check_axes(spec, study.mech, axes)
+    settings = spec.settings(quick)
+    st = {"quick": bool(quick), "polish_iter": int(settings["polish_iter"]),
+          "lower_bound": settings["lower_bound"]}
+    fp = file_fingerprint(path, {"kind": "sweep", "settings": st, "order": spec.order,
+                                 "weight": spec.sensitivity_weight, "chain": chain,
+                                 "axes": [a.to_dict() for a in axes]})
+    chains = [[(point_key(p), {"pipeline": str(path), "fingerprint": fp, "params": p, "settings": st})
+               for p in ch] for ch in grid_chains(axes, chain)]
+    out = pathlib.Path(out_dir)
+    store = PointStore(out / "points", fp)
+    run = run_chains(chains, sweep_point, store, executor or SerialExecutor(), warm_from=_warm_from,
+                     label=f"{spec.name} sweep", stop_after=stop_after,
+                     note=lambda r: (f"gamma={r['gamma_nominal']:.4g} aug={r['gamma_augmented']:.4g}"
+                                     if not r.get("error") else "failed"))
+    if run.stale:
+        print(f"{spec.name} sweep: {len(run.stale)} stored point(s) in {store.directory} were computed from a "
+              "different pipeline/mechanism file or settings (fingerprint changed): recomputed",
+              file=sys.stderr)
+    order = [k for ch in chains for k, _ in ch]
+    records = [dict(run.records[k], key=k) for k in order]
+    timing: dict = {}
+    for r in (run.records[k] for k in run.computed):
+        for k, v in r.get("seconds", {}).items():
+            if k != "total":
+                timing[f"{k} (sum over points)"] = timing.get(f"{k} (sum over points)", 0.0) + v
+    timing["wall"] = time.perf_counter() - t0
+    nominal = {a.name: float(study.nominal[a.name]) for a in axes}
+    results = _results(spec, axes, records, nominal, st, run, timing, irod_results, chain)
+    write_json_atomic(out / "results.json", results)
+    return SweepResult(spec, results, records)
+
+
+def _results(spec, axes, records, nominal, st, run, timing, irod_results, chain) -> dict:
+    pts = []
+    for r in records:
+        pts.append({k: (finite_or_none(v) if isinstance(v, float) else v) for k, v in r.items()
+                    if not k.startswith("controller") and k != "fingerprint"})
+    return {
+        "kind": "sweep", "case": spec.name, "title": spec.title, "quick": st["quick"],
+        "design_parameter": spec.design_parameter, "uncertain_parameter": spec.uncertain_parameter,
+        "sensitivity_weight": spec.sensitivity_weight, "axes": [a.to_dict() for a in axes],
+        "chain": chain, "settings": {"polish_iter": st["polish_iter"], "lower_bound": st["lower_bound"]},
+        "nominal": nominal, "points": pts, "optimum": _optimum(axes, records, irod_results, spec),
+        "thesis": spec.raw.get("thesis", {}),
+        "cache": {"computed": len(run.computed), "reused": len(run.cached), "stale": len(run.stale)},
+        "timing_seconds": {k: round(v, 3) for k, v in timing.items()},
+        "failed": [r["key"] for r in records if r.get("error")],
+    }

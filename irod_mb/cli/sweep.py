@@ -1,0 +1,78 @@
+"""``irod sweep PIPELINE|CASE [--grid NAME=LO:HI:N]... [--out DIR] [--quick]``: design-space sweep.
+
+Writes ``DIR/results.json``, ``DIR/report.html`` and ``DIR/points/<key>.json``
+(one per finished point; a rerun of the same command skips them). See
+:mod:`irod_mb.cases.sweep`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+
+from irod_mb.errors import InputError
+
+__all__ = ["add_parser", "run", "add_executor_arguments"]
+
+
+def add_executor_arguments(p: argparse.ArgumentParser) -> None:
+    """``--workers N`` / ``--scheduler ADDRESS`` / ``--serial`` (shared with ``irod pareto``)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None,
+                   help="run the points on a local dask.distributed cluster of N worker processes")
+    g.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the points on a running Dask scheduler (tcp://host:port)")
+    g.add_argument("--serial", action="store_true", help="run every point in this process")
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("sweep", help="sweep the achievable gamma over one or two mechanism parameters")
+    p.add_argument("case", help="harvester | excavator | PATH.toml")
+    p.add_argument("--grid", action="append", default=None, metavar="NAME=LO:HI:N",
+                   help="a swept parameter (repeat for a 2-D sweep); default: the design parameter "
+                        "over its [design] bounds")
+    p.add_argument("--out", type=pathlib.Path, default=None, help="output directory (default: results/sweep-<case>)")
+    p.add_argument("--quick", action="store_true", help="[quick] settings of the pipeline, no lower bounds")
+    p.add_argument("--chain", type=int, default=5, help="points per warm-start chain of a 1-D sweep (default 5)")
+    p.add_argument("--irod-results", type=pathlib.Path, default=None, metavar="RESULTS.json",
+                   help="an `irod run` results.json whose IROD design marks the optimum")
+    add_executor_arguments(p)
+    p.set_defaults(func=run)
+
+
+def read_json_file(path: pathlib.Path | None, what: str) -> dict | None:
+    """A JSON file given on the command line, or None; InputError when unreadable."""
+    if path is None:
+        return None
+    try:
+        return json.loads(pathlib.Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"{what} {path}: cannot read it as JSON ({exc})") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    from irod_mb.cases.executors import open_executor
+    from irod_mb.cases.sweep import parse_grid, run_sweep
+
+    axes = [parse_grid(g) for g in args.grid] if args.grid else None
+    irod = read_json_file(args.irod_results, "--irod-results")
+    stem = pathlib.Path(args.case).stem if args.case.endswith(".toml") else args.case
+    out = args.out if args.out is not None else pathlib.Path("results") / f"sweep-{stem}"
+    with open_executor(args.workers, args.scheduler, serial=args.serial) as ex:
+        res = run_sweep(args.case, axes, out, quick=args.quick, executor=ex, chain=args.chain,
+                        irod_results=irod)
+    from viz.sweep_report import write_sweep_report
+
+    write_sweep_report(res.results, out / "report.html")
+    r = res.results
+    print(f"{r['case']} sweep: {len(r['points'])} points ({r['cache']['computed']} computed, "
+          f"{r['cache']['reused']} reused) in {out}/ (results.json, report.html, points/)")
+    opt = r["optimum"]
+    if opt["params"]:
+        print(f"  optimum ({opt['source']}): {opt['params']} gamma_augmented={opt['gamma_augmented']:.5g}")
+    for key in r["failed"]:
+        print(f"  failed point: {key}", file=sys.stderr)
+    print("  time: " + ", ".join(f"{k} {v:.1f} s" for k, v in r["timing_seconds"].items()))
+    return 0

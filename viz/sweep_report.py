@@ -1,0 +1,201 @@
+"""HTML reports of design-space studies: sweeps (``irod sweep``) and Pareto fronts (``irod pareto``).
+
+Plots are matplotlib PNGs embedded by :mod:`viz.report`; the Pareto front
+also gets an interactive 3-D view: an inline ``<canvas>`` drawn by a small
+self-contained script (no library, no network), rotated by dragging the
+mouse. The canvas gets ``data-drawn="<points drawn>"`` once it has drawn
+(checked by the browser test). The explanatory paragraphs are computed from
+the numbers of the study (:func:`explain_sweep`, :func:`explain_pareto`).
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from viz import report as R
+from viz._files import write_text_atomic
+
+__all__ = ["explain_sweep", "explain_pareto", "write_sweep_report", "write_pareto_report", "scatter3d_html"]
+
+METRICS = ("rms_tracking_error", "max_abs_sensitivity", "control_energy")
+METRIC_LABELS = {"rms_tracking_error": "RMS tracking error", "max_abs_sensitivity": "max |sensitivity|",
+                 "control_energy": "control energy [J]"}
+
+
+def _ok(points: list) -> list:
+    return [p for p in points if p.get("gamma_augmented") is not None]
+
+
+def _pct(a: float, b: float) -> str:
+    return f"{100 * (b / a - 1):+.0f} %" if a else "n/a"
+
+
+def explain_sweep(res: dict) -> list[str]:
+    """Sentences on why the optimum sits where it does, computed from a sweep's results.
+
+    Compares the two parts of the augmented norm (performance and
+    sensitivity) at the nominal parameter value and at the optimum.
+    """
+    pts = _ok(res["points"])
+    if len(pts) < 2:
+        return ["Fewer than two points succeeded: no trend to explain."]
+    opt = res["optimum"]
+    out = []
+    for a in res["axes"]:
+        name = a["name"]
+        if len(res["axes"]) == 1:
+            line = sorted(pts, key=lambda p: p["params"][name])
+        else:
+            other = [b["name"] for b in res["axes"] if b["name"] != name][0]
+            ov = opt["params"].get(other)
+            near = min({p["params"][other] for p in pts}, key=lambda v: abs(v - ov))
+            line = sorted([p for p in pts if p["params"][other] == near], key=lambda p: p["params"][name])
+            if len(line) < 2:
+                continue
+        x = np.array([p["params"][name] for p in line])
+        b0, bs = res["nominal"][name], opt["params"].get(name, x[0])
+        f = {k: (lambda v, k=k: float(np.interp(v, x, [p[k] for p in line])))
+             for k in ("performance_part", "sensitivity_part", "gamma_augmented", "gamma_nominal")}
+        p0, s0, g0 = f["performance_part"](b0), f["sensitivity_part"](b0), f["gamma_augmented"](b0)
+        ps, ss, gs = f["performance_part"](bs), f["sensitivity_part"](bs), f["gamma_augmented"](bs)
+        dom0 = "sensitivity" if s0 > p0 else "performance"
+        where = "" if len(res["axes"]) == 1 else f" (along {name}, the other parameter near its optimum)"
+        if not np.any(np.isclose(x, b0)):
+            where += " (values interpolated between grid points)"
+        out.append(f"At the nominal {name} = {b0:.4g}{where} the {dom0} part sets the augmented norm: "
+                   f"sensitivity part {s0:.4g}, performance part {p0:.4g}, augmented {g0:.4g}.")
+        if abs(bs - b0) <= 1e-12 * max(1.0, abs(b0)):
+            out.append(f"The optimum stays at the nominal {name}: moving it raises the augmented norm.")
+            continue
+        direction = "up" if bs > b0 else "down"
+        falls = "sensitivity" if (ss - s0) / max(s0, 1e-300) < (ps - p0) / max(p0, 1e-300) else "performance"
+        out.append(f"Moving {name} {direction} to {bs:.4g} ({opt['source']}) changes the sensitivity part "
+                   f"{s0:.4g} -> {ss:.4g} ({_pct(s0, ss)}) and the performance part {p0:.4g} -> {ps:.4g} "
+                   f"({_pct(p0, ps)}); the augmented norm falls {g0:.4g} -> {gs:.4g} ({_pct(g0, gs)}). "
+                   f"IROD moves {name} {direction} because the {falls} part falls faster that way.")
+        n0, ns = f["gamma_nominal"](b0), f["gamma_nominal"](bs)
+        out.append(f"The nominal-loop optimum changes only {n0:.4g} -> {ns:.4g} ({_pct(n0, ns)}) over the same "
+                   f"move: the gain is in insensitivity, not in nominal tracking." if abs(ns / n0 - 1) <
+                   abs(gs / g0 - 1) / 2 else
+                   f"The nominal-loop optimum changes {n0:.4g} -> {ns:.4g} ({_pct(n0, ns)}) as well.")
+        if bs in (float(x.min()), float(x.max())):
+            g = [p["gamma_augmented"] for p in line]
+            falling = g[-1] < g[-2] if bs == x.max() else g[0] < g[1]
+            out.append(f"The optimum lies at the {'upper' if bs == x.max() else 'lower'} end of the swept "
+                       f"range of {name}" + (": the augmented norm is still falling there, so the optimum is "
+                                             "set by the bound of the range." if falling else "."))
+    th = res.get("thesis") or {}
+    name = res["axes"][0]["name"]
+    if name == res.get("design_parameter"):
+        if "delta_design_parameter" in th:
+            d = th["delta_design_parameter"]
+            out.append(f"The thesis moved {name} by {d:+.4g} (its model and weights differ from ours: compare "
+                       "directions, not values).")
+        elif "design_parameter_irod" in th:
+            out.append(f"The thesis's IROD put {name} at {th['design_parameter_irod']:.4g}.")
+    return out
+
+
+# ------------------------------------------------------------------------------------------ figures
+def _finish(fig, ax, xlabel: str, ylabel: str, title: str, caption: str) -> R.Figure:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.35)
+    ax.legend(loc="best", fontsize="small")
+    return R.Figure(fig, caption)
+
+
+def _sweep_figures_1d(res: dict) -> list:
+    from matplotlib.figure import Figure
+
+    a = res["axes"][0]["name"]
+    pts = sorted(_ok(res["points"]), key=lambda p: p["params"][a])
+    x = [p["params"][a] for p in pts]
+    opt, b0 = res["optimum"], res["nominal"][a]
+    figs = []
+    fig = Figure(figsize=R.FIGSIZE)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.plot(x, [p["gamma_augmented"] for p in pts], "o-", label="best gamma, sensitivity-augmented loop")
+    ax.plot(x, [p["gamma_nominal"] for p in pts], "s-", label="best gamma, nominal loop")
+    for key, lab in (("gamma_augmented_lower", "lower bound (augmented)"), ("gamma_nominal_lower", "lower bound (nominal)")):
+        lb = [(p["params"][a], p[key]) for p in pts if p.get(key) is not None]
+        if lb:
+            ax.plot(*zip(*lb), "v", mfc="none", label=lab)
+    ax.axvline(b0, color="0.5", ls="--", lw=1, label=f"nominal {a} = {b0:.4g}")
+    if opt["params"]:
+        ax.plot([opt["params"][a]], [opt["gamma_augmented"]], "*", ms=16, color="C3",
+                label=f"optimum: {opt['source']}")
+    ax.set_yscale("log")
+    figs.append(_finish(fig, ax, a, "certified gamma", "achievable gamma along the sweep",
+                          "Each point's designs are warm-started from its neighbour's; gammas are certified "
+                          "H-infinity norms of the returned controllers."))
+    fig = Figure(figsize=R.FIGSIZE)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.plot(x, [p["gamma_augmented"] for p in pts], "o-", color="C0", label="augmented norm")
+    ax.plot(x, [p["performance_part"] for p in pts], "^--", color="C2", label="performance part ||T_wz||")
+    ax.plot(x, [p["sensitivity_part"] for p in pts], "d--", color="C1", label="sensitivity part ||W T_wz_b||")
+    ax.axvline(b0, color="0.5", ls="--", lw=1)
+    ax.set_yscale("log")
+    figs.append(_finish(fig, ax, a, "certified norm", "parts of the augmented norm (augmented design)",
+                          "Which part drives the optimum: the larger part sets the augmented norm."))
+    return figs
+
+
+def _sweep_figures_2d(res: dict) -> list:
+    from matplotlib.figure import Figure
+
+    (a, b) = (res["axes"][0]["name"], res["axes"][1]["name"])
+    pts = _ok(res["points"])
+    xs = sorted({p["params"][a] for p in pts})
+    ys = sorted({p["params"][b] for p in pts})
+    figs = []
+    for key, title in (("gamma_augmented", "best gamma, sensitivity-augmented loop"),
+                       ("gamma_nominal", "best gamma, nominal loop"),
+                       ("sensitivity_part", "sensitivity part of the augmented norm")):
+        Z = np.full((len(ys), len(xs)), np.nan)
+        for p in pts:
+            Z[ys.index(p["params"][b]), xs.index(p["params"][a])] = p[key]
+        fig = Figure(figsize=R.FIGSIZE)
+        ax = fig.add_subplot(1, 1, 1)
+        if len(xs) > 1 and len(ys) > 1:
+            cs = ax.contourf(xs, ys, np.log10(Z), levels=12, cmap="viridis")
+            fig.colorbar(cs, ax=ax, label=f"log10 {key}")
+        else:
+            ax.scatter([p["params"][a] for p in pts], [p["params"][b] for p in pts], c=[p[key] for p in pts])
+        ax.plot(res["nominal"][a], res["nominal"][b], "wx", ms=10, mew=2, label="nominal")
+        if res["optimum"]["params"]:
+            ax.plot(res["optimum"]["params"][a], res["optimum"]["params"][b], "r*", ms=16,
+                    label=f"optimum ({res['optimum']['source']})")
+        figs.append(_finish(fig, ax, a, b, title, ""))
+    return figs
+
+
+def write_sweep_report(res: dict, path: str | os.PathLike) -> Path:
+    """Write the sweep report (figures, explanation, table, timing) for ``results.json`` data ``res``."""
+    figs = _sweep_figures_1d(res) if len(res["axes"]) == 1 else _sweep_figures_2d(res)
+    names = [a["name"] for a in res["axes"]]
+    rows = [{**{n: p["params"][n] for n in names}, "gamma nominal": p.get("gamma_nominal"),
+             "lower bound (nominal)": p.get("gamma_nominal_lower"), "gamma augmented": p.get("gamma_augmented"),
+             "performance part": p.get("performance_part"), "sensitivity part": p.get("sensitivity_part"),
+             "seconds": p.get("seconds", {}).get("total"), "error": p.get("error") or ""}
+            for p in res["points"]]
+    why = explain_sweep(res)
+    secs = [
+        R.Section("Achievable performance", [
+            f"{res['title']}. Swept: {', '.join(names)}; sensitivity weight {res['sensitivity_weight']:g} on "
+            f"d/d{res['uncertain_parameter']}. Quick settings: {res['quick']}."] + figs),
+        R.Section("Why the optimum is where it is", why),
+        R.Section("Points", [R.Table(rows, caption="every grid point (gammas certified)")]),
+        R.Section("Run", [R.Table({**res["cache"], **res["timing_seconds"]}, caption="points and wall time [s]")]),
+        R.Section("Closing note", [why[min(1, len(why) - 1)]]),
+    ]
+    return R.write_report(path, f"{res['case']}: design sweep", secs,
+                          intro="irod_mb sweep: the best nominal and sensitivity-augmented gammas over a grid of "
+                                "mechanism parameters.")

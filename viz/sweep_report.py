@@ -199,3 +199,195 @@ def write_sweep_report(res: dict, path: str | os.PathLike) -> Path:
     return R.write_report(path, f"{res['case']}: design sweep", secs,
                           intro="irod_mb sweep: the best nominal and sensitivity-augmented gammas over a grid of "
                                 "mechanism parameters.")
+
+
+# ------------------------------------------------------------------------------------------ Pareto
+def _wtext(w: dict) -> str:
+    return ", ".join(f"{k} = {v:.3g}" for k, v in w.items())
+
+
+def explain_pareto(res: dict) -> list[str]:
+    """Sentences on the energy trade-off, computed from a Pareto study's results."""
+    ok = [p for p in res["points"] if not p.get("error")]
+    front = [p for p in ok if p.get("pareto")]
+    if not front:
+        return ["No point succeeded: no front to explain."]
+    out = [f"{len(front)} of {len(ok)} designs are non-dominated (no other design is at least as good in "
+           "RMS tracking error, max |sensitivity| and control energy, and better in one)."]
+    lo_e = min(front, key=lambda p: p["control_energy"])
+    lo_s = min(front, key=lambda p: p["max_abs_sensitivity"])
+    lo_r = min(front, key=lambda p: p["rms_tracking_error"])
+    if lo_s is not lo_e:
+        out.append(f"The cheapest design on the front ({_wtext(lo_e['weights'])}) uses "
+                   f"{lo_e['control_energy']:.4g} J with max |sensitivity| {lo_e['max_abs_sensitivity']:.4g}; the "
+                   f"most insensitive one ({_wtext(lo_s['weights'])}) lowers max |sensitivity| to "
+                   f"{lo_s['max_abs_sensitivity']:.4g} ({_pct(lo_e['max_abs_sensitivity'], lo_s['max_abs_sensitivity'])}) "
+                   f"for {lo_s['control_energy']:.4g} J ({_pct(lo_e['control_energy'], lo_s['control_energy'])} "
+                   "energy): that is what insensitivity costs in energy.")
+    else:
+        out.append(f"One design ({_wtext(lo_e['weights'])}) has both the lowest energy ({lo_e['control_energy']:.4g} J) "
+                   f"and the lowest max |sensitivity| ({lo_e['max_abs_sensitivity']:.4g}): no energy trade-off "
+                   "for insensitivity on this grid.")
+    if lo_r is not lo_e:
+        out.append(f"The best tracking ({lo_r['rms_tracking_error']:.4g} RMS, {_wtext(lo_r['weights'])}) costs "
+                   f"{lo_r['control_energy']:.4g} J ({_pct(lo_e['control_energy'], lo_r['control_energy'])} "
+                   "against the cheapest design).")
+    fw = res.get("file_weights", {})
+    same = [p for p in ok if all(abs(p["weights"][k] / v - 1) < 1e-9 for k, v in fw.items())]
+    if same:
+        p = same[0]
+        out.append(f"At the pipeline file's weights ({_wtext(fw)}) the design is "
+                   f"{'on' if p.get('pareto') else 'off'} the front: RMS {p['rms_tracking_error']:.4g}, "
+                   f"max |sensitivity| {p['max_abs_sensitivity']:.4g}, energy {p['control_energy']:.4g} J.")
+    ours = {m["label"]: m for m in res.get("marks", []) if m["source"] == "ours"}
+    irod = next((m for k, m in ours.items() if "irod" in k), None)
+    ref = next((m for k, m in ours.items() if "robust" in k), None) or next(
+        (m for k, m in ours.items() if "nominal" in k), None)
+    if irod and ref:
+        out.append(f"In the irod run, IROD used {irod['control_energy']:.4g} J against {ref['control_energy']:.4g} J "
+                   f"for {ref['label'].split('(')[1].split(',')[0]} ({_pct(ref['control_energy'], irod['control_energy'])}), "
+                   f"with RMS {irod['rms_tracking_error']:.4g} vs {ref['rms_tracking_error']:.4g} and max "
+                   f"|sensitivity| {irod['max_abs_sensitivity']:.4g} vs {ref['max_abs_sensitivity']:.4g}.")
+    return out
+
+
+def _pareto_figures(res: dict) -> list:
+    from matplotlib.figure import Figure
+
+    ok = [p for p in res["points"] if not p.get("error")]
+    figs = []
+    for a, b in ((0, 1), (0, 2), (1, 2)):
+        ka, kb = METRICS[a], METRICS[b]
+        fig = Figure(figsize=(5.6, 3.8))
+        ax = fig.add_subplot(1, 1, 1)
+        for front, style in ((False, dict(color="0.6", alpha=0.3, label="dominated")),
+                             (True, dict(color="C0", alpha=1.0, label="non-dominated"))):
+            sel = [p for p in ok if bool(p.get("pareto")) == front]
+            if sel:
+                ax.scatter([p[ka] for p in sel], [p[kb] for p in sel], s=36, **style)
+        for m in res.get("marks", []):
+            ax.scatter([m[ka]], [m[kb]], marker="s" if m["source"] == "thesis" else "D", s=50,
+                       color="C3" if m["source"] == "thesis" else "C2", label=m["label"])
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        figs.append(_finish(fig, ax, METRIC_LABELS[ka], METRIC_LABELS[kb], f"{METRIC_LABELS[kb]} vs "
+                            f"{METRIC_LABELS[ka]}", "faded: dominated designs; squares: the thesis's figures "
+                            "(its own model and weights), diamonds: our irod run"))
+    return figs
+
+
+_SCATTER_JS = r"""
+(function () {
+  var cv = document.getElementById("%(id)s"), data = %(data)s, ctx = cv.getContext("2d");
+  var yaw = 0.7, pitch = 0.45, drag = null;
+  function proj(p) {
+    var x = p[0], y = p[1], z = p[2], c = Math.cos(yaw), s = Math.sin(yaw);
+    var x1 = c * x - s * y, y1 = s * x + c * y, cp = Math.cos(pitch), sp = Math.sin(pitch);
+    var y2 = cp * y1 - sp * z, z2 = sp * y1 + cp * z, k = Math.min(cv.width, cv.height) * 0.3;
+    return [cv.width / 2 + k * x1, cv.height / 2 - k * z2, y2];
+  }
+  function line(a, b, col) {
+    var p = proj(a), q = proj(b);
+    ctx.strokeStyle = col; ctx.beginPath(); ctx.moveTo(p[0], p[1]); ctx.lineTo(q[0], q[1]); ctx.stroke();
+  }
+  function draw() {
+    ctx.fillStyle = "#ffffff"; ctx.fillRect(0, 0, cv.width, cv.height);
+    ctx.lineWidth = 1;
+    var c = [-1, 1];
+    for (var i = 0; i < 2; i++) for (var j = 0; j < 2; j++) {
+      line([-1, c[i], c[j]], [1, c[i], c[j]], "#d0d0d0");
+      line([c[i], -1, c[j]], [c[i], 1, c[j]], "#d0d0d0");
+      line([c[i], c[j], -1], [c[i], c[j], 1], "#d0d0d0");
+    }
+    ctx.lineWidth = 2;
+    var ax = [[1, -1, -1], [-1, 1, -1], [-1, -1, 1]], o = [-1, -1, -1];
+    ctx.font = "12px sans-serif"; ctx.fillStyle = "#333";
+    for (var a = 0; a < 3; a++) {
+      line(o, ax[a], "#555");
+      var t = proj([ax[a][0] * 1.15, ax[a][1] * 1.15, ax[a][2] * 1.15]);
+      ctx.fillText(data.axes[a], t[0] - 20, t[1]);
+    }
+    var pts = data.points.map(function (p) { var q = proj(p.xyz); return {p: p, q: q}; });
+    pts.sort(function (u, v) { return v.q[2] - u.q[2]; });
+    var n = 0;
+    pts.forEach(function (e) {
+      var p = e.p, q = e.q;
+      ctx.globalAlpha = p.kind === "dominated" ? 0.25 : 1.0;
+      ctx.fillStyle = {front: "#1f77b4", dominated: "#888888", thesis: "#d62728", ours: "#2ca02c"}[p.kind];
+      ctx.beginPath();
+      if (p.kind === "thesis" || p.kind === "ours") ctx.rect(q[0] - 5, q[1] - 5, 10, 10);
+      else ctx.arc(q[0], q[1], 5, 0, 2 * Math.PI);
+      ctx.fill();
+      if (p.kind !== "dominated") { ctx.fillStyle = "#222"; ctx.fillText(p.label, q[0] + 7, q[1] - 6); }
+      n++;
+    });
+    ctx.globalAlpha = 1.0;
+    var img = ctx.getImageData(0, 0, cv.width, cv.height).data, ink = 0;
+    for (var k = 0; k < img.length; k += 16) if (img[k] < 240 || img[k + 1] < 240 || img[k + 2] < 240) ink++;
+    cv.setAttribute("data-drawn", String(n));
+    cv.setAttribute("data-ink", String(ink / (img.length / 16)));
+  }
+  cv.addEventListener("mousedown", function (e) { drag = [e.clientX, e.clientY, yaw, pitch]; });
+  window.addEventListener("mouseup", function () { drag = null; });
+  window.addEventListener("mousemove", function (e) {
+    if (!drag) return;
+    yaw = drag[2] + (e.clientX - drag[0]) * 0.01;
+    pitch = Math.max(-1.5, Math.min(1.5, drag[3] + (e.clientY - drag[1]) * 0.01));
+    draw();
+  });
+  draw();
+})();
+"""
+
+
+def scatter3d_html(points: list[dict], axes: list[str], *, element_id: str = "pareto3d",
+                   size=(640, 480)) -> str:
+    """An inline ``<canvas>`` 3-D scatter plot, rotated by mouse drag (no library, no network).
+
+    Parameters
+    ----------
+    points : list of dict
+        ``{"xyz": [x, y, z] in [-1, 1], "label": str, "kind": "front"|"dominated"|"thesis"|"ours"}``.
+    axes : list of 3 str
+        Axis labels.
+    """
+    data = json.dumps({"points": points, "axes": list(axes)}).replace("</", "<\\/")
+    js = _SCATTER_JS % {"id": element_id, "data": data}
+    return (f'<canvas id="{element_id}" width="{int(size[0])}" height="{int(size[1])}" '
+            f'style="border:1px solid #ccc;cursor:grab" title="drag to rotate"></canvas>\n<script>{js}</script>')
+
+
+def _scatter_points(res: dict) -> list[dict]:
+    ok = [p for p in res["points"] if not p.get("error")]
+    rows = [(p[METRICS[0]], p[METRICS[1]], p[METRICS[2]], _wtext(p["weights"]),
+             "front" if p.get("pareto") else "dominated") for p in ok]
+    rows += [(m[METRICS[0]], m[METRICS[1]], m[METRICS[2]], m["label"], m["source"]) for m in res.get("marks", [])]
+    L = np.log10(np.array([r[:3] for r in rows], dtype=float))
+    lo, hi = L.min(axis=0), L.max(axis=0)
+    span = np.where(hi > lo, hi - lo, 1.0)
+    X = 2 * (L - lo) / span - 1
+    return [{"xyz": [float(v) for v in X[i]], "label": r[3], "kind": r[4]} for i, r in enumerate(rows)]
+
+
+def write_pareto_report(res: dict, path: str | os.PathLike) -> Path:
+    """Write the Pareto report (3-D view, 2-D projections, explanation, table) for results ``res``."""
+    why = explain_pareto(res)
+    rows = [{**p["weights"], **{METRIC_LABELS[m]: p.get(m) for m in METRICS}, "gamma augmented": p.get("gamma_augmented"),
+             "front": ("yes" if p.get("pareto") else "no") if not p.get("error") else "", "error": p.get("error", "")}
+            for p in res["points"]]
+    secs = [
+        R.Section("Trade-off", [f"{res['title']}. Designs at a fixed mechanism ({res['mechanism']}), one per weight "
+                                f"combination, each run on the nonlinear model; axes of the 3-D view are log10 of the "
+                                "metrics, scaled to the box."] + why),
+        R.Section("2-D projections", _pareto_figures(res)),
+        R.Section("Designs", [R.Table(rows, caption="every weight combination")]),
+        R.Section("Run", [R.Table({**res["cache"], **res["timing_seconds"]}, caption="points and wall time [s]")]),
+        R.Section("Closing note", [why[1] if len(why) > 1 else why[0]]),
+    ]
+    page = R.render_report(f"{res['case']}: Pareto front", secs,
+                           intro="irod_mb Pareto study: RMS tracking error, max |sensitivity| and control energy "
+                                 "of designs over a grid of weights (drag the 3-D view to rotate it).")
+    view = ('<section id="view3d"><h2>3-D view (drag to rotate)</h2>'
+            + scatter3d_html(_scatter_points(res), [METRIC_LABELS[m] for m in METRICS]) + "</section>")
+    page = page.replace("<nav>", view + "\n<nav>", 1)
+    return write_text_atomic(Path(path), page)

@@ -41,8 +41,22 @@ class RunInterrupted(IrodError, RuntimeError):
     """The run stopped before every point finished (finished points are stored)."""
 
 
+def _clean(x):
+    """JSON-ready copy: nan/inf floats become None, numpy scalars and tuples plain Python."""
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if hasattr(x, "item") and not isinstance(x, (str, bytes)):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
 def write_json_atomic(path: str | os.PathLike, data: Any) -> pathlib.Path:
-    """Write ``data`` as JSON through a temporary sibling and ``os.replace``; parents created."""
+    """Write ``data`` as JSON (nan/inf as null) through a temporary sibling and ``os.replace``."""
+    data = _clean(data)
     out = pathlib.Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.stem}-", suffix=".tmp", dir=out.parent)

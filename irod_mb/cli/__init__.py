@@ -23,6 +23,8 @@ COMMAND_MODULES = (
     "irod_mb.cli.linearize",
     "irod_mb.cli.synthesize",
     "irod_mb.cli.run",
+    "irod_mb.cli.sweep",
+    "irod_mb.cli.pareto",
 )
 
 

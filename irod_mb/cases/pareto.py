@@ -1,0 +1,292 @@
+"""Pareto fronts over design weights: tracking, sensitivity and control energy on the nonlinear model.
+
+``irod pareto excavator --weights sensitivity_weight=100:10000:5 --weights control_weight=0.3:3:3``
+designs, at every weight combination and a fixed mechanism, the controller
+minimizing the certified norm of the sensitivity-augmented loop (the inner
+design of IROD, eq. 3.6), then runs it on the nonlinear Pinocchio model in the
+pipeline's scenario (:func:`irod_mb.cases.pipeline` simulation jobs) and
+measures, at steady state, the RMS tracking error, the maximum absolute
+sensitivity of the tracked output to the uncertain parameter (central
+differences of two runs) and the control energy ``integral |F v| dt``.
+The points no other point beats in all three are the front (``pareto``).
+
+Weight names (``--weights NAME=LO:HI:N``, log-spaced unless ``:lin``):
+
+* ``sensitivity_weight`` -- ``[designs] sensitivity_weight``, absolute;
+* ``control_weight`` -- a factor on every static ``[[performance]]`` weight on a
+  control (1 = the file's values);
+* the name of a ``[[performance]]`` output with a static weight -- its weight, absolute.
+
+The grid is run as warm-started chains (one per value of the first weight,
+along the last) on any executor, each point stored as it finishes
+(:mod:`irod_mb.cases.chains`).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import dataclasses
+import itertools
+import os
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+from irod_mb.cases.casestudy import CaseStudy
+from irod_mb.cases.chains import PointStore, file_fingerprint, point_key, run_chains, write_json_atomic
+from irod_mb.cases.machine_plant import control_scales, unscale_controller
+from irod_mb.cases.pipeline import ScenarioError, _job, _simulate_job, pipeline_path
+from irod_mb.cases.pipeline_spec import PipelineSpec, Weight, read_pipeline
+from irod_mb.cases.simulate import control_energy, rms
+from irod_mb.cases.sweep import GridAxis, augmented_parts
+from irod_mb.control.sensitivity import Controller
+from irod_mb.control.synthesis import synthesize
+from irod_mb.errors import InputError, NumericalError
+
+__all__ = ["METRICS", "ParetoResult", "apply_weights", "pareto_mask", "pareto_point", "run_pareto",
+           "weight_names"]
+
+#: The three objectives, all minimized.
+METRICS = ("rms_tracking_error", "max_abs_sensitivity", "control_energy")
+_THESIS_LABELS = {"RMS tracking error": "rms_tracking_error", "max |sensitivity|": "max_abs_sensitivity",
+                  "control energy [J]": "control_energy"}
+
+
+def weight_names(spec: PipelineSpec) -> dict:
+    """The weight names a pipeline accepts, with their current values."""
+    out = {"sensitivity_weight": spec.sensitivity_weight, "control_weight": 1.0}
+    for p in spec.performance:
+        if p.weight.is_static:
+            out[p.name] = p.weight.gain
+    return out
+
+
+def apply_weights(spec: PipelineSpec, weights: dict) -> PipelineSpec:
+    """A copy of ``spec`` with the named weights set (see the module docstring).
+
+    Raises
+    ------
+    InputError
+        An unknown name, a non-positive value, or a dynamic weight.
+    """
+    names = weight_names(spec)
+    perf = list(spec.performance)
+    sw = spec.sensitivity_weight
+    for name, v in weights.items():
+        v = float(v)
+        if name not in names:
+            dyn = [p.name for p in spec.performance if not p.weight.is_static]
+            raise InputError(f"--weights {name}: {spec.name} has no static weight {name!r}; choose from "
+                             f"{sorted(names)}" + (f" (dynamic weights {dyn} cannot be varied)" if dyn else ""))
+        if not v > 0:
+            raise InputError(f"--weights {name}: weights must be > 0, got {v:g}")
+        if name == "sensitivity_weight":
+            sw = v
+        elif name == "control_weight":
+            perf = [dataclasses.replace(p, weight=Weight((p.weight.gain * v,), (1.0,)))
+                    if p.control is not None and p.weight.is_static else p for p in perf]
+        else:
+            perf = [dataclasses.replace(p, weight=Weight((v,), (1.0,))) if p.name == name else p for p in perf]
+    return dataclasses.replace(spec, performance=tuple(perf), sensitivity_weight=sw)
+
+
+def pareto_mask(values: np.ndarray) -> np.ndarray:
+    """Non-dominated rows of ``values`` (n, m), every column minimized.
+
+    Row i is dominated when some row j is <= in every column and < in one.
+    Returns a boolean array (n,).
+    """
+    V = np.asarray(values, dtype=float)
+    n = V.shape[0]
+    keep = np.ones(n, dtype=bool)
+    for i in range(n):
+        le = np.all(V <= V[i], axis=1)
+        lt = np.any(V < V[i], axis=1)
+        if np.any(le & lt):
+            keep[i] = False
+    return keep
+
+
+_SPECS: dict = {}
+
+
+def _base_spec(path: str) -> PipelineSpec:
+    if path not in _SPECS:
+        _SPECS.clear()
+        _SPECS[path] = read_pipeline(path)
+    return _SPECS[path]
+
+
+def _scaled(spec: PipelineSpec, d: dict) -> Controller:
+    """A controller in N (dict) as one on ``spec``'s scaled controls."""
+    S = control_scales(spec)[:, None]
+    K = {k: np.asarray(v, dtype=float) for k, v in d.items()}
+    return Controller(K["Ac"], K["Bc"], K["Cc"] / S, K["Dc"] / S)
+
+
+def pareto_point(job: dict) -> dict:
+    """Worker: design at one weight combination and its nonlinear metrics (picklable dicts).
+
+    ``job``: ``pipeline``, ``weights``, ``params`` (fixed mechanism parameters),
+    ``settings`` (``polish_iter``, ``duration``, ``steady_after``, ``step``) and
+    ``warm`` (the previous point's controller in N, or None).
+    """
+    t0 = time.perf_counter()
+    st = job["settings"]
+    spec = apply_weights(_base_spec(job["pipeline"]), job["weights"])
+    rec: dict = {"weights": dict(job["weights"]), "params": dict(job["params"]), "error": "", "seconds": {}}
+    try:
+        study = CaseStudy(spec)
+        cm = study.model_at(job["params"])
+        if job.get("warm") is None:        # a chain's first point starts from its nominal design
+            K0 = synthesize(cm.plant, (), order=spec.order, bmi=False, lmi_starts=False,
+                            polish_iter=st["polish_iter"], lower_bound=False).controller
+        else:
+            K0 = _scaled(spec, job["warm"])
+        ra = synthesize(cm.plant, [cm.dplant], weights=[spec.sensitivity_weight], order=spec.order,
+                        warm_start=K0, bmi=False, lmi_starts=False, polish_iter=st["polish_iter"],
+                        lower_bound=False)
+        perf, sens = augmented_parts(cm.plant, cm.dplant, ra.controller, spec.sensitivity_weight)
+        rec["seconds"]["design"] = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        K_si = unscale_controller(spec, ra.controller)
+        p_unc, h = spec.uncertain_parameter, st["step"]
+        base = {**study.nominal, **job["params"]}
+        sims = {}
+        for tag, dp in (("0", 0.0), ("+", h), ("-", -h)):
+            params = {**job["params"], p_unc: base[p_unc] + dp}
+            sims[tag] = _simulate_job(_job(spec, params, K_si, st["duration"]))
+        rec["seconds"]["nonlinear runs"] = time.perf_counter() - t1
+    except (NumericalError, ScenarioError) as exc:
+        rec["error"] = " ".join(str(exc).split())[:300]
+        rec["seconds"]["total"] = time.perf_counter() - t0
+        return rec
+    t, ts = sims["0"]["t"], st["steady_after"]
+    sens_y = (sims["+"]["tracked"] - sims["-"]["tracked"]) / (2 * h)
+    rec.update({
+        "gamma_augmented": float(ra.gamma), "performance_part": perf, "sensitivity_part": sens,
+        "rms_tracking_error": rms(sims["0"]["tracked"], t, ts),
+        "max_abs_sensitivity": float(np.max(np.abs(sens_y[t >= ts]))),
+        "control_energy": control_energy(sims["0"]["u"], sims["0"]["av"], t, ts),
+        "controller_si": K_si.to_dict(),
+    })
+    rec["seconds"]["total"] = time.perf_counter() - t0
+    return rec
+
+
+def _warm_from(rec: dict):
+    return None if rec.get("error") else rec.get("controller_si")
+
+
+@dataclasses.dataclass
+class ParetoResult:
+    """A finished Pareto study (``results`` is what goes to results.json)."""
+
+    spec: PipelineSpec
+    results: dict
+
+
+def default_axes(spec: PipelineSpec, quick: bool) -> list[GridAxis]:
+    """Three sensitivity weights (quick) or 5 x 3 sensitivity and control weights around the file's."""
+    w = spec.sensitivity_weight
+    if quick:
+        return [GridAxis("sensitivity_weight", w / 10, w * 10, 3, "log")]
+    return [GridAxis("sensitivity_weight", w / 100, w * 100, 5, "log"),
+            GridAxis("control_weight", 0.1, 10.0, 3, "log")]
+
+
+def _marks(spec: PipelineSpec, compare: dict | None) -> list[dict]:
+    marks = []
+    for design, row in (spec.raw.get("thesis", {}).get("table", {}) or {}).items():
+        m = {_THESIS_LABELS[k]: float(v) for k, v in row.items() if k in _THESIS_LABELS}
+        if len(m) == 3:
+            marks.append({"label": f"thesis {design}", "source": "thesis", **m})
+    for design, d in ((compare or {}).get("designs", {}) or {}).items():
+        m = d.get("metrics", {})
+        if all(m.get(k) is not None for k in METRICS):
+            marks.append({"label": f"ours ({design}, irod run)", "source": "ours",
+                          **{k: float(m[k]) for k in METRICS}})
+    return marks
+
+
+def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None, out_dir: str | os.PathLike = "pareto",
+               *, quick: bool = False, executor: cf.Executor | None = None, at: dict | None = None,
+               compare: dict | None = None, stop_after: int | None = None) -> ParetoResult:
+    """Run (or resume) a Pareto study; writes ``out_dir/results.json`` and ``out_dir/points/``.
+
+    Parameters
+    ----------
+    case : str or path
+        ``harvester``, ``excavator`` or a pipeline file.
+    axes : list of GridAxis, optional
+        Weight grids (names: see the module docstring); default :func:`default_axes`.
+    quick : bool
+        The pipeline's ``[quick]`` scenario, and at most 60 BFGS iterations per design.
+    executor : concurrent.futures.Executor, optional
+        Default :class:`irod_mb.parallel.SerialExecutor`.
+    at : dict, optional
+        Mechanism parameters of the fixed mechanism (default: nominal).
+    compare : dict, optional
+        An ``irod run`` results.json: its designs are marked on the front.
+    stop_after : int, optional
+        See :func:`irod_mb.cases.chains.run_chains`.
+
+    Returns
+    -------
+    ParetoResult
+    """
+    from irod_mb.parallel import SerialExecutor
+
+    t0 = time.perf_counter()
+    path = pipeline_path(str(case)).resolve()
+    spec = read_pipeline(path)
+    axes = axes or default_axes(spec, quick)
+    if not 1 <= len(axes) <= 3 or len({a.name for a in axes}) != len(axes):
+        raise InputError(f"give one to three distinct --weights, got {[a.name for a in axes]}")
+    for a in axes:
+        apply_weights(spec, {a.name: a.lo})        # names and signs checked before any work
+    at = dict(at or {})
+    for k in at:
+        if k not in CaseStudy(spec).nominal:
+            raise InputError(f"--at {k}: {spec.name}'s mechanism has no parameter {k!r}")
+    s = spec.settings(quick)
+    st = {"polish_iter": min(int(s["polish_iter"]), 60) if quick else int(s["polish_iter"]),
+          "duration": s["duration"], "steady_after": s["steady_after"],
+          "step": float(spec.scenario.get("sensitivity_step", 1e-3))}
+    fp = file_fingerprint(path, {"kind": "pareto", "settings": st, "at": at, "axes": [a.to_dict() for a in axes]})
+    grid = [dict(zip([a.name for a in axes], map(float, c))) for c in itertools.product(*(a.values for a in axes))]
+    per_chain = axes[-1].n
+    chains = [[(point_key(w), {"pipeline": str(path), "weights": w, "params": at, "settings": st})
+               for w in grid[i:i + per_chain]] for i in range(0, len(grid), per_chain)]
+    out = pathlib.Path(out_dir)
+    store = PointStore(out / "points", fp)
+    run = run_chains(chains, pareto_point, store, executor or SerialExecutor(), warm_from=_warm_from,
+                     label=f"{spec.name} pareto", stop_after=stop_after,
+                     note=lambda r: "failed" if r.get("error") else
+                     f"rms={r['rms_tracking_error']:.3g} sens={r['max_abs_sensitivity']:.3g} "
+                     f"E={r['control_energy']:.3g}")
+    if run.stale:
+        print(f"{spec.name} pareto: {len(run.stale)} stored point(s) in {store.directory} were computed from a "
+              "different pipeline/mechanism file or settings (fingerprint changed): recomputed", file=sys.stderr)
+    pts = [{k: v for k, v in dict(run.records[k], key=k).items() if k != "fingerprint"}
+           for ch in chains for k, _ in ch]
+    ok = [p for p in pts if not p.get("error")]
+    mask = pareto_mask(np.array([[p[m] for m in METRICS] for p in ok])) if ok else []
+    for p, keep in zip(ok, mask):
+        p["pareto"] = bool(keep)
+    base = weight_names(spec)
+    timing = {"wall": round(time.perf_counter() - t0, 3)}
+    for r in (run.records[k] for k in run.computed):
+        for k, v in r.get("seconds", {}).items():
+            if k != "total":
+                timing[f"{k} (sum over points)"] = round(timing.get(f"{k} (sum over points)", 0.0) + v, 3)
+    results = {"kind": "pareto", "case": spec.name, "title": spec.title, "quick": bool(quick),
+               "axes": [a.to_dict() for a in axes], "file_weights": {a.name: base[a.name] for a in axes},
+               "mechanism": at or "nominal", "uncertain_parameter": spec.uncertain_parameter,
+               "settings": st, "points": pts, "marks": _marks(spec, compare),
+               "cache": {"computed": len(run.computed), "reused": len(run.cached), "stale": len(run.stale)},
+               "timing_seconds": timing, "failed": [p["key"] for p in pts if p.get("error")]}
+    write_json_atomic(out / "results.json", results)
+    return ParetoResult(spec, results)

@@ -1,0 +1,73 @@
+"""``irod pareto PIPELINE|CASE [--weights NAME=LO:HI:N]... [--out DIR] [--quick]``: Pareto front over weights.
+
+Writes ``DIR/results.json``, ``DIR/report.html`` (2-D projections and an
+interactive 3-D view) and ``DIR/points/<key>.json``. See :mod:`irod_mb.cases.pareto`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+
+from irod_mb.cli.sweep import add_executor_arguments, read_json_file
+from irod_mb.errors import InputError
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("pareto", help="Pareto front of tracking, sensitivity and control energy over weights")
+    p.add_argument("case", help="harvester | excavator | PATH.toml")
+    p.add_argument("--weights", action="append", default=None, metavar="NAME=LO:HI:N",
+                   help="a weight grid, log-spaced (append :lin for linear); NAME is sensitivity_weight, "
+                        "control_weight (a factor on the control weights) or a [[performance]] name; "
+                        "default: sensitivity_weight around the file's value")
+    p.add_argument("--at", action="append", default=None, metavar="NAME=VALUE",
+                   help="fixed mechanism parameter (default: nominal), e.g. the IROD design's")
+    p.add_argument("--compare", type=pathlib.Path, default=None, metavar="RESULTS.json",
+                   help="an `irod run` results.json whose designs are marked on the front")
+    p.add_argument("--out", type=pathlib.Path, default=None, help="output directory (default: results/pareto-<case>)")
+    p.add_argument("--quick", action="store_true", help="[quick] scenario and short designs (what CI runs)")
+    add_executor_arguments(p)
+    p.set_defaults(func=run)
+
+
+def _at(items) -> dict:
+    out = {}
+    for text in items or []:
+        name, _, val = text.partition("=")
+        try:
+            out[name.strip()] = float(val)
+        except ValueError:
+            raise InputError(f"--at {text!r} must look like NAME=VALUE (e.g. LB=1.7)") from None
+        if not name.strip():
+            raise InputError(f"--at {text!r} must look like NAME=VALUE (e.g. LB=1.7)")
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from irod_mb.cases.executors import open_executor
+    from irod_mb.cases.pareto import run_pareto
+    from irod_mb.cases.sweep import parse_grid
+
+    axes = [parse_grid(g, spacing="log") for g in args.weights] if args.weights else None
+    compare = read_json_file(args.compare, "--compare")
+    stem = pathlib.Path(args.case).stem if args.case.endswith(".toml") else args.case
+    out = args.out if args.out is not None else pathlib.Path("results") / f"pareto-{stem}"
+    with open_executor(args.workers, args.scheduler, serial=args.serial) as ex:
+        res = run_pareto(args.case, axes, out, quick=args.quick, executor=ex, at=_at(args.at), compare=compare)
+    from viz.sweep_report import write_pareto_report
+
+    write_pareto_report(res.results, out / "report.html")
+    r = res.results
+    front = [p for p in r["points"] if p.get("pareto")]
+    print(f"{r['case']} pareto: {len(r['points'])} points, {len(front)} on the front "
+          f"({r['cache']['computed']} computed, {r['cache']['reused']} reused) in {out}/")
+    for p in front:
+        print(f"  {p['weights']}: rms={p['rms_tracking_error']:.4g} max|sens|={p['max_abs_sensitivity']:.4g} "
+              f"energy={p['control_energy']:.4g} J")
+    for key in r["failed"]:
+        print(f"  failed point: {key}", file=sys.stderr)
+    print("  time: " + ", ".join(f"{k} {v:.1f} s" for k, v in r["timing_seconds"].items()))
+    return 0

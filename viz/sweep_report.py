@@ -280,6 +280,8 @@ _SCATTER_JS = r"""
 (function () {
   var cv = document.getElementById("%(id)s"), data = %(data)s, ctx = cv.getContext("2d");
   var yaw = 0.7, pitch = 0.45, drag = null;
+  var m = /yaw=(-?[0-9.]+)/.exec(window.location.hash);     // #yaw=1.2: initial rotation (tests, links)
+  if (m) yaw = parseFloat(m[1]);
   function proj(p) {
     var x = p[0], y = p[1], z = p[2], c = Math.cos(yaw), s = Math.sin(yaw);
     var x1 = c * x - s * y, y1 = s * x + c * y, cp = Math.cos(pitch), sp = Math.sin(pitch);
@@ -343,6 +345,10 @@ _SCATTER_JS = r"""
 def scatter3d_html(points: list[dict], axes: list[str], *, element_id: str = "pareto3d",
                    size=(640, 480)) -> str:
     """An inline ``<canvas>`` 3-D scatter plot, rotated by mouse drag (no library, no network).
+
+    The page fragment ``#yaw=<rad>`` sets the initial rotation about the vertical axis.
+    After drawing, the canvas carries ``data-drawn`` (markers drawn) and
+    ``data-ink`` (fraction of sampled pixels that are not background).
 
     Parameters
     ----------

@@ -239,13 +239,11 @@ def explain_pareto(res: dict) -> list[str]:
         out.append(f"At the pipeline file's weights ({_wtext(fw)}) the design is "
                    f"{'on' if p.get('pareto') else 'off'} the front: RMS {p['rms_tracking_error']:.4g}, "
                    f"max |sensitivity| {p['max_abs_sensitivity']:.4g}, energy {p['control_energy']:.4g} J.")
-    ours = {m["label"]: m for m in res.get("marks", []) if m["source"] == "ours"}
-    irod = next((m for k, m in ours.items() if "irod" in k), None)
-    ref = next((m for k, m in ours.items() if "robust" in k), None) or next(
-        (m for k, m in ours.items() if "nominal" in k), None)
+    ours = {m.get("design"): m for m in res.get("marks", []) if m["source"] == "ours"}
+    irod, ref = ours.get("irod"), ours.get("robust") or ours.get("nominal")
     if irod and ref:
         out.append(f"In the irod run, IROD used {irod['control_energy']:.4g} J against {ref['control_energy']:.4g} J "
-                   f"for {ref['label'].split('(')[1].split(',')[0]} ({_pct(ref['control_energy'], irod['control_energy'])}), "
+                   f"for {ref['design']} ({_pct(ref['control_energy'], irod['control_energy'])}), "
                    f"with RMS {irod['rms_tracking_error']:.4g} vs {ref['rms_tracking_error']:.4g} and max "
                    f"|sensitivity| {irod['max_abs_sensitivity']:.4g} vs {ref['max_abs_sensitivity']:.4g}.")
     return out

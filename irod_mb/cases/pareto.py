@@ -202,11 +202,11 @@ def _marks(spec: PipelineSpec, compare: dict | None) -> list[dict]:
     for design, row in (spec.raw.get("thesis", {}).get("table", {}) or {}).items():
         m = {_THESIS_LABELS[k]: float(v) for k, v in row.items() if k in _THESIS_LABELS}
         if len(m) == 3:
-            marks.append({"label": f"thesis {design}", "source": "thesis", **m})
+            marks.append({"label": f"thesis {design}", "source": "thesis", "design": design, **m})
     for design, d in ((compare or {}).get("designs", {}) or {}).items():
         m = d.get("metrics", {})
         if all(m.get(k) is not None for k in METRICS):
-            marks.append({"label": f"ours ({design}, irod run)", "source": "ours",
+            marks.append({"label": f"ours ({design}, irod run)", "source": "ours", "design": design,
                           **{k: float(m[k]) for k in METRICS}})
     return marks
 

@@ -93,3 +93,26 @@ def test_cli_pareto_errors_exit_2(capsys, tmp_path):
     assert "NAME=VALUE" in capsys.readouterr().err
     assert main(["pareto", "excavator", "--workers", "0", "--out", str(tmp_path)]) == 2
     assert "--workers must be >= 1" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_pareto_point_fixed_and_irod(excavator):
+    """One fixed-mechanism point and one IROD point with tiny settings: metrics finite, IROD in bounds,
+    the nonlinear sensitivity smaller when the design weights sensitivity 100x more."""
+    from irod_mb.cases.pareto import pareto_point
+
+    st = {"polish_iter": 15, "duration": 6.0, "steady_after": 2.0, "step": 10.18, "outer_iterations": 2,
+          "outer_xatol": 0.1}
+    job = {"pipeline": str(excavator.path), "params": {}, "settings": st, "warm": None}
+    lo = pareto_point(dict(job, weights={"sensitivity_weight": 10.0}))
+    hi = pareto_point(dict(job, weights={"sensitivity_weight": 1000.0}, warm=lo["controller_si"]))
+    for r in (lo, hi):
+        assert not r["error"], r["error"]
+        assert all(np.isfinite(r[k]) and r[k] > 0 for k in ("rms_tracking_error", "max_abs_sensitivity",
+                                                            "control_energy"))
+    assert hi["sensitivity_part"] / 1000.0 < lo["sensitivity_part"] / 10.0     # unweighted sensitivity fell
+    ir = pareto_point(dict(job, weights={}, irod=True, warm=None))
+    assert not ir["error"], ir["error"]
+    assert ir["irod"] and ir["weights"] == {}
+    lb = ir["params"]["LB_e"]
+    assert excavator.design_bounds[0] <= lb <= excavator.design_bounds[1]

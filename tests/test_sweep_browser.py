@@ -57,7 +57,7 @@ def test_sweep_results(sweep_out):
 def test_pareto_results(pareto_out):
     res = json.loads((pareto_out / "results.json").read_text())
     ok = [p for p in res["points"] if not p.get("error")]
-    assert len(ok) == 3 and any(p["pareto"] for p in ok)
+    assert len(ok) == 3 and any(p["pareto"] for p in ok) and not any(p["irod"] for p in ok)
     for p in ok:
         assert p["rms_tracking_error"] > 0 and p["max_abs_sensitivity"] > 0 and p["control_energy"] > 0
     assert {m["label"] for m in res["marks"]} >= {"thesis robust", "thesis irod"}

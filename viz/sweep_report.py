@@ -233,7 +233,17 @@ def explain_pareto(res: dict) -> list[str]:
                    f"{lo_r['control_energy']:.4g} J ({_pct(lo_e['control_energy'], lo_r['control_energy'])} "
                    "against the cheapest design).")
     fw = res.get("file_weights", {})
-    same = [p for p in ok if all(abs(p["weights"][k] / v - 1) < 1e-9 for k, v in fw.items())]
+    same = [p for p in ok if not p.get("irod") and all(abs(p["weights"][k] / v - 1) < 1e-9 for k, v in fw.items())]
+    irod_pt = next((p for p in ok if p.get("irod")), None)
+    if irod_pt is not None and same:
+        f, q = same[0], irod_pt
+        out.append(f"IROD at the file's weights moves the mechanism to {_wtext(q['params'])}: RMS "
+                   f"{f['rms_tracking_error']:.4g} -> {q['rms_tracking_error']:.4g} "
+                   f"({_pct(f['rms_tracking_error'], q['rms_tracking_error'])}), max |sensitivity| "
+                   f"{f['max_abs_sensitivity']:.4g} -> {q['max_abs_sensitivity']:.4g} "
+                   f"({_pct(f['max_abs_sensitivity'], q['max_abs_sensitivity'])}), control energy "
+                   f"{f['control_energy']:.4g} -> {q['control_energy']:.4g} J "
+                   f"({_pct(f['control_energy'], q['control_energy'])}) against the fixed nominal mechanism.")
     if same:
         p = same[0]
         out.append(f"At the pipeline file's weights ({_wtext(fw)}) the design is "
@@ -263,6 +273,10 @@ def _pareto_figures(res: dict) -> list:
             sel = [p for p in ok if bool(p.get("pareto")) == front]
             if sel:
                 ax.scatter([p[ka] for p in sel], [p[kb] for p in sel], s=36, **style)
+        for p in ok:
+            if p.get("irod"):
+                ax.scatter([p[ka]], [p[kb]], marker="*", s=160, facecolor="none", edgecolor="C1",
+                           label=f"IROD ({_wtext(p['params'])})")
         for m in res.get("marks", []):
             ax.scatter([m[ka]], [m[kb]], marker="s" if m["source"] == "thesis" else "D", s=50,
                        color="C3" if m["source"] == "thesis" else "C2", label=m["label"])
@@ -363,7 +377,8 @@ def scatter3d_html(points: list[dict], axes: list[str], *, element_id: str = "pa
 
 def _scatter_points(res: dict) -> list[dict]:
     ok = [p for p in res["points"] if not p.get("error")]
-    rows = [(p[METRICS[0]], p[METRICS[1]], p[METRICS[2]], _wtext(p["weights"]),
+    rows = [(p[METRICS[0]], p[METRICS[1]], p[METRICS[2]],
+             f"IROD, {_wtext(p['params'])}" if p.get("irod") else _wtext(p["weights"]),
              "front" if p.get("pareto") else "dominated") for p in ok]
     rows += [(m[METRICS[0]], m[METRICS[1]], m[METRICS[2]], m["label"], m["source"]) for m in res.get("marks", [])]
     L = np.log10(np.array([r[:3] for r in rows], dtype=float))
@@ -376,7 +391,8 @@ def _scatter_points(res: dict) -> list[dict]:
 def write_pareto_report(res: dict, path: str | os.PathLike) -> Path:
     """Write the Pareto report (3-D view, 2-D projections, explanation, table) for results ``res``."""
     why = explain_pareto(res)
-    rows = [{**p["weights"], **{METRIC_LABELS[m]: p.get(m) for m in METRICS}, "gamma augmented": p.get("gamma_augmented"),
+    rows = [{**p["weights"], "mechanism": _wtext(p["params"]) if p.get("params") else "nominal",
+             "design": "IROD" if p.get("irod") else "fixed mechanism", **{METRIC_LABELS[m]: p.get(m) for m in METRICS}, "gamma augmented": p.get("gamma_augmented"),
              "front": ("yes" if p.get("pareto") else "no") if not p.get("error") else "", "error": p.get("error", "")}
             for p in res["points"]]
     secs = [

@@ -136,7 +136,8 @@ def pareto_point(job: dict) -> dict:
     t0 = time.perf_counter()
     st = job["settings"]
     spec = apply_weights(_base_spec(job["pipeline"]), job["weights"])
-    rec: dict = {"weights": dict(job["weights"]), "params": dict(job["params"]), "error": "", "seconds": {}}
+    rec: dict = {"weights": dict(job["weights"]), "params": dict(job["params"]), "irod": bool(job.get("irod")),
+                 "error": "", "seconds": {}}
     try:
         study = CaseStudy(spec)
         cm = study.model_at(job["params"])
@@ -148,6 +149,11 @@ def pareto_point(job: dict) -> dict:
         ra = synthesize(cm.plant, [cm.dplant], weights=[spec.sensitivity_weight], order=spec.order,
                         warm_start=K0, bmi=False, lmi_starts=False, polish_iter=st["polish_iter"],
                         lower_bound=False)
+        if job.get("irod"):                 # IROD: the mechanism parameter moves too
+            b_star, ra = _irod(study, st, ra.controller)
+            job = dict(job, params={**job["params"], spec.design_parameter: b_star})
+            rec["params"] = dict(job["params"])
+            cm = study.model_at(job["params"])
         perf, sens = augmented_parts(cm.plant, cm.dplant, ra.controller, spec.sensitivity_weight)
         rec["seconds"]["design"] = time.perf_counter() - t0
         t1 = time.perf_counter()
@@ -174,6 +180,17 @@ def pareto_point(job: dict) -> dict:
     })
     rec["seconds"]["total"] = time.perf_counter() - t0
     return rec
+
+
+def _irod(study: CaseStudy, st: dict, warm: Controller):
+    """IROD at these weights (the outer search of ``irod run``, :func:`irod_mb.cases.pipeline._irod_search`)."""
+    from irod_mb.cases.pipeline import _irod_search
+
+    settings = {"outer_iterations": st["outer_iterations"], "outer_xatol": st["outer_xatol"],
+                "irod_bmi": "none", "lower_bound": False}
+    b_star, res, _ = _irod_search(study, settings, {"order": study.spec.order, "polish_iter": st["polish_iter"],
+                                                    "max_steps": 6}, warm)
+    return b_star, res
 
 
 def _warm_from(rec: dict):
@@ -213,7 +230,8 @@ def _marks(spec: PipelineSpec, compare: dict | None) -> list[dict]:
 
 def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None, out_dir: str | os.PathLike = "pareto",
                *, quick: bool = False, executor: cf.Executor | None = None, at: dict | None = None,
-               compare: dict | None = None, stop_after: int | None = None) -> ParetoResult:
+               compare: dict | None = None, irod: bool | None = None, stop_after: int | None = None
+               ) -> ParetoResult:
     """Run (or resume) a Pareto study; writes ``out_dir/results.json`` and ``out_dir/points/``.
 
     Parameters
@@ -230,6 +248,10 @@ def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None, out_
         Mechanism parameters of the fixed mechanism (default: nominal).
     compare : dict, optional
         An ``irod run`` results.json: its designs are marked on the front.
+    irod : bool, optional
+        Add one IROD design (mechanism parameter and controller together) at the
+        file's weights, marked ``irod`` among the points (default: not with ``quick``,
+        where its outer search would cost more than the whole front).
     stop_after : int, optional
         See :func:`irod_mb.cases.chains.run_chains`.
 
@@ -254,12 +276,22 @@ def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None, out_
     s = spec.settings(quick)
     st = {"polish_iter": min(int(s["polish_iter"]), 60) if quick else int(s["polish_iter"]),
           "duration": s["duration"], "steady_after": s["steady_after"],
-          "step": float(spec.scenario.get("sensitivity_step", 1e-3))}
+          "step": float(spec.scenario.get("sensitivity_step", 1e-3)),
+          "outer_iterations": int(s["outer_iterations"]), "outer_xatol": float(s["outer_xatol"])}
     fp = file_fingerprint(path, {"kind": "pareto", "settings": st, "at": at, "axes": [a.to_dict() for a in axes]})
+    base = weight_names(spec)
     grid = [dict(zip([a.name for a in axes], map(float, c))) for c in itertools.product(*(a.values for a in axes))]
     per_chain = axes[-1].n
     chains = [[(point_key(w), {"pipeline": str(path), "weights": w, "params": at, "settings": st})
                for w in grid[i:i + per_chain]] for i in range(0, len(grid), per_chain)]
+    if irod is None:
+        irod = not quick
+    if irod:
+        if spec.design_parameter in at:
+            raise InputError(f"--at {spec.design_parameter} fixes the design parameter that IROD moves; "
+                             "drop it or use --no-irod")
+        w0 = {a.name: base[a.name] for a in axes}
+        chains.append([("irod", {"pipeline": str(path), "weights": w0, "params": at, "settings": st, "irod": True})])
     out = pathlib.Path(out_dir)
     store = PointStore(out / "points", fp)
     run = run_chains(chains, pareto_point, store, executor or SerialExecutor(), warm_from=_warm_from,
@@ -276,7 +308,6 @@ def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None, out_
     mask = pareto_mask(np.array([[p[m] for m in METRICS] for p in ok])) if ok else []
     for p, keep in zip(ok, mask):
         p["pareto"] = bool(keep)
-    base = weight_names(spec)
     timing = {"wall": round(time.perf_counter() - t0, 3)}
     for r in (run.records[k] for k in run.computed):
         for k, v in r.get("seconds", {}).items():

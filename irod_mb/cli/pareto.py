@@ -28,6 +28,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--compare", type=pathlib.Path, default=None, metavar="RESULTS.json",
                    help="an `irod run` results.json whose designs are marked on the front")
     p.add_argument("--out", type=pathlib.Path, default=None, help="output directory (default: results/pareto-<case>)")
+    p.add_argument("--irod", action=argparse.BooleanOptionalAction, default=None,
+                   help="add the IROD design (mechanism parameter moved too) at the file's weights "
+                        "(default: on, off with --quick)")
     p.add_argument("--quick", action="store_true", help="[quick] scenario and short designs (what CI runs)")
     add_executor_arguments(p)
     p.set_defaults(func=run)
@@ -56,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
     stem = pathlib.Path(args.case).stem if args.case.endswith(".toml") else args.case
     out = args.out if args.out is not None else pathlib.Path("results") / f"pareto-{stem}"
     with open_executor(args.workers, args.scheduler, serial=args.serial) as ex:
-        res = run_pareto(args.case, axes, out, quick=args.quick, executor=ex, at=_at(args.at), compare=compare)
+        res = run_pareto(args.case, axes, out, quick=args.quick, executor=ex, at=_at(args.at), compare=compare,
+                         irod=args.irod)
     from viz.sweep_report import write_pareto_report
 
     write_pareto_report(res.results, out / "report.html")

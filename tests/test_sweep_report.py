@@ -14,7 +14,13 @@ import re
 import numpy as np
 import pytest
 
-from viz.sweep_report import explain_pareto, explain_sweep, scatter3d_html, write_pareto_report, write_sweep_report
+from viz.sweep_report import (
+    explain_pareto,
+    explain_sweep,
+    scatter3d_html,
+    write_pareto_report,
+    write_sweep_report,
+)
 
 
 def _sweep(trend: float, two_d: bool = False) -> dict:
@@ -92,7 +98,7 @@ def test_explain_pareto_quotes_the_trade_off():
 def test_write_pareto_report_and_canvas(tmp_path):
     html = write_pareto_report(_pareto(), tmp_path / "p.html").read_text()
     assert len(re.findall(r'src="data:image/png;base64,', html)) == 3
-    m = re.search(r'var cv = document.getElementById\("pareto3d"\), data = (\{.*?\}), ctx', html, re.S)
+    m = re.search(r'var cv = document.getElementById\("pareto3d"\), data = (\{.*?\}), ctx', html, re.DOTALL)
     import json
 
     data = json.loads(m.group(1).replace("<\\/", "</"))

@@ -10,9 +10,7 @@ the numbers of the study (:func:`explain_sweep`, :func:`explain_pareto`).
 
 from __future__ import annotations
 
-import html
 import json
-import math
 import os
 from pathlib import Path
 
@@ -21,7 +19,7 @@ import numpy as np
 from viz import report as R
 from viz._files import write_text_atomic
 
-__all__ = ["explain_sweep", "explain_pareto", "write_sweep_report", "write_pareto_report", "scatter3d_html"]
+__all__ = ["explain_pareto", "explain_sweep", "scatter3d_html", "write_pareto_report", "write_sweep_report"]
 
 METRICS = ("rms_tracking_error", "max_abs_sensitivity", "control_energy")
 METRIC_LABELS = {"rms_tracking_error": "RMS tracking error", "max_abs_sensitivity": "max |sensitivity|",
@@ -52,7 +50,7 @@ def explain_sweep(res: dict) -> list[str]:
         if len(res["axes"]) == 1:
             line = sorted(pts, key=lambda p: p["params"][name])
         else:
-            other = [b["name"] for b in res["axes"] if b["name"] != name][0]
+            other = next(b["name"] for b in res["axes"] if b["name"] != name)
             ov = opt["params"].get(other)
             near = min({p["params"][other] for p in pts}, key=lambda v: abs(v - ov))
             line = sorted([p for p in pts if p["params"][other] == near], key=lambda p: p["params"][name])
@@ -60,7 +58,7 @@ def explain_sweep(res: dict) -> list[str]:
                 continue
         x = np.array([p["params"][name] for p in line])
         b0, bs = res["nominal"][name], opt["params"].get(name, x[0])
-        f = {k: (lambda v, k=k: float(np.interp(v, x, [p[k] for p in line])))
+        f = {k: (lambda v, k=k, x=x, line=line: float(np.interp(v, x, [p[k] for p in line])))
              for k in ("performance_part", "sensitivity_part", "gamma_augmented", "gamma_nominal")}
         p0, s0, g0 = f["performance_part"](b0), f["sensitivity_part"](b0), f["gamma_augmented"](b0)
         ps, ss, gs = f["performance_part"](bs), f["sensitivity_part"](bs), f["gamma_augmented"](bs)
@@ -80,10 +78,12 @@ def explain_sweep(res: dict) -> list[str]:
                    f"({_pct(p0, ps)}); the augmented norm falls {g0:.4g} -> {gs:.4g} ({_pct(g0, gs)}). "
                    f"IROD moves {name} {direction} because the {falls} part falls faster that way.")
         n0, ns = f["gamma_nominal"](b0), f["gamma_nominal"](bs)
-        out.append(f"The nominal-loop optimum changes only {n0:.4g} -> {ns:.4g} ({_pct(n0, ns)}) over the same "
-                   f"move: the gain is in insensitivity, not in nominal tracking." if abs(ns / n0 - 1) <
-                   abs(gs / g0 - 1) / 2 else
-                   f"The nominal-loop optimum changes {n0:.4g} -> {ns:.4g} ({_pct(n0, ns)}) as well.")
+        nom = f"{n0:.4g} -> {ns:.4g} ({_pct(n0, ns)})"
+        if abs(ns / n0 - 1) < abs(gs / g0 - 1) / 2:
+            out.append(f"The nominal-loop optimum changes only {nom} over the same move: the gain is in "
+                       "insensitivity, not in nominal tracking.")
+        else:
+            out.append(f"The nominal-loop optimum changes {nom} as well.")
         if bs in (float(x.min()), float(x.max())):
             g = [p["gamma_augmented"] for p in line]
             falling = g[-1] < g[-2] if bs == x.max() else g[0] < g[1]
@@ -95,8 +95,8 @@ def explain_sweep(res: dict) -> list[str]:
     if name == res.get("design_parameter"):
         if "delta_design_parameter" in th:
             d = th["delta_design_parameter"]
-            out.append(f"The thesis moved {name} by {d:+.4g} (its model and weights differ from ours: compare "
-                       "directions, not values).")
+            out.append(f"The thesis moved {name} by {d:+.4g} (its model and weights differ from ours: "
+                       "compare directions, not values).")
         elif "design_parameter_irod" in th:
             out.append(f"The thesis's IROD put {name} at {th['design_parameter_irod']:.4g}.")
     return out
@@ -124,7 +124,8 @@ def _sweep_figures_1d(res: dict) -> list:
     ax = fig.add_subplot(1, 1, 1)
     ax.plot(x, [p["gamma_augmented"] for p in pts], "o-", label="best gamma, sensitivity-augmented loop")
     ax.plot(x, [p["gamma_nominal"] for p in pts], "s-", label="best gamma, nominal loop")
-    for key, lab in (("gamma_augmented_lower", "lower bound (augmented)"), ("gamma_nominal_lower", "lower bound (nominal)")):
+    for key, lab in (("gamma_augmented_lower", "lower bound (augmented)"),
+                     ("gamma_nominal_lower", "lower bound (nominal)")):
         lb = [(p["params"][a], p[key]) for p in pts if p.get(key) is not None]
         if lb:
             ax.plot(*zip(*lb), "v", mfc="none", label=lab)
@@ -182,28 +183,40 @@ def write_sweep_report(res: dict, path: str | os.PathLike) -> Path:
     figs = _sweep_figures_1d(res) if len(res["axes"]) == 1 else _sweep_figures_2d(res)
     names = [a["name"] for a in res["axes"]]
     rows = [{**{n: p["params"][n] for n in names}, "gamma nominal": p.get("gamma_nominal"),
-             "lower bound (nominal)": p.get("gamma_nominal_lower"), "gamma augmented": p.get("gamma_augmented"),
+             "lower bound (nominal)": p.get("gamma_nominal_lower"),
+             "gamma augmented": p.get("gamma_augmented"),
              "performance part": p.get("performance_part"), "sensitivity part": p.get("sensitivity_part"),
              "seconds": p.get("seconds", {}).get("total"), "error": p.get("error") or ""}
             for p in res["points"]]
     why = explain_sweep(res)
     secs = [
         R.Section("Achievable performance", [
-            f"{res['title']}. Swept: {', '.join(names)}; sensitivity weight {res['sensitivity_weight']:g} on "
-            f"d/d{res['uncertain_parameter']}. Quick settings: {res['quick']}."] + figs),
+            (f"{res['title']}. Swept: {', '.join(names)}; sensitivity weight {res['sensitivity_weight']:g} "
+             f"on d/d{res['uncertain_parameter']}. Quick settings: {res['quick']}."), *figs]),
         R.Section("Why the optimum is where it is", why),
         R.Section("Points", [R.Table(rows, caption="every grid point (gammas certified)")]),
-        R.Section("Run", [R.Table({**res["cache"], **res["timing_seconds"]}, caption="points and wall time [s]")]),
+        R.Section("Run", [R.Table({**res["cache"], **res["timing_seconds"]},
+                                  caption="points and wall time [s]")]),
         R.Section("Closing note", [why[min(1, len(why) - 1)]]),
     ]
     return R.write_report(path, f"{res['case']}: design sweep", secs,
-                          intro="irod_mb sweep: the best nominal and sensitivity-augmented gammas over a grid of "
-                                "mechanism parameters.")
+                          intro="irod_mb sweep: the best nominal and sensitivity-augmented gammas over a "
+                                "grid of mechanism parameters.")
 
 
 # ------------------------------------------------------------------------------------------ Pareto
 def _wtext(w: dict) -> str:
     return ", ".join(f"{k} = {v:.3g}" for k, v in w.items())
+
+
+def _change(a: dict, b: dict, key: str, unit: str = "") -> str:
+    """``a -> b unit (+x %)`` for metric ``key`` of two designs."""
+    return f"{a[key]:.4g} -> {b[key]:.4g}{unit} ({_pct(a[key], b[key])})"
+
+
+def _at_file_weights(ok: list, fw: dict) -> list:
+    return [p for p in ok if not p.get("irod")
+            and all(abs(p["weights"][k] / v - 1) < 1e-9 for k, v in fw.items())]
 
 
 def explain_pareto(res: dict) -> list[str]:
@@ -212,50 +225,42 @@ def explain_pareto(res: dict) -> list[str]:
     front = [p for p in ok if p.get("pareto")]
     if not front:
         return ["No point succeeded: no front to explain."]
-    out = [f"{len(front)} of {len(ok)} designs are non-dominated (no other design is at least as good in "
-           "RMS tracking error, max |sensitivity| and control energy, and better in one)."]
-    lo_e = min(front, key=lambda p: p["control_energy"])
-    lo_s = min(front, key=lambda p: p["max_abs_sensitivity"])
-    lo_r = min(front, key=lambda p: p["rms_tracking_error"])
+    E, S, T = "control_energy", "max_abs_sensitivity", "rms_tracking_error"
+    out = [(f"{len(front)} of {len(ok)} designs are non-dominated (no other design is at least as good in "
+            "RMS tracking error, max |sensitivity| and control energy, and better in one).")]
+    lo_e, lo_s, lo_r = (min(front, key=lambda p, k=k: p[k]) for k in (E, S, T))
     if lo_s is not lo_e:
-        out.append(f"The cheapest design on the front ({_wtext(lo_e['weights'])}) uses "
-                   f"{lo_e['control_energy']:.4g} J with max |sensitivity| {lo_e['max_abs_sensitivity']:.4g}; the "
-                   f"most insensitive one ({_wtext(lo_s['weights'])}) lowers max |sensitivity| to "
-                   f"{lo_s['max_abs_sensitivity']:.4g} ({_pct(lo_e['max_abs_sensitivity'], lo_s['max_abs_sensitivity'])}) "
-                   f"for {lo_s['control_energy']:.4g} J ({_pct(lo_e['control_energy'], lo_s['control_energy'])} "
-                   "energy): that is what insensitivity costs in energy.")
+        out.append(f"The cheapest design on the front ({_wtext(lo_e['weights'])}) uses {lo_e[E]:.4g} J with "
+                   f"max |sensitivity| {lo_e[S]:.4g}; the most insensitive one ({_wtext(lo_s['weights'])}) "
+                   f"lowers max |sensitivity| to {lo_s[S]:.4g} ({_pct(lo_e[S], lo_s[S])}) for "
+                   f"{lo_s[E]:.4g} J ({_pct(lo_e[E], lo_s[E])} energy): that is what insensitivity costs in "
+                   "energy.")
     else:
-        out.append(f"One design ({_wtext(lo_e['weights'])}) has both the lowest energy ({lo_e['control_energy']:.4g} J) "
-                   f"and the lowest max |sensitivity| ({lo_e['max_abs_sensitivity']:.4g}): no energy trade-off "
-                   "for insensitivity on this grid.")
+        out.append(f"One design ({_wtext(lo_e['weights'])}) has both the lowest energy ({lo_e[E]:.4g} J) and "
+                   f"the lowest max |sensitivity| ({lo_e[S]:.4g}): no energy trade-off for insensitivity "
+                   "on this grid.")
     if lo_r is not lo_e:
-        out.append(f"The best tracking ({lo_r['rms_tracking_error']:.4g} RMS, {_wtext(lo_r['weights'])}) costs "
-                   f"{lo_r['control_energy']:.4g} J ({_pct(lo_e['control_energy'], lo_r['control_energy'])} "
-                   "against the cheapest design).")
+        out.append(f"The best tracking ({lo_r[T]:.4g} RMS, {_wtext(lo_r['weights'])}) costs {lo_r[E]:.4g} J "
+                   f"({_pct(lo_e[E], lo_r[E])} against the cheapest design).")
     fw = res.get("file_weights", {})
-    same = [p for p in ok if not p.get("irod") and all(abs(p["weights"][k] / v - 1) < 1e-9 for k, v in fw.items())]
-    irod_pt = next((p for p in ok if p.get("irod")), None)
-    if irod_pt is not None and same:
-        f, q = same[0], irod_pt
+    same = _at_file_weights(ok, fw)
+    q = next((p for p in ok if p.get("irod")), None)
+    if q is not None and same:
+        f = same[0]
         out.append(f"IROD at the file's weights moves the mechanism to {_wtext(q['params'])}: RMS "
-                   f"{f['rms_tracking_error']:.4g} -> {q['rms_tracking_error']:.4g} "
-                   f"({_pct(f['rms_tracking_error'], q['rms_tracking_error'])}), max |sensitivity| "
-                   f"{f['max_abs_sensitivity']:.4g} -> {q['max_abs_sensitivity']:.4g} "
-                   f"({_pct(f['max_abs_sensitivity'], q['max_abs_sensitivity'])}), control energy "
-                   f"{f['control_energy']:.4g} -> {q['control_energy']:.4g} J "
-                   f"({_pct(f['control_energy'], q['control_energy'])}) against the fixed nominal mechanism.")
+                   f"{_change(f, q, T)}, max |sensitivity| {_change(f, q, S)}, control energy "
+                   f"{_change(f, q, E, ' J')} against the fixed nominal mechanism.")
     if same:
         p = same[0]
         out.append(f"At the pipeline file's weights ({_wtext(fw)}) the design is "
-                   f"{'on' if p.get('pareto') else 'off'} the front: RMS {p['rms_tracking_error']:.4g}, "
-                   f"max |sensitivity| {p['max_abs_sensitivity']:.4g}, energy {p['control_energy']:.4g} J.")
+                   f"{'on' if p.get('pareto') else 'off'} the front: RMS {p[T]:.4g}, "
+                   f"max |sensitivity| {p[S]:.4g}, energy {p[E]:.4g} J.")
     ours = {m.get("design"): m for m in res.get("marks", []) if m["source"] == "ours"}
     irod, ref = ours.get("irod"), ours.get("robust") or ours.get("nominal")
     if irod and ref:
-        out.append(f"In the irod run, IROD used {irod['control_energy']:.4g} J against {ref['control_energy']:.4g} J "
-                   f"for {ref['design']} ({_pct(ref['control_energy'], irod['control_energy'])}), "
-                   f"with RMS {irod['rms_tracking_error']:.4g} vs {ref['rms_tracking_error']:.4g} and max "
-                   f"|sensitivity| {irod['max_abs_sensitivity']:.4g} vs {ref['max_abs_sensitivity']:.4g}.")
+        out.append(f"In the irod run, IROD used {irod[E]:.4g} J against {ref[E]:.4g} J for {ref['design']} "
+                   f"({_pct(ref[E], irod[E])}), with RMS {irod[T]:.4g} vs {ref[T]:.4g} and max "
+                   f"|sensitivity| {irod[S]:.4g} vs {ref[S]:.4g}.")
     return out
 
 
@@ -268,8 +273,8 @@ def _pareto_figures(res: dict) -> list:
         ka, kb = METRICS[a], METRICS[b]
         fig = Figure(figsize=(5.6, 3.8))
         ax = fig.add_subplot(1, 1, 1)
-        for front, style in ((False, dict(color="0.6", alpha=0.3, label="dominated")),
-                             (True, dict(color="C0", alpha=1.0, label="non-dominated"))):
+        for front, style in ((False, {"color": "0.6", "alpha": 0.3, "label": "dominated"}),
+                             (True, {"color": "C0", "alpha": 1.0, "label": "non-dominated"})):
             sel = [p for p in ok if bool(p.get("pareto")) == front]
             if sel:
                 ax.scatter([p[ka] for p in sel], [p[kb] for p in sel], s=36, **style)
@@ -372,7 +377,8 @@ def scatter3d_html(points: list[dict], axes: list[str], *, element_id: str = "pa
     data = json.dumps({"points": points, "axes": list(axes)}).replace("</", "<\\/")
     js = _SCATTER_JS % {"id": element_id, "data": data}
     return (f'<canvas id="{element_id}" width="{int(size[0])}" height="{int(size[1])}" '
-            f'style="border:1px solid #ccc;cursor:grab" title="drag to rotate"></canvas>\n<script>{js}</script>')
+            'style="border:1px solid #ccc;cursor:grab" title="drag to rotate"></canvas>\n'
+            f"<script>{js}</script>")
 
 
 def _scatter_points(res: dict) -> list[dict]:
@@ -380,7 +386,8 @@ def _scatter_points(res: dict) -> list[dict]:
     rows = [(p[METRICS[0]], p[METRICS[1]], p[METRICS[2]],
              f"IROD, {_wtext(p['params'])}" if p.get("irod") else _wtext(p["weights"]),
              "front" if p.get("pareto") else "dominated") for p in ok]
-    rows += [(m[METRICS[0]], m[METRICS[1]], m[METRICS[2]], m["label"], m["source"]) for m in res.get("marks", [])]
+    rows += [(m[METRICS[0]], m[METRICS[1]], m[METRICS[2]], m["label"], m["source"])
+             for m in res.get("marks", [])]
     L = np.log10(np.array([r[:3] for r in rows], dtype=float))
     lo, hi = L.min(axis=0), L.max(axis=0)
     span = np.where(hi > lo, hi - lo, 1.0)
@@ -391,22 +398,28 @@ def _scatter_points(res: dict) -> list[dict]:
 def write_pareto_report(res: dict, path: str | os.PathLike) -> Path:
     """Write the Pareto report (3-D view, 2-D projections, explanation, table) for results ``res``."""
     why = explain_pareto(res)
-    rows = [{**p["weights"], "mechanism": _wtext(p["params"]) if p.get("params") else "nominal",
-             "design": "IROD" if p.get("irod") else "fixed mechanism", **{METRIC_LABELS[m]: p.get(m) for m in METRICS}, "gamma augmented": p.get("gamma_augmented"),
-             "front": ("yes" if p.get("pareto") else "no") if not p.get("error") else "", "error": p.get("error", "")}
-            for p in res["points"]]
+    rows = []
+    for p in res["points"]:
+        row = {**p["weights"], "mechanism": _wtext(p["params"]) if p.get("params") else "nominal",
+               "design": "IROD" if p.get("irod") else "fixed mechanism"}
+        row.update({METRIC_LABELS[m]: p.get(m) for m in METRICS})
+        row.update({"gamma augmented": p.get("gamma_augmented"), "error": p.get("error", ""),
+                    "front": "" if p.get("error") else ("yes" if p.get("pareto") else "no")})
+        rows.append(row)
+    intro = (f"{res['title']}. Designs at a fixed mechanism ({res['mechanism']}), one per weight "
+             "combination, each run on the nonlinear model; axes of the 3-D view are log10 of the metrics, "
+             "scaled to the box.")
     secs = [
-        R.Section("Trade-off", [f"{res['title']}. Designs at a fixed mechanism ({res['mechanism']}), one per weight "
-                                f"combination, each run on the nonlinear model; axes of the 3-D view are log10 of the "
-                                "metrics, scaled to the box."] + why),
+        R.Section("Trade-off", [intro, *why]),
         R.Section("2-D projections", _pareto_figures(res)),
         R.Section("Designs", [R.Table(rows, caption="every weight combination")]),
-        R.Section("Run", [R.Table({**res["cache"], **res["timing_seconds"]}, caption="points and wall time [s]")]),
+        R.Section("Run", [R.Table({**res["cache"], **res["timing_seconds"]},
+                                  caption="points and wall time [s]")]),
         R.Section("Closing note", [why[1] if len(why) > 1 else why[0]]),
     ]
     page = R.render_report(f"{res['case']}: Pareto front", secs,
-                           intro="irod_mb Pareto study: RMS tracking error, max |sensitivity| and control energy "
-                                 "of designs over a grid of weights (drag the 3-D view to rotate it).")
+                           intro="irod_mb Pareto study: RMS tracking error, max |sensitivity| and control "
+                                 "energy of designs over a grid of weights (drag the 3-D view to rotate it).")
     view = ('<section id="view3d"><h2>3-D view (drag to rotate)</h2>'
             + scatter3d_html(_scatter_points(res), [METRIC_LABELS[m] for m in METRICS]) + "</section>")
     page = page.replace("<nav>", view + "\n<nav>", 1)

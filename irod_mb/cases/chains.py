@@ -29,12 +29,13 @@ import sys
 import tempfile
 import time
 import tomllib
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from irod_mb.errors import InputError, IrodError
 
 __all__ = ["ChainRun", "PointStore", "RunInterrupted", "file_fingerprint", "point_key", "run_chains",
-           "write_json_atomic"]
+           "time_split", "warn_stale", "write_json_atomic"]
 
 
 class RunInterrupted(IrodError, RuntimeError):
@@ -208,16 +209,14 @@ def run_chains(chains: Sequence[Sequence[tuple[str, dict]]], fn: Callable[[dict]
         ``job`` is a picklable dict; the runner adds ``job["warm"] =
         warm_from(previous record)`` (``None`` for a chain's first point).
     fn : callable
-        ``fn(job) -> record`` (a JSON-serializable dict), picklable (a module-level function).
+        ``fn(job) -> record`` (a JSON-serializable dict), picklable (module level).
     store : PointStore
     executor : concurrent.futures.Executor
     warm_from : callable
-        The warm start a record passes to the next point of its chain (``None``
-        for a failed point: the next one then starts from the last good one).
-    label : str
-        Progress label.
-    note : callable
-        A short text about a finished record for the progress line.
+        The warm start a record passes on (``None`` for a failed point: the
+        next one then starts from the last good one).
+    label, note : str, callable
+        Progress label; a short text about a finished record.
     stop_after : int, optional
         Stop (raise :class:`RunInterrupted`) after this many newly computed
         points, abandoning the points in flight: what an interruption does
@@ -285,3 +284,22 @@ def run_chains(chains: Sequence[Sequence[tuple[str, dict]]], fn: Callable[[dict]
 def finite_or_none(x) -> float | None:
     """``float(x)``, or ``None`` for None/nan/inf (JSON has no inf)."""
     return None if x is None or not math.isfinite(float(x)) else float(x)
+
+
+def time_split(run: ChainRun, wall: float) -> dict:
+    """Seconds per stage summed over the points computed now (records' ``seconds``), and the wall time."""
+    out: dict = {}
+    for r in (run.records[k] for k in run.computed):
+        for k, v in r.get("seconds", {}).items():
+            if k != "total":
+                out[f"{k} (sum over points)"] = out.get(f"{k} (sum over points)", 0.0) + v
+    out["wall"] = wall
+    return {k: round(v, 3) for k, v in out.items()}
+
+
+def warn_stale(label: str, run: ChainRun, store: PointStore) -> None:
+    """Say on stderr how many stored points were stale (and so recomputed)."""
+    if run.stale:
+        print(f"{label}: {len(run.stale)} stored point(s) in {store.directory} were computed from a "
+              "different pipeline/mechanism file or settings (fingerprint changed): recomputed",
+              file=sys.stderr)

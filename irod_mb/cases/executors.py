@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
-from typing import Iterator
+from collections.abc import Iterator
 
 from irod_mb.errors import InputError
 from irod_mb.parallel import SerialExecutor, default_executor

@@ -29,13 +29,20 @@ import dataclasses
 import itertools
 import os
 import pathlib
-import sys
 import time
 
 import numpy as np
 
 from irod_mb.cases.casestudy import CaseStudy
-from irod_mb.cases.chains import PointStore, file_fingerprint, point_key, run_chains, write_json_atomic
+from irod_mb.cases.chains import (
+    PointStore,
+    file_fingerprint,
+    point_key,
+    run_chains,
+    time_split,
+    warn_stale,
+    write_json_atomic,
+)
 from irod_mb.cases.machine_plant import control_scales, unscale_controller
 from irod_mb.cases.pipeline import ScenarioError, _job, _simulate_job, pipeline_path
 from irod_mb.cases.pipeline_spec import PipelineSpec, Weight, read_pipeline
@@ -78,8 +85,9 @@ def apply_weights(spec: PipelineSpec, weights: dict) -> PipelineSpec:
         v = float(v)
         if name not in names:
             dyn = [p.name for p in spec.performance if not p.weight.is_static]
+            hint = f" (dynamic weights {dyn} cannot be varied)" if dyn else ""
             raise InputError(f"--weights {name}: {spec.name} has no static weight {name!r}; choose from "
-                             f"{sorted(names)}" + (f" (dynamic weights {dyn} cannot be varied)" if dyn else ""))
+                             f"{sorted(names)}{hint}")
         if not v > 0:
             raise InputError(f"--weights {name}: weights must be > 0, got {v:g}")
         if name == "sensitivity_weight":
@@ -88,7 +96,8 @@ def apply_weights(spec: PipelineSpec, weights: dict) -> PipelineSpec:
             perf = [dataclasses.replace(p, weight=Weight((p.weight.gain * v,), (1.0,)))
                     if p.control is not None and p.weight.is_static else p for p in perf]
         else:
-            perf = [dataclasses.replace(p, weight=Weight((v,), (1.0,))) if p.name == name else p for p in perf]
+            perf = [dataclasses.replace(p, weight=Weight((v,), (1.0,))) if p.name == name else p
+                    for p in perf]
     return dataclasses.replace(spec, performance=tuple(perf), sensitivity_weight=sw)
 
 
@@ -136,8 +145,8 @@ def pareto_point(job: dict) -> dict:
     t0 = time.perf_counter()
     st = job["settings"]
     spec = apply_weights(_base_spec(job["pipeline"]), job["weights"])
-    rec: dict = {"weights": dict(job["weights"]), "params": dict(job["params"]), "irod": bool(job.get("irod")),
-                 "error": "", "seconds": {}}
+    rec: dict = {"weights": dict(job["weights"]), "params": dict(job["params"]),
+                 "irod": bool(job.get("irod")), "error": "", "seconds": {}}
     try:
         study = CaseStudy(spec)
         cm = study.model_at(job["params"])
@@ -183,13 +192,13 @@ def pareto_point(job: dict) -> dict:
 
 
 def _irod(study: CaseStudy, st: dict, warm: Controller):
-    """IROD at these weights (the outer search of ``irod run``, :func:`irod_mb.cases.pipeline._irod_search`)."""
+    """IROD at these weights: the outer search of ``irod run`` (``irod_mb.cases.pipeline._irod_search``)."""
     from irod_mb.cases.pipeline import _irod_search
 
     settings = {"outer_iterations": st["outer_iterations"], "outer_xatol": st["outer_xatol"],
                 "irod_bmi": "none", "lower_bound": False}
-    b_star, res, _ = _irod_search(study, settings, {"order": study.spec.order, "polish_iter": st["polish_iter"],
-                                                    "max_steps": 6}, warm)
+    synth_kw = {"order": study.spec.order, "polish_iter": st["polish_iter"], "max_steps": 6}
+    b_star, res, _ = _irod_search(study, settings, synth_kw, warm)
     return b_star, res
 
 
@@ -228,10 +237,53 @@ def _marks(spec: PipelineSpec, compare: dict | None) -> list[dict]:
     return marks
 
 
-def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None, out_dir: str | os.PathLike = "pareto",
-               *, quick: bool = False, executor: cf.Executor | None = None, at: dict | None = None,
-               compare: dict | None = None, irod: bool | None = None, stop_after: int | None = None
-               ) -> ParetoResult:
+def _pareto_settings(spec: PipelineSpec, quick: bool) -> dict:
+    s = spec.settings(quick)
+    return {"polish_iter": min(int(s["polish_iter"]), 60) if quick else int(s["polish_iter"]),
+            "duration": s["duration"], "steady_after": s["steady_after"],
+            "step": float(spec.scenario.get("sensitivity_step", 1e-3)),
+            "outer_iterations": int(s["outer_iterations"]), "outer_xatol": float(s["outer_xatol"])}
+
+
+def _check(spec: PipelineSpec, axes: list[GridAxis], at: dict, irod: bool) -> None:
+    """Refuse bad weight names, values and fixed parameters before any work."""
+    if not 1 <= len(axes) <= 3 or len({a.name for a in axes}) != len(axes):
+        raise InputError(f"give one to three distinct --weights, got {[a.name for a in axes]}")
+    for a in axes:
+        apply_weights(spec, {a.name: a.lo})
+    nominal = CaseStudy(spec).nominal
+    for k in at:
+        if k not in nominal:
+            raise InputError(f"--at {k}: {spec.name}'s mechanism has no parameter {k!r}")
+    if irod and spec.design_parameter in at:
+        raise InputError(f"--at {spec.design_parameter} fixes the design parameter that IROD moves; "
+                         "drop it or use --no-irod")
+
+
+def _chains(spec: PipelineSpec, axes: list[GridAxis], at: dict, st: dict, irod: bool) -> list:
+    """One chain per combination of all but the last weight, along the last; the IROD point on its own."""
+    names = [a.name for a in axes]
+    grid = [dict(zip(names, map(float, c))) for c in itertools.product(*(a.values for a in axes))]
+    job = {"pipeline": str(spec.path), "params": at, "settings": st}
+    n = axes[-1].n
+    chains = [[(point_key(w), dict(job, weights=w)) for w in grid[i:i + n]] for i in range(0, len(grid), n)]
+    if irod:
+        base = weight_names(spec)
+        chains.append([("irod", dict(job, weights={k: base[k] for k in names}, irod=True))])
+    return chains
+
+
+def _note(r: dict) -> str:
+    if r.get("error"):
+        return "failed"
+    return (f"rms={r['rms_tracking_error']:.3g} sens={r['max_abs_sensitivity']:.3g} "
+            f"E={r['control_energy']:.3g}")
+
+
+def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None,
+               out_dir: str | os.PathLike = "pareto", *, quick: bool = False,
+               executor: cf.Executor | None = None, at: dict | None = None, compare: dict | None = None,
+               irod: bool | None = None, stop_after: int | None = None) -> ParetoResult:
     """Run (or resume) a Pareto study; writes ``out_dir/results.json`` and ``out_dir/points/``.
 
     Parameters
@@ -265,59 +317,30 @@ def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None, out_
     path = pipeline_path(str(case)).resolve()
     spec = read_pipeline(path)
     axes = axes or default_axes(spec, quick)
-    if not 1 <= len(axes) <= 3 or len({a.name for a in axes}) != len(axes):
-        raise InputError(f"give one to three distinct --weights, got {[a.name for a in axes]}")
-    for a in axes:
-        apply_weights(spec, {a.name: a.lo})        # names and signs checked before any work
     at = dict(at or {})
-    for k in at:
-        if k not in CaseStudy(spec).nominal:
-            raise InputError(f"--at {k}: {spec.name}'s mechanism has no parameter {k!r}")
-    s = spec.settings(quick)
-    st = {"polish_iter": min(int(s["polish_iter"]), 60) if quick else int(s["polish_iter"]),
-          "duration": s["duration"], "steady_after": s["steady_after"],
-          "step": float(spec.scenario.get("sensitivity_step", 1e-3)),
-          "outer_iterations": int(s["outer_iterations"]), "outer_xatol": float(s["outer_xatol"])}
-    fp = file_fingerprint(path, {"kind": "pareto", "settings": st, "at": at, "axes": [a.to_dict() for a in axes]})
-    base = weight_names(spec)
-    grid = [dict(zip([a.name for a in axes], map(float, c))) for c in itertools.product(*(a.values for a in axes))]
-    per_chain = axes[-1].n
-    chains = [[(point_key(w), {"pipeline": str(path), "weights": w, "params": at, "settings": st})
-               for w in grid[i:i + per_chain]] for i in range(0, len(grid), per_chain)]
-    if irod is None:
-        irod = not quick
-    if irod:
-        if spec.design_parameter in at:
-            raise InputError(f"--at {spec.design_parameter} fixes the design parameter that IROD moves; "
-                             "drop it or use --no-irod")
-        w0 = {a.name: base[a.name] for a in axes}
-        chains.append([("irod", {"pipeline": str(path), "weights": w0, "params": at, "settings": st, "irod": True})])
+    irod = (not quick) if irod is None else bool(irod)
+    _check(spec, axes, at, irod)
+    st = _pareto_settings(spec, quick)
+    fp = file_fingerprint(path, {"kind": "pareto", "settings": st, "at": at,
+                                 "axes": [a.to_dict() for a in axes]})
+    chains = _chains(spec, axes, at, st, irod)
     out = pathlib.Path(out_dir)
     store = PointStore(out / "points", fp)
     run = run_chains(chains, pareto_point, store, executor or SerialExecutor(), warm_from=_warm_from,
-                     label=f"{spec.name} pareto", stop_after=stop_after,
-                     note=lambda r: "failed" if r.get("error") else
-                     f"rms={r['rms_tracking_error']:.3g} sens={r['max_abs_sensitivity']:.3g} "
-                     f"E={r['control_energy']:.3g}")
-    if run.stale:
-        print(f"{spec.name} pareto: {len(run.stale)} stored point(s) in {store.directory} were computed from a "
-              "different pipeline/mechanism file or settings (fingerprint changed): recomputed", file=sys.stderr)
+                     label=f"{spec.name} pareto", stop_after=stop_after, note=_note)
+    warn_stale(f"{spec.name} pareto", run, store)
     pts = [{k: v for k, v in dict(run.records[k], key=k).items() if k != "fingerprint"}
            for ch in chains for k, _ in ch]
     ok = [p for p in pts if not p.get("error")]
-    mask = pareto_mask(np.array([[p[m] for m in METRICS] for p in ok])) if ok else []
-    for p, keep in zip(ok, mask):
+    for p, keep in zip(ok, pareto_mask(np.array([[p[m] for m in METRICS] for p in ok])) if ok else []):
         p["pareto"] = bool(keep)
-    timing = {"wall": round(time.perf_counter() - t0, 3)}
-    for r in (run.records[k] for k in run.computed):
-        for k, v in r.get("seconds", {}).items():
-            if k != "total":
-                timing[f"{k} (sum over points)"] = round(timing.get(f"{k} (sum over points)", 0.0) + v, 3)
+    base = weight_names(spec)
     results = {"kind": "pareto", "case": spec.name, "title": spec.title, "quick": bool(quick),
                "axes": [a.to_dict() for a in axes], "file_weights": {a.name: base[a.name] for a in axes},
                "mechanism": at or "nominal", "uncertain_parameter": spec.uncertain_parameter,
                "settings": st, "points": pts, "marks": _marks(spec, compare),
                "cache": {"computed": len(run.computed), "reused": len(run.cached), "stale": len(run.stale)},
-               "timing_seconds": timing, "failed": [p["key"] for p in pts if p.get("error")]}
+               "timing_seconds": time_split(run, time.perf_counter() - t0),
+               "failed": [p["key"] for p in pts if p.get("error")]}
     write_json_atomic(out / "results.json", results)
     return ParetoResult(spec, results)

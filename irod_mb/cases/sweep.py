@@ -29,14 +29,21 @@ import dataclasses
 import math
 import os
 import pathlib
-import sys
 import time
 
 import numpy as np
 
 from irod_mb.cases.casestudy import CaseStudy
-from irod_mb.cases.chains import (PointStore, file_fingerprint, finite_or_none, point_key, run_chains,
-                                  write_json_atomic)
+from irod_mb.cases.chains import (
+    PointStore,
+    file_fingerprint,
+    finite_or_none,
+    point_key,
+    run_chains,
+    time_split,
+    warn_stale,
+    write_json_atomic,
+)
 from irod_mb.cases.pipeline import pipeline_path
 from irod_mb.cases.pipeline_spec import PipelineSpec, read_pipeline
 from irod_mb.control.norms import hinf_norm_certified
@@ -44,7 +51,7 @@ from irod_mb.control.sensitivity import Controller, sensitivity_closed_loop
 from irod_mb.control.synthesis import synthesize
 from irod_mb.errors import InputError, NumericalError
 
-__all__ = ["GridAxis", "SweepResult", "parse_grid", "run_sweep", "sweep_point", "augmented_parts"]
+__all__ = ["GridAxis", "SweepResult", "augmented_parts", "parse_grid", "run_sweep", "sweep_point"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -266,9 +273,10 @@ def _optimum(axes, records, irod_results: dict | None, spec) -> dict:
             "params": dict(best["params"]), "gamma_augmented": best["gamma_augmented"]}
 
 
-def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None, out_dir: str | os.PathLike = "sweep",
-              *, quick: bool = False, executor: cf.Executor | None = None, chain: int = 5,
-              irod_results: dict | None = None, stop_after: int | None = None) -> SweepResult:
+def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None,
+              out_dir: str | os.PathLike = "sweep", *, quick: bool = False,
+              executor: cf.Executor | None = None, chain: int = 5, irod_results: dict | None = None,
+              stop_after: int | None = None) -> SweepResult:
     """Run (or resume) a sweep and write ``out_dir/results.json`` and ``out_dir/points/``.
 
     Parameters
@@ -318,18 +326,9 @@ def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None, out_d
                      label=f"{spec.name} sweep", stop_after=stop_after,
                      note=lambda r: (f"gamma={r['gamma_nominal']:.4g} aug={r['gamma_augmented']:.4g}"
                                      if not r.get("error") else "failed"))
-    if run.stale:
-        print(f"{spec.name} sweep: {len(run.stale)} stored point(s) in {store.directory} were computed from a "
-              "different pipeline/mechanism file or settings (fingerprint changed): recomputed",
-              file=sys.stderr)
-    order = [k for ch in chains for k, _ in ch]
-    records = [dict(run.records[k], key=k) for k in order]
-    timing: dict = {}
-    for r in (run.records[k] for k in run.computed):
-        for k, v in r.get("seconds", {}).items():
-            if k != "total":
-                timing[f"{k} (sum over points)"] = timing.get(f"{k} (sum over points)", 0.0) + v
-    timing["wall"] = time.perf_counter() - t0
+    warn_stale(f"{spec.name} sweep", run, store)
+    records = [dict(run.records[k], key=k) for ch in chains for k, _ in ch]
+    timing = time_split(run, time.perf_counter() - t0)
     nominal = {a.name: float(study.nominal[a.name]) for a in axes}
     results = _results(spec, axes, records, nominal, st, run, timing, irod_results, chain)
     write_json_atomic(out / "results.json", results)
@@ -349,6 +348,6 @@ def _results(spec, axes, records, nominal, st, run, timing, irod_results, chain)
         "nominal": nominal, "points": pts, "optimum": _optimum(axes, records, irod_results, spec),
         "thesis": spec.raw.get("thesis", {}),
         "cache": {"computed": len(run.computed), "reused": len(run.cached), "stale": len(run.stale)},
-        "timing_seconds": {k: round(v, 3) for k, v in timing.items()},
+        "timing_seconds": timing,
         "failed": [r["key"] for r in records if r.get("error")],
     }

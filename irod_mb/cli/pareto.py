@@ -17,7 +17,8 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("pareto", help="Pareto front of tracking, sensitivity and control energy over weights")
+    p = subparsers.add_parser("pareto",
+                              help="Pareto front of tracking, sensitivity and control energy over weights")
     p.add_argument("case", help="harvester | excavator | PATH.toml")
     p.add_argument("--weights", action="append", default=None, metavar="NAME=LO:HI:N",
                    help="a weight grid, log-spaced (append :lin for linear); NAME is sensitivity_weight, "
@@ -27,7 +28,8 @@ def add_parser(subparsers) -> None:
                    help="fixed mechanism parameter (default: nominal), e.g. the IROD design's")
     p.add_argument("--compare", type=pathlib.Path, default=None, metavar="RESULTS.json",
                    help="an `irod run` results.json whose designs are marked on the front")
-    p.add_argument("--out", type=pathlib.Path, default=None, help="output directory (default: results/pareto-<case>)")
+    p.add_argument("--out", type=pathlib.Path, default=None,
+                   help="output directory (default: results/pareto-<case>)")
     p.add_argument("--irod", action=argparse.BooleanOptionalAction, default=None,
                    help="add the IROD design (mechanism parameter moved too) at the file's weights "
                         "(default: on, off with --quick)")
@@ -59,8 +61,8 @@ def run(args: argparse.Namespace) -> int:
     stem = pathlib.Path(args.case).stem if args.case.endswith(".toml") else args.case
     out = args.out if args.out is not None else pathlib.Path("results") / f"pareto-{stem}"
     with open_executor(args.workers, args.scheduler, serial=args.serial) as ex:
-        res = run_pareto(args.case, axes, out, quick=args.quick, executor=ex, at=_at(args.at), compare=compare,
-                         irod=args.irod)
+        res = run_pareto(args.case, axes, out, quick=args.quick, executor=ex, at=_at(args.at),
+                         compare=compare, irod=args.irod)
     from viz.sweep_report import write_pareto_report
 
     write_pareto_report(res.results, out / "report.html")

@@ -14,7 +14,7 @@ import sys
 
 from irod_mb.errors import InputError
 
-__all__ = ["add_parser", "run", "add_executor_arguments"]
+__all__ = ["add_executor_arguments", "add_parser", "run"]
 
 
 def add_executor_arguments(p: argparse.ArgumentParser) -> None:
@@ -33,9 +33,11 @@ def add_parser(subparsers) -> None:
     p.add_argument("--grid", action="append", default=None, metavar="NAME=LO:HI:N",
                    help="a swept parameter (repeat for a 2-D sweep); default: the design parameter "
                         "over its [design] bounds")
-    p.add_argument("--out", type=pathlib.Path, default=None, help="output directory (default: results/sweep-<case>)")
+    p.add_argument("--out", type=pathlib.Path, default=None,
+                   help="output directory (default: results/sweep-<case>)")
     p.add_argument("--quick", action="store_true", help="[quick] settings of the pipeline, no lower bounds")
-    p.add_argument("--chain", type=int, default=5, help="points per warm-start chain of a 1-D sweep (default 5)")
+    p.add_argument("--chain", type=int, default=5,
+                   help="points per warm-start chain of a 1-D sweep (default 5)")
     p.add_argument("--irod-results", type=pathlib.Path, default=None, metavar="RESULTS.json",
                    help="an `irod run` results.json whose IROD design marks the optimum")
     add_executor_arguments(p)

@@ -7,8 +7,8 @@ the augmented norm against a closed form.
 
 Slow test (real harvester points, --quick): a sweep killed in a subprocess
 after its first point and rerun recomputes only the missing points, and a
-``distributed.LocalCluster`` with two worker processes gives the same numbers
-as the serial run.
+``distributed.LocalCluster`` with two worker processes, reached through its
+scheduler address (``--scheduler``), gives the same numbers as the serial run.
 """
 
 from __future__ import annotations
@@ -206,10 +206,14 @@ def test_killed_sweep_resumes_and_dask_matches_serial(tmp_path, root):
     for p in pts:   # the parts bracket the augmented norm
         assert max(p["performance_part"], p["sensitivity_part"]) <= p["gamma_augmented"] * (1 + 1e-6)
         assert p["gamma_augmented"] <= np.hypot(p["performance_part"], p["sensitivity_part"]) * (1 + 1e-6)
+    from irod_mb.cases.executors import open_executor
+
+    # a running cluster reached by its address: the --scheduler path (Client(address).get_executor())
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
-        ex = client.get_executor()
-        dres = run_sweep("harvester", axes, tmp_path / "dask", quick=True, executor=ex, chain=2)
+                                  dashboard_address=None) as cluster:
+        with open_executor(scheduler=cluster.scheduler_address) as ex:
+            dres = run_sweep("harvester", axes, tmp_path / "dask", quick=True, executor=ex, chain=2)
+        assert len(cluster.workers) == 2
     serial, dask = _numbers(res), _numbers(dres)
     assert serial.keys() == dask.keys()
     for k in serial:

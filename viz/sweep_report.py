@@ -47,6 +47,7 @@ def explain_sweep(res: dict) -> list[str]:
     out = []
     for a in res["axes"]:
         name = a["name"]
+        other = ""
         if len(res["axes"]) == 1:
             line = sorted(pts, key=lambda p: p["params"][name])
         else:
@@ -63,9 +64,10 @@ def explain_sweep(res: dict) -> list[str]:
         p0, s0, g0 = f["performance_part"](b0), f["sensitivity_part"](b0), f["gamma_augmented"](b0)
         ps, ss, gs = f["performance_part"](bs), f["sensitivity_part"](bs), f["gamma_augmented"](bs)
         dom0 = "sensitivity" if s0 > p0 else "performance"
-        where = "" if len(res["axes"]) == 1 else f" (along {name}, the other parameter near its optimum)"
+        notes = [] if not other else [f"along {name}, {other} at its grid value nearest the optimum"]
         if not np.any(np.isclose(x, b0)):
-            where += " (values interpolated between grid points)"
+            notes.append("values interpolated between grid points")
+        where = f" ({'; '.join(notes)})" if notes else ""
         out.append(f"At the nominal {name} = {b0:.4g}{where} the {dom0} part sets the augmented norm: "
                    f"sensitivity part {s0:.4g}, performance part {p0:.4g}, augmented {g0:.4g}.")
         if abs(bs - b0) <= 1e-12 * max(1.0, abs(b0)):
@@ -73,10 +75,13 @@ def explain_sweep(res: dict) -> list[str]:
             continue
         direction = "up" if bs > b0 else "down"
         falls = "sensitivity" if (ss - s0) / max(s0, 1e-300) < (ps - p0) / max(p0, 1e-300) else "performance"
+        verb = "falls" if gs < g0 else "changes"
+        who = (f"IROD moves {name} {direction}" if name == res.get("design_parameter")
+               else f"The grid optimum has {name} {direction}")
         out.append(f"Moving {name} {direction} to {bs:.4g} ({opt['source']}) changes the sensitivity part "
                    f"{s0:.4g} -> {ss:.4g} ({_pct(s0, ss)}) and the performance part {p0:.4g} -> {ps:.4g} "
-                   f"({_pct(p0, ps)}); the augmented norm falls {g0:.4g} -> {gs:.4g} ({_pct(g0, gs)}). "
-                   f"IROD moves {name} {direction} because the {falls} part falls faster that way.")
+                   f"({_pct(p0, ps)}); the augmented norm {verb} {g0:.4g} -> {gs:.4g} ({_pct(g0, gs)}). "
+                   f"{who} because the {falls} part falls faster that way.")
         n0, ns = f["gamma_nominal"](b0), f["gamma_nominal"](bs)
         nom = f"{n0:.4g} -> {ns:.4g} ({_pct(n0, ns)})"
         if abs(ns / n0 - 1) < abs(gs / g0 - 1) / 2:
@@ -170,10 +175,12 @@ def _sweep_figures_2d(res: dict) -> list:
             fig.colorbar(cs, ax=ax, label=f"log10 {key}")
         else:
             ax.scatter([p["params"][a] for p in pts], [p["params"][b] for p in pts], c=[p[key] for p in pts])
-        ax.plot(res["nominal"][a], res["nominal"][b], "wx", ms=10, mew=2, label="nominal")
+        ax.plot([p["params"][a] for p in pts], [p["params"][b] for p in pts], "k.", ms=3, label="grid points",
+                clip_on=False)
+        ax.plot(res["nominal"][a], res["nominal"][b], "wx", ms=10, mew=2, label="nominal", clip_on=False)
         if res["optimum"]["params"]:
-            ax.plot(res["optimum"]["params"][a], res["optimum"]["params"][b], "r*", ms=16,
-                    label=f"optimum ({res['optimum']['source']})")
+            ax.plot(res["optimum"]["params"][a], res["optimum"]["params"][b], "r*", ms=16, clip_on=False,
+                    label="optimum (" + res["optimum"]["source"].split(" (")[0] + ")")
         figs.append(_finish(fig, ax, a, b, title, ""))
     return figs
 

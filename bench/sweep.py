@@ -62,7 +62,8 @@ def main(argv=None) -> int:
                                 chain=args.chain)
             wall = time.perf_counter() - t0
             per_point = sum(p["seconds"]["total"] for p in res.results["points"])
-            rows.append((n, wall, per_point, load0, os.getloadavg()[0], len(res.results["failed"])))
+            cpu = sum(p["seconds"].get("cpu", 0.0) for p in res.results["points"])
+            rows.append((n, wall, per_point, cpu, load0, os.getloadavg()[0], len(res.results["failed"])))
             numbers[n] = np.array([[p["gamma_nominal"], p["gamma_augmented"]] for p in res.results["points"]],
                                   dtype=float)
             print(f"{n} worker(s): {wall:.1f} s wall, {per_point:.1f} s summed over points", flush=True)
@@ -75,15 +76,18 @@ def main(argv=None) -> int:
          f"`harvester --grid LB=1.3:1.75:{args.points} --quick`, chains of {args.chain} points, "
          f"on a {os.cpu_count()}-core machine shared with other jobs (load average shown)."),
         "",
-        "| workers | wall [s] | sum of point times [s] | load avg before | load avg after | failed points |",
-        "|---|---|---|---|---|---|",
-        *[f"| {n} | {w:.1f} | {s:.1f} | {l0:.2f} | {l1:.2f} | {f} |" for n, w, s, l0, l1, f in rows],
+        ("| workers | wall [s] | sum of point wall times [s] | sum of point CPU times [s] | CPU / wall "
+         "| load avg before | load avg after | failed points |"),
+        "|---|---|---|---|---|---|---|---|",
+        *[f"| {n} | {w:.1f} | {s:.1f} | {c:.1f} | {c / w:.2f} | {l0:.2f} | {l1:.2f} | {f} |"
+          for n, w, s, c, l0, l1, f in rows],
         "",
         f"Speed-up with 2 workers: **{speedup:.2f}x**. Same numbers in both runs (rtol 1e-9): {same}.",
         "",
-        "The summed point times grow with two workers when the machine has fewer free cores than",
-        "workers (each point's wall time includes waiting for a core); the ideal speed-up is 2 for",
-        f"{args.points // args.chain} equal chains on 2 free cores.",
+        "CPU / wall is the number of cores the run kept busy (ideal: 1 and 2). The summed point wall",
+        "times grow with two workers when the machine has fewer free cores than workers (a point's",
+        "wall time includes waiting for a core); the ideal speed-up is 2 for",
+        f"{-(-args.points // args.chain)} chains of equal cost on 2 free cores.",
         "",
     ]
     OUT.write_text("\n".join(lines))

@@ -218,3 +218,16 @@ def test_killed_sweep_resumes_and_dask_matches_serial(tmp_path, root):
     assert serial.keys() == dask.keys()
     for k in serial:
         np.testing.assert_allclose(dask[k], serial[k], rtol=1e-9, err_msg=k)
+
+
+@pytest.mark.parametrize("env,lines", [("1", 5), ("0", 0)])
+def test_progress_lines_with_eta_or_quiet(tmp_path, monkeypatch, capsys, env, lines):
+    monkeypatch.setenv("IROD_PROGRESS", env)
+    C.run_chains(_toy_chains(), _toy, C.PointStore(tmp_path, "fp"), SerialExecutor(),
+                 warm_from=lambda r: r["value"], label="toy", note=lambda r: f"v={r['value']}")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == lines
+    if lines:
+        assert all(" ETA " in e and "elapsed" in e for e in err)
+        assert err[-1].startswith("toy: 5/5 ") and err[-1].endswith("ETA 0 s")
+        assert any(e.startswith("toy: ") and "x=5.0 v=9.0" in e for e in err)

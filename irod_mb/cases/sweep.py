@@ -175,7 +175,7 @@ def sweep_point(job: dict) -> dict:
     (``{"nominal": K, "augmented": K}`` as dicts, or None). A failed design
     gives a record with ``error`` set and the gammas None.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     st = job["settings"]
     study = _study(job["pipeline"], job["fingerprint"])
     spec = study.spec
@@ -224,6 +224,7 @@ def sweep_point(job: dict) -> dict:
         "controller_augmented": ra.controller.to_dict(),
     })
     rec["seconds"]["total"] = time.perf_counter() - t0
+    rec["seconds"]["cpu"] = time.process_time() - c0
     return rec
 
 

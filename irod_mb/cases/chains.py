@@ -56,7 +56,18 @@ def _clean(x):
 
 
 def write_json_atomic(path: str | os.PathLike, data: Any) -> pathlib.Path:
-    """Write ``data`` as JSON (nan/inf as null) through a temporary sibling and ``os.replace``."""
+    """Write ``data`` as JSON (nan/inf as null) through a temporary sibling and ``os.replace``.
+
+    Parameters
+    ----------
+    path : path
+        Target file (parents created).
+    data : JSON-serializable
+
+    Returns
+    -------
+    pathlib.Path
+    """
     data = _clean(data)
     out = pathlib.Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -77,6 +88,16 @@ def file_fingerprint(pipeline_path: str | os.PathLike, extra: dict | None = None
 
     The mechanism spec named by ``[pipeline] mechanism`` and the URDF it names
     are included, so editing any of them invalidates stored points.
+
+    Parameters
+    ----------
+    pipeline_path : path
+    extra : dict, optional
+        Settings that change a point's result (hashed as sorted JSON).
+
+    Returns
+    -------
+    str
     """
     path = pathlib.Path(pipeline_path).resolve()
     h = hashlib.sha256()
@@ -218,18 +239,12 @@ def run_chains(chains: Sequence[Sequence[tuple[str, dict]]], fn: Callable[[dict]
     label, note : str, callable
         Progress label; a short text about a finished record.
     stop_after : int, optional
-        Stop (raise :class:`RunInterrupted`) after this many newly computed
-        points, abandoning the points in flight: what an interruption does
-        (used by the tests).
+        Raise :class:`RunInterrupted` after this many newly computed points,
+        abandoning the points in flight, as an interruption does (for tests).
 
     Returns
     -------
     ChainRun
-
-    Raises
-    ------
-    RunInterrupted
-        ``stop_after`` reached.
     """
     t0 = time.perf_counter()
     keys = [k for ch in chains for k, _ in ch]

@@ -62,7 +62,17 @@ _THESIS_LABELS = {"RMS tracking error": "rms_tracking_error", "max |sensitivity|
 
 
 def weight_names(spec: PipelineSpec) -> dict:
-    """The weight names a pipeline accepts, with their current values."""
+    """The weight names a pipeline accepts, with their current values.
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+
+    Returns
+    -------
+    dict
+        ``name -> value`` (``control_weight`` is a factor, 1.0).
+    """
     out = {"sensitivity_weight": spec.sensitivity_weight, "control_weight": 1.0}
     for p in spec.performance:
         if p.weight.is_static:
@@ -72,6 +82,16 @@ def weight_names(spec: PipelineSpec) -> dict:
 
 def apply_weights(spec: PipelineSpec, weights: dict) -> PipelineSpec:
     """A copy of ``spec`` with the named weights set (see the module docstring).
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+    weights : dict
+        ``name -> value`` (> 0).
+
+    Returns
+    -------
+    PipelineSpec
 
     Raises
     ------
@@ -102,10 +122,19 @@ def apply_weights(spec: PipelineSpec, weights: dict) -> PipelineSpec:
 
 
 def pareto_mask(values: np.ndarray) -> np.ndarray:
-    """Non-dominated rows of ``values`` (n, m), every column minimized.
+    """Non-dominated rows of ``values``, every column minimized.
 
-    Row i is dominated when some row j is <= in every column and < in one.
-    Returns a boolean array (n,).
+    Row i is dominated when some row j is <= in every column and < in one
+    (equal rows do not dominate each other).
+
+    Parameters
+    ----------
+    values : (n, m) array
+
+    Returns
+    -------
+    (n,) bool array
+        True for the non-dominated rows.
     """
     V = np.asarray(values, dtype=float)
     n = V.shape[0]
@@ -138,6 +167,20 @@ def _scaled(spec: PipelineSpec, d: dict) -> Controller:
 def pareto_point(job: dict) -> dict:
     """Worker: design at one weight combination and its nonlinear metrics (picklable dicts).
 
+    Parameters
+    ----------
+    job : dict
+        See below.
+
+    Returns
+    -------
+    dict
+        ``weights``, ``params``, ``gamma_augmented``, the norm parts, the metrics
+        (RMS tracking error in the tracked output's unit, max |sensitivity| per unit of
+        the uncertain parameter, control energy in J), ``controller_si`` and ``seconds``.
+
+    Notes
+    -----
     ``job``: ``pipeline``, ``weights``, ``params`` (fixed mechanism parameters),
     ``settings`` (``polish_iter``, ``duration``, ``steady_after``, ``step``) and
     ``warm`` (the previous point's controller in N, or None).
@@ -215,7 +258,19 @@ class ParetoResult:
 
 
 def default_axes(spec: PipelineSpec, quick: bool) -> list[GridAxis]:
-    """Three sensitivity weights (quick) or 5 x 3 sensitivity and control weights around the file's."""
+    """Default weight grids around the file's values.
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+    quick : bool
+        Three sensitivity weights (file value / 10, value, * 10); else 5 sensitivity
+        weights (/100 .. *100) x 3 control-weight factors (0.1, 1, 10).
+
+    Returns
+    -------
+    list of GridAxis
+    """
     w = spec.sensitivity_weight
     if quick:
         return [GridAxis("sensitivity_weight", w / 10, w * 10, 3, "log")]

@@ -78,6 +78,17 @@ class GridAxis:
 def parse_grid(text: str, spacing: str = "lin") -> GridAxis:
     """Parse ``NAME=LO:HI:N`` (optionally ``:lin`` or ``:log``) into a :class:`GridAxis`.
 
+    Parameters
+    ----------
+    text : str
+        The command-line value, e.g. ``"LB=1.3:1.75:10"`` (LO, HI in the parameter's units).
+    spacing : str
+        ``"lin"`` or ``"log"`` when the text does not say.
+
+    Returns
+    -------
+    GridAxis
+
     Raises
     ------
     InputError
@@ -111,7 +122,20 @@ def parse_grid(text: str, spacing: str = "lin") -> GridAxis:
 
 
 def check_axes(spec: PipelineSpec, mech, axes: list[GridAxis]) -> None:
-    """Refuse axes that name no mechanism parameter or leave its admissible range."""
+    """Refuse axes that name no mechanism parameter or leave its admissible range.
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+    mech : Mechanism
+        The pipeline's mechanism (its parameters and their admissible bounds).
+    axes : list of GridAxis
+        One or two distinct parameters.
+
+    Raises
+    ------
+    InputError
+    """
     if not 1 <= len(axes) <= 2:
         raise InputError(f"a sweep takes one or two --grid parameters, got {len(axes)}")
     names = [a.name for a in axes]
@@ -170,6 +194,19 @@ def _study(path: str, fingerprint: str) -> CaseStudy:
 def sweep_point(job: dict) -> dict:
     """Worker: the nominal and augmented designs at one grid point (picklable dict in and out).
 
+    Parameters
+    ----------
+    job : dict
+        See below.
+
+    Returns
+    -------
+    dict
+        ``params``, the gammas, bounds, parts, controllers (scaled controls) and
+        ``seconds`` per stage (wall, plus the worker's ``cpu``).
+
+    Notes
+    -----
     ``job`` holds ``pipeline`` (path), ``fingerprint``, ``params`` (name -> value),
     ``settings`` (``polish_iter``, ``lower_bound``, ``quick``) and ``warm``
     (``{"nominal": K, "augmented": K}`` as dicts, or None). A failed design
@@ -237,6 +274,19 @@ def _warm_from(rec: dict):
 def grid_chains(axes: list[GridAxis], chain: int) -> list[list[dict]]:
     """The grid as chains of parameter dicts (see the module docstring).
 
+    Parameters
+    ----------
+    axes : list of GridAxis
+    chain : int
+        Points per chain of a 1-D grid (>= 1).
+
+    Returns
+    -------
+    list of list of dict
+        ``{name: value}`` per point, chain by chain.
+
+    Notes
+    -----
     1-D: consecutive runs of at most ``chain`` points; 2-D: one chain per
     value of the first axis, along the second. The layout depends on the
     grid only, so a parallel run warm-starts exactly as a serial one.

@@ -231,3 +231,15 @@ def test_progress_lines_with_eta_or_quiet(tmp_path, monkeypatch, capsys, env, li
         assert all(" ETA " in e and "elapsed" in e for e in err)
         assert err[-1].startswith("toy: 5/5 ") and err[-1].endswith("ETA 0 s")
         assert any(e.startswith("toy: ") and "x=5.0 v=9.0" in e for e in err)
+
+
+def test_a_point_that_fails_is_recorded_not_raised(root):
+    from irod_mb.cases.sweep import sweep_point
+
+    path = str(root / "pipelines" / "harvester.toml")
+    rec = sweep_point({"pipeline": path, "fingerprint": "x", "params": {"LB": 5.0},
+                       "settings": {"quick": True, "polish_iter": 5, "lower_bound": False}, "warm": None})
+    assert rec["error"] and "LB" in rec["error"] and "gamma_augmented" not in rec
+    from irod_mb.cases.sweep import _warm_from
+
+    assert _warm_from(rec) is None          # the chain goes on from the last good point

@@ -44,13 +44,13 @@ from irod_mb.cases.chains import (
     write_json_atomic,
 )
 from irod_mb.cases.machine_plant import control_scales, unscale_controller
-from irod_mb.cases.pipeline import ScenarioError, _job, _simulate_job, pipeline_path
+from irod_mb.cases.pipeline import _job, _simulate_job, pipeline_path
 from irod_mb.cases.pipeline_spec import PipelineSpec, Weight, read_pipeline
 from irod_mb.cases.simulate import control_energy, rms
 from irod_mb.cases.sweep import GridAxis, augmented_parts
 from irod_mb.control.sensitivity import Controller
 from irod_mb.control.synthesis import synthesize
-from irod_mb.errors import InputError, NumericalError
+from irod_mb.errors import InputError, IrodError
 
 __all__ = ["METRICS", "ParetoResult", "apply_weights", "pareto_mask", "pareto_point", "run_pareto",
            "weight_names"]
@@ -217,7 +217,7 @@ def pareto_point(job: dict) -> dict:
             params = {**job["params"], p_unc: base[p_unc] + dp}
             sims[tag] = _simulate_job(_job(spec, params, K_si, st["duration"]))
         rec["seconds"]["nonlinear runs"] = time.perf_counter() - t1
-    except (NumericalError, ScenarioError) as exc:
+    except IrodError as exc:             # failed design, unassemblable mechanism, scenario out of range
         rec["error"] = " ".join(str(exc).split())[:300]
         rec["seconds"]["total"] = time.perf_counter() - t0
         return rec

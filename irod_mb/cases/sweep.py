@@ -49,7 +49,7 @@ from irod_mb.cases.pipeline_spec import PipelineSpec, read_pipeline
 from irod_mb.control.norms import hinf_norm_certified
 from irod_mb.control.sensitivity import Controller, sensitivity_closed_loop
 from irod_mb.control.synthesis import synthesize
-from irod_mb.errors import InputError, NumericalError
+from irod_mb.errors import InputError, IrodError
 
 __all__ = ["GridAxis", "SweepResult", "augmented_parts", "parse_grid", "run_sweep", "sweep_point"]
 
@@ -240,7 +240,7 @@ def sweep_point(job: dict) -> dict:
         t1 = time.perf_counter()
         perf, sens = augmented_parts(cm.plant, cm.dplant, ra.controller, w)
         sec["norm parts"] = time.perf_counter() - t1
-    except NumericalError as exc:
+    except IrodError as exc:             # a failed design or a mechanism that cannot assemble here
         rec["error"] = " ".join(str(exc).split())[:300]
         rec["seconds"]["total"] = time.perf_counter() - t0
         return rec

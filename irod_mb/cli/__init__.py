@@ -35,6 +35,8 @@ COMMAND_MODULES = (
     "irod_mb.cli.synthesize",
     "irod_mb.cli.run",
     "irod_mb.cli.init",
+    "irod_mb.cli.sweep",
+    "irod_mb.cli.pareto",
 )
 
 DESCRIPTION = ("irod: integrated robust optimal design of controlled mechanisms "

@@ -116,6 +116,7 @@ def main(case: str, variants) -> None:
             entry[key] = {"kind": kind, "tolerance": float(f"{max(SAFETY * worst, floor):.2g}"),
                           "measured": dict(sorted(measured.items())), "source": source}
         out_path.write_text(json.dumps(dict(sorted(table.items())), indent=1) + "\n")
+    out_path.with_suffix(".lock").unlink(missing_ok=True)
     print(f"{case} {list(variants)}: written to {out_path}")
 
 

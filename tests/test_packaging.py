@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import pathlib
+import shutil
 import subprocess
 import sys
 import time
@@ -98,7 +99,7 @@ def _run(cmd, cwd, env, timeout=3600):
 
 @pytest.mark.slow
 @pytest.mark.wheel
-def test_wheel_installs_into_a_fresh_venv_and_runs_from_anywhere(tmp_path):
+def test_wheel_installs_into_a_fresh_venv_and_runs_from_anywhere(tmp_path, request):
     """Build the wheel, install it (with its dependencies) into a new venv, run from an empty folder."""
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     env.update(IROD_WORKERS="1", IROD_PROGRESS="0")
@@ -107,6 +108,7 @@ def test_wheel_installs_into_a_fresh_venv_and_runs_from_anywhere(tmp_path):
          tmp_path, env)
     wheel = next(dist.glob("irod_mb-*.whl"))
     venv = tmp_path / "venv"
+    request.addfinalizer(lambda: shutil.rmtree(venv, ignore_errors=True))   # 1.8 GB with its dependencies
     _run([sys.executable, "-m", "venv", str(venv)], tmp_path, env)
     py = venv / "bin" / "python"
     t0 = time.perf_counter()

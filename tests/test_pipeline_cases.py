@@ -164,12 +164,14 @@ def _grid_norm(sys) -> float:
         G = C @ np.linalg.solve(1j * 10.0 ** logw * eye - A, B) + D
         return np.linalg.norm(G, 2)
 
-    grid = np.linspace(lo, hi, 2000)
+    poles = np.linalg.eigvals(A)
+    at_poles = [np.log10(w) for w in np.concatenate([np.abs(poles.imag), np.abs(poles)]) if w > 0]
+    grid = np.sort(np.concatenate([np.linspace(lo, hi, 2000), at_poles]))  # lightly damped peaks
     vals = np.array([sigma(x) for x in grid])
     dc = C @ np.linalg.solve(-A, B) + D
     best = max(float(vals.max()), float(np.linalg.norm(D, 2)), float(np.linalg.norm(dc, 2)))
-    step = grid[1] - grid[0]
-    for k in np.argsort(vals)[-8:]:
+    step = (hi - lo) / 1999
+    for k in np.argsort(vals)[-16:]:
         r = scipy.optimize.minimize_scalar(lambda x: -sigma(x), bounds=(grid[k] - step, grid[k] + step),
                                            method="bounded", options={"xatol": 1e-10})
         best = max(best, -float(r.fun))

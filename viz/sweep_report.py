@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from viz import report as R
+from viz.items import FIGSIZE
 from viz._files import write_text_atomic
 
 __all__ = ["explain_pareto", "explain_sweep", "scatter3d_html", "write_pareto_report", "write_sweep_report"]
@@ -39,6 +40,15 @@ def explain_sweep(res: dict) -> list[str]:
 
     Compares the two parts of the augmented norm (performance and
     sensitivity) at the nominal parameter value and at the optimum.
+
+    Parameters
+    ----------
+    res : dict
+        A sweep's ``results.json`` content.
+
+    Returns
+    -------
+    list of str
     """
     pts = _ok(res["points"])
     if len(pts) < 2:
@@ -125,7 +135,7 @@ def _sweep_figures_1d(res: dict) -> list:
     x = [p["params"][a] for p in pts]
     opt, b0 = res["optimum"], res["nominal"][a]
     figs = []
-    fig = Figure(figsize=R.FIGSIZE)
+    fig = Figure(figsize=FIGSIZE)
     ax = fig.add_subplot(1, 1, 1)
     ax.plot(x, [p["gamma_augmented"] for p in pts], "o-", label="best gamma, sensitivity-augmented loop")
     ax.plot(x, [p["gamma_nominal"] for p in pts], "s-", label="best gamma, nominal loop")
@@ -142,7 +152,7 @@ def _sweep_figures_1d(res: dict) -> list:
     figs.append(_finish(fig, ax, a, "certified gamma", "achievable gamma along the sweep",
                           "Each point's designs are warm-started from its neighbour's; gammas are certified "
                           "H-infinity norms of the returned controllers."))
-    fig = Figure(figsize=R.FIGSIZE)
+    fig = Figure(figsize=FIGSIZE)
     ax = fig.add_subplot(1, 1, 1)
     ax.plot(x, [p["gamma_augmented"] for p in pts], "o-", color="C0", label="augmented norm")
     ax.plot(x, [p["performance_part"] for p in pts], "^--", color="C2", label="performance part ||T_wz||")
@@ -168,7 +178,7 @@ def _sweep_figures_2d(res: dict) -> list:
         Z = np.full((len(ys), len(xs)), np.nan)
         for p in pts:
             Z[ys.index(p["params"][b]), xs.index(p["params"][a])] = p[key]
-        fig = Figure(figsize=R.FIGSIZE)
+        fig = Figure(figsize=FIGSIZE)
         ax = fig.add_subplot(1, 1, 1)
         if len(xs) > 1 and len(ys) > 1:
             cs = ax.contourf(xs, ys, np.log10(Z), levels=12, cmap="viridis")
@@ -186,7 +196,19 @@ def _sweep_figures_2d(res: dict) -> list:
 
 
 def write_sweep_report(res: dict, path: str | os.PathLike) -> Path:
-    """Write the sweep report (figures, explanation, table, timing) for ``results.json`` data ``res``."""
+    """Write the sweep report (figures, explanation, table, timing).
+
+    Parameters
+    ----------
+    res : dict
+        A sweep's ``results.json`` content.
+    path : str or os.PathLike
+        The HTML file to write (atomically).
+
+    Returns
+    -------
+    Path
+    """
     figs = _sweep_figures_1d(res) if len(res["axes"]) == 1 else _sweep_figures_2d(res)
     names = [a["name"] for a in res["axes"]]
     rows = [{**{n: p["params"][n] for n in names}, "gamma nominal": p.get("gamma_nominal"),
@@ -227,7 +249,17 @@ def _at_file_weights(ok: list, fw: dict) -> list:
 
 
 def explain_pareto(res: dict) -> list[str]:
-    """Sentences on the energy trade-off, computed from a Pareto study's results."""
+    """Sentences on the energy trade-off, computed from a Pareto study's results.
+
+    Parameters
+    ----------
+    res : dict
+        A Pareto study's ``results.json`` content.
+
+    Returns
+    -------
+    list of str
+    """
     ok = [p for p in res["points"] if not p.get("error")]
     front = [p for p in ok if p.get("pareto")]
     if not front:
@@ -380,6 +412,15 @@ def scatter3d_html(points: list[dict], axes: list[str], *, element_id: str = "pa
         ``{"xyz": [x, y, z] in [-1, 1], "label": str, "kind": "front"|"dominated"|"thesis"|"ours"}``.
     axes : list of 3 str
         Axis labels.
+    element_id : str
+        The canvas's HTML id.
+    size : tuple of int
+        Canvas width and height, pixels.
+
+    Returns
+    -------
+    str
+        The HTML fragment.
     """
     data = json.dumps({"points": points, "axes": list(axes)}).replace("</", "<\\/")
     js = _SCATTER_JS % {"id": element_id, "data": data}
@@ -403,7 +444,19 @@ def _scatter_points(res: dict) -> list[dict]:
 
 
 def write_pareto_report(res: dict, path: str | os.PathLike) -> Path:
-    """Write the Pareto report (3-D view, 2-D projections, explanation, table) for results ``res``."""
+    """Write the Pareto report (3-D view, 2-D projections, explanation, table).
+
+    Parameters
+    ----------
+    res : dict
+        A Pareto study's ``results.json`` content.
+    path : str or os.PathLike
+        The HTML file to write (atomically).
+
+    Returns
+    -------
+    Path
+    """
     why = explain_pareto(res)
     rows = []
     for p in res["points"]:

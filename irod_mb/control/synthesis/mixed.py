@@ -10,6 +10,8 @@ Two forms, on channel subsets of the closed loop ``T(theta)`` from ``w`` to
   level, so a start must already meet it (an H-infinity design does when the
   level is above its gamma).
 - ``weighted``: minimize ``||T_2||_2^2 + weight ||T_inf||_inf^2``.
+- ``h2``: minimize ``||T_2||_2`` alone (the H2 design of a channel subset,
+  from the given starts; the H-infinity norm of ``T_inf`` is reported).
 
 ``T_2`` must have no feedthrough for any controller: with ``proper=True``
 (``Dc`` free) the H2 channels must be ones that ``D12 Dc D21`` does not
@@ -129,8 +131,8 @@ class _Problem:
 
     def cost(self, theta: np.ndarray, mu: float) -> tuple[float, np.ndarray | None]:
         J2, g2 = h2_cost(self.h2, theta, self.min_decay)
-        if g2 is None:
-            return math.inf, None
+        if g2 is None or self.mode == "h2":
+            return J2, g2
         gi, ggi = hinf_cost(self.hinf, theta, self.min_decay)
         if ggi is None:
             return math.inf, None
@@ -173,7 +175,7 @@ def _bfgs(prob: _Problem, theta: np.ndarray, mu: float, maxiter: int):
 
 def _run_start(args) -> tuple[np.ndarray, float]:
     prob, theta, maxiter = args
-    if prob.mode == "weighted":
+    if prob.mode in ("weighted", "h2"):
         return _bfgs(prob, theta, 0.0, maxiter)
     J2 = h2_cost(prob.h2, theta, prob.min_decay)[0]
     if not math.isfinite(J2):
@@ -198,7 +200,7 @@ class MixedDesign:
     hinf : NormResult
         Certified H-infinity norm of the H-infinity channels.
     mode : str
-        ``"constrained"`` or ``"weighted"``.
+        ``"constrained"``, ``"weighted"`` or ``"h2"``.
     level : float
         The H-infinity level (constrained mode; ``nan`` otherwise).
     start_values : tuple of float
@@ -222,7 +224,9 @@ def _check_mode(mode: str, level: float | None, weight: float | None) -> tuple[f
         if weight is None or not (math.isfinite(weight) and weight >= 0):
             raise InputError(f"a weighted mixed design needs a finite weight >= 0, got {weight!r}")
         return math.nan, float(weight)
-    raise InputError(f"mixed design mode must be 'constrained' or 'weighted', got {mode!r}")
+    if mode == "h2":
+        return math.nan, math.nan
+    raise InputError(f"mixed design mode must be 'constrained', 'weighted' or 'h2', got {mode!r}")
 
 
 def mixed_design(plant: GeneralizedPlant, order: int, starts: Sequence[Controller], *,
@@ -248,7 +252,7 @@ def mixed_design(plant: GeneralizedPlant, order: int, starts: Sequence[Controlle
         channel indices then refer to the augmented loop's ``w`` and ``[z; z_b]``.
     h2_channels, hinf_channels : Channels
         The subsets measured by each norm (default: all channels).
-    mode : {"constrained", "weighted"}
+    mode : {"constrained", "weighted", "h2"}
     level : float, optional
         H-infinity level (constrained mode).
     weight : float, optional

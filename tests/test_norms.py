@@ -30,12 +30,26 @@ def test_unstable_is_inf():
     assert not hamiltonian_test(control.ss([[0.1]], [[1.0]], [[1.0]], [[0.0]]), 1e9)
 
 
+def seeded_rss(rng, n, p, m):
+    """A random stable system drawn from ``rng`` only (control.rss draws from the global RNG)."""
+    lam = -10.0 ** rng.uniform(-2, 2, n)
+    A = np.diag(lam)
+    for i in range(0, n - 1, 2):  # some complex pairs
+        if rng.uniform() < 0.5:
+            s, w = lam[i], abs(lam[i + 1])
+            A[i:i + 2, i:i + 2] = [[s, w], [-w, s]]
+    T = rng.standard_normal((n, n)) + 2 * np.eye(n)
+    A = np.linalg.solve(T, A @ T)
+    return control.ss(A, rng.standard_normal((n, m)), rng.standard_normal((p, n)),
+                      rng.standard_normal((p, m)) * (rng.uniform() < 0.5))
+
+
 def test_random_systems_against_grid_and_tightness():
     """Both methods agree, a dense grid never exceeds the value, gamma (1 - 1e-3) is refused."""
     rng = np.random.default_rng(3)
     for _ in range(25):
         n = int(rng.integers(1, 20))
-        s = control.rss(n, int(rng.integers(1, 4)), int(rng.integers(1, 4))) * 10.0 ** rng.uniform(-6, 6)
+        s = seeded_rss(rng, n, int(rng.integers(1, 4)), int(rng.integers(1, 4))) * 10.0 ** rng.uniform(-6, 6)
         r = hinf_norm_certified(s)
         A, B, C, D = (np.asarray(M) for M in (s.A, s.B, s.C, s.D))
         grid = max(sigma_max(A, B, C, D, w) for w in np.logspace(-3, 4, 600))
@@ -49,6 +63,13 @@ def test_random_systems_against_grid_and_tightness():
 def test_agrees_with_python_control_norm():
     rng = np.random.default_rng(7)
     for _ in range(5):
-        s = control.rss(6, 2, 2)
+        s = seeded_rss(rng, 6, 2, 2)
         assert hinf_norm(s) == pytest.approx(control.norm(s, p="inf"), rel=1e-5)
-    _ = rng
+
+
+def test_stability_margin():
+    """A pole at -1e-9 is stable but not with the margin min_decay = 1e-6; the margin is reported."""
+    s = control.ss([[-1e-9, 0], [0, -1.0]], [[0.0], [1.0]], [[0.0, 1.0]], [[0.0]])
+    assert hinf_norm(s) == pytest.approx(1.0, rel=1e-9)
+    r = hinf_norm_certified(s, min_decay=1e-6)
+    assert r.value == np.inf and r.min_decay == 1e-6

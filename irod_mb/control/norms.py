@@ -1,21 +1,25 @@
 """Certified H-infinity norms of stable continuous-time systems.
 
-Two independent methods are combined:
+The value is bracketed from both sides, each by its own method:
 
-1. SLICOT AB13DD through slycot (with and without equilibration). Its
-   reported value is not trusted as such (it has been seen to overestimate
-   and to return a local peak): only ``sigma_max(G(j w_peak))`` re-evaluated
-   at its reported peak frequency is used, which is a true lower bound.
-2. A Hamiltonian bisection (Boyd and Balakrishnan 1990; Bruinsma and
-   Steinbuch 1990): at a level gamma, the imaginary-axis eigenvalues of the
-   Hamiltonian ``H(gamma)`` are the frequencies where a singular value of
-   G equals gamma; evaluating ``sigma_max`` between them raises the lower
-   bound until no crossing remains.
+* **Lower side** (only exact evaluations of ``sigma_max(G(jw))`` count):
+  a dense log grid around every pole and (projected) zero frequency and
+  over the whole band they span, a local (Brent) refinement of the best
+  grid peaks, SLICOT AB13DD's peak re-evaluated at its reported frequency,
+  and the peaks found by the Hamiltonian bisection. The reported value is
+  the largest of them, so ``value <= ||G||_inf`` up to the rounding of one
+  frequency-response evaluation.
+* **Upper side**: the Hamiltonian test (Boyd and Balakrishnan 1990;
+  Bruinsma and Steinbuch 1990) on a diagonally balanced realization proves
+  ``||G||_inf < value (1 + rtol)``.
 
-The result ``g`` is the largest ``sigma_max(G(jw))`` found by either method
-(so ``g <= ||G||_inf``) and the Hamiltonian test proves
-``||G||_inf < g (1 + rtol)``. :func:`hamiltonian_test` is the independent
-check used by certificates and tests (e.g. ``gamma (1 - 1e-3)`` is refused).
+The two sides must agree: the Hamiltonian test must also *refuse* the
+levels ``value (1 - a)``, ``a`` in (1e-4, 1e-3, 1e-2), levels below a proven
+lower bound. When it accepts one, its eigenvalues are shown to be unreliable on this system
+(stiff or nearly defective loops) and the norm is refused with
+:class:`~irod_mb.errors.CertificateError` instead of being returned.
+
+Stability is required with a margin: every pole left of ``-min_decay``.
 """
 
 from __future__ import annotations
@@ -24,6 +28,8 @@ import dataclasses
 
 import control
 import numpy as np
+import scipy.linalg as sla
+import scipy.optimize as so
 
 from irod_mb.errors import CertificateError, InputError
 
@@ -33,9 +39,14 @@ __all__ = [
     "hinf_norm_certified",
     "hamiltonian_test",
     "sigma_max",
+    "sigma_max_grid",
+    "frequency_grid",
+    "grid_peak",
+    "spectral_abscissa",
 ]
 
 _IMAG_TOL = 1e-5  # relative real-part tolerance for "near the imaginary axis" (candidates are then checked by direct evaluation)
+_AGREE = (1e-4, 1e-3, 1e-2)  # the Hamiltonian test must refuse value (1 - a) for each a
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,18 +58,22 @@ class NormResult:
     value : float
         ``sigma_max(G(j omega))`` at ``omega`` (a lower bound on the norm),
         with ``||G||_inf < value (1 + rtol)`` proven by the Hamiltonian test;
-        ``inf`` for an unstable system.
+        ``inf`` for a system that is not stable with the margin.
     omega : float
-        Peak frequency, rad/s.
+        Peak frequency, rad/s (``inf``: the peak is the feedthrough).
     rtol : float
         Relative accuracy of the certificate.
     ab13dd : float
         AB13DD's own reported value (max over equilibration on/off), kept for
-        diagnostics; ``nan`` if slycot failed.
+        diagnostics; ``nan`` if slycot failed or was not run.
     bisection : float
-        The Hamiltonian bisection's value alone.
+        The value of the Hamiltonian bisection run from zero (``nan`` in fast mode).
     spectral_abscissa : float
-        Largest real part of the poles.
+        Largest real part of the poles, 1/s.
+    grid : float
+        Largest ``sigma_max`` on the frequency grid (before refinement).
+    min_decay : float
+        Stability margin required: poles left of ``-min_decay``, 1/s.
     """
 
     value: float
@@ -67,6 +82,8 @@ class NormResult:
     ab13dd: float
     bisection: float
     spectral_abscissa: float
+    grid: float = float("nan")
+    min_decay: float = 0.0
 
 
 def _abcd(sys):
@@ -87,16 +104,180 @@ def _abcd(sys):
     return A.reshape(n, n), B.reshape(n, -1) if n else B, C.reshape(-1, n) if n else C, D
 
 
+def spectral_abscissa(A: np.ndarray) -> float:
+    """Largest real part of the eigenvalues of ``A`` (``-inf`` for an empty matrix), 1/s."""
+    A = np.asarray(A, dtype=float)
+    return float(np.max(np.linalg.eigvals(A).real)) if A.size else -np.inf
+
+
+def _balance(A, B, C):
+    """Diagonal similarity that balances A (LAPACK gebal, no permutation): the norm is unchanged."""
+    if A.shape[0] == 0:
+        return A, B, C
+    Ab, (s, _) = sla.matrix_balance(A, permute=False, separate=True)
+    return Ab, B / s[:, None], C * s[None, :]
+
+
 def sigma_max(A, B, C, D, omega: float) -> float:
     """Largest singular value of ``G(j omega) = C (j omega I - A)^-1 B + D``."""
     n = A.shape[0]
-    if n:
+    if not np.isfinite(omega):
+        G = D.astype(complex)
+    elif n:
         G = C @ np.linalg.solve(1j * omega * np.eye(n) - A, B) + D
     else:
         G = D.astype(complex)
     if G.size == 0:
         return 0.0
     return float(np.linalg.svd(G, compute_uv=False)[0])
+
+
+def sigma_max_grid(A, B, C, D, omegas, *, chunk: int = 256) -> np.ndarray:
+    """``sigma_max(G(j w))`` for every ``w`` in ``omegas`` by exact (batched) solves, shape (len(omegas),)."""
+    omegas = np.asarray(omegas, dtype=float).ravel()
+    n = A.shape[0]
+    out = np.empty(omegas.size)
+    if B.size == 0 or C.size == 0:
+        out[:] = float(np.linalg.norm(D, 2)) if D.size else 0.0
+        return out
+    eye = np.eye(n)
+    for k in range(0, omegas.size, chunk):
+        w = omegas[k:k + chunk]
+        if n:
+            M = 1j * w[:, None, None] * eye[None] - A[None]
+            G = C[None] @ np.linalg.solve(M, np.broadcast_to(B, (w.size,) + B.shape)) + D[None]
+        else:
+            G = np.broadcast_to(D.astype(complex), (w.size,) + D.shape)
+        out[k:k + chunk] = np.linalg.svd(G, compute_uv=False)[:, 0]
+    return out
+
+
+def _projected_zeros(A, B, C, D, seed: int = 0) -> np.ndarray:
+    """Invariant zeros of ``u^T G v`` for fixed (seeded) directions u, v: where the response dips and turns."""
+    n = A.shape[0]
+    if n == 0 or B.size == 0 or C.size == 0:
+        return np.zeros(0)
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal(C.shape[0])
+    v = rng.standard_normal(B.shape[1])
+    M = np.block([[A, (B @ v)[:, None]], [(u @ C)[None, :], np.array([[u @ D @ v]])]])
+    N = sla.block_diag(np.eye(n), np.zeros((1, 1)))
+    try:
+        z = sla.eigvals(M, N)
+    except (np.linalg.LinAlgError, ValueError):
+        return np.zeros(0)
+    return z[np.isfinite(z)]
+
+
+def frequency_grid(A, B=None, C=None, D=None, *, per_decade: int = 12, local: int = 7) -> np.ndarray:
+    """Frequencies (rad/s, sorted, with 0) for the peak search of ``G(jw)``.
+
+    A log grid over the band the poles and zeros span (two decades beyond
+    each end, ``per_decade`` points a decade) and, around every pole and
+    zero ``lambda``, points at ``|lambda|`` and ``|Im lambda|`` spaced by
+    the mode's relative damping (so a resonance of damping ``zeta`` gets
+    points within ``zeta`` of its peak).
+    """
+    lam = np.linalg.eigvals(A) if A.shape[0] else np.zeros(0)
+    if B is not None and C is not None and D is not None:
+        lam = np.concatenate([lam, _projected_zeros(A, B, C, D)])
+    mag = np.abs(lam)
+    mag = mag[(mag > 0) & np.isfinite(mag)]
+    lo = max(float(mag.min()) if mag.size else 1.0, 1e-12) / 100.0
+    hi = min(float(mag.max()) if mag.size else 1.0, 1e15) * 100.0
+    nd = max(2, int(np.ceil(np.log10(hi / lo) * per_decade)))
+    parts = [np.zeros(1), np.logspace(np.log10(lo), np.log10(hi), nd)]
+    k = np.arange(-local, local + 1)
+    for l in lam:
+        r = abs(l)
+        if not (np.isfinite(r) and r > 0):
+            continue
+        zeta = min(max(abs(l.real) / r, 1e-12), 1.0)
+        for c in {r, abs(l.imag)} - {0.0}:
+            parts.append(c * np.exp(zeta * k))
+            parts.append(c * np.exp(0.25 * k / local))
+    w = np.unique(np.concatenate(parts))
+    return w[np.isfinite(w) & (w >= 0)]
+
+
+def _refine(A, B, C, D, w_lo, w_hi, g, w):
+    """Bounded Brent maximization of sigma_max in log w on [w_lo, w_hi] (both > 0)."""
+    if not (0 < w_lo < w_hi and np.isfinite(w_hi)):
+        return g, w
+    r = so.minimize_scalar(lambda t: -sigma_max(A, B, C, D, np.exp(t)), bounds=(np.log(w_lo), np.log(w_hi)),
+                           method="bounded", options={"xatol": 1e-8})
+    if -r.fun > g:
+        return float(-r.fun), float(np.exp(r.x))
+    return g, w
+
+
+def _scan(A, B, C, D, omegas, max_cond: float = 1e6) -> np.ndarray:
+    """sigma_max on a grid, through the modal form when the eigenvectors are well conditioned.
+
+    ``G(jw) = (C V) diag(1 / (jw - lambda)) (V^-1 B) + D`` costs no solve per
+    frequency; the scan only locates peaks (the values that count are
+    re-evaluated exactly), so an ill-conditioned V falls back to exact solves.
+    """
+    n = A.shape[0]
+    if n == 0 or B.size == 0 or C.size == 0:
+        return sigma_max_grid(A, B, C, D, omegas)
+    lam, V = np.linalg.eig(A)
+    if np.linalg.cond(V) > max_cond:
+        return sigma_max_grid(A, B, C, D, omegas)
+    Bm = np.linalg.solve(V, B)
+    Cm = C @ V
+    out = np.empty(omegas.size)
+    for k in range(0, omegas.size, 512):
+        w = omegas[k:k + 512]
+        Rd = 1.0 / (1j * w[:, None] - lam[None, :])
+        G = np.einsum("pn,fn,nm->fpm", Cm, Rd, Bm) + D[None]
+        out[k:k + 512] = np.linalg.svd(G, compute_uv=False)[:, 0]
+    return out
+
+
+def grid_peak(A, B, C, D, *, refine: int = 3, grid: np.ndarray | None = None) -> tuple[float, float, float]:
+    """Peak of ``sigma_max(G(jw))`` by the dense grid of :func:`frequency_grid` and local refinement.
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray
+        A stable system.
+    refine : int
+        How many of the best local grid maxima are refined (Brent between neighbours).
+    grid : ndarray, optional
+        Frequencies to use instead of :func:`frequency_grid`.
+
+    Returns
+    -------
+    value : float
+        Largest ``sigma_max`` found (exact evaluation: a lower bound on the norm).
+    omega : float
+        Its frequency, rad/s (``inf`` when the feedthrough dominates).
+    grid_value : float
+        The largest grid value before refinement.
+    """
+    w = frequency_grid(A, B, C, D) if grid is None else np.sort(np.asarray(grid, dtype=float))
+    s = _scan(A, B, C, D, w)
+    i0 = int(np.argmax(s))
+    s[i0] = sigma_max(A, B, C, D, w[i0])  # only exact evaluations count
+    g, wp, gg = float(s[i0]), float(w[i0]), float(s[i0])
+    dn = float(np.linalg.norm(D, 2)) if D.size else 0.0
+    if dn > g:
+        g, wp = dn, np.inf
+    # local maxima of the grid, best first
+    left = np.r_[-np.inf, s[:-1]]
+    right = np.r_[s[1:], -np.inf]
+    peaks = np.nonzero((s >= left) & (s >= right))[0]
+    peaks = peaks[np.argsort(-s[peaks])][:refine]
+    for i in peaks:
+        s[i] = sigma_max(A, B, C, D, w[i])
+        if s[i] > g:
+            g, wp = float(s[i]), float(w[i])
+    for i in peaks:
+        a = w[i - 1] if i > 0 else w[i] / 2
+        b = w[i + 1] if i + 1 < w.size else w[i] * 2
+        g, wp = _refine(A, B, C, D, max(a, w[i] * 1e-3, 1e-300), b, g, wp)
+    return g, wp, gg
 
 
 def _hamiltonian(A, B, C, D, gamma):
@@ -120,40 +301,20 @@ def _hamiltonian(A, B, C, D, gamma):
 
 def _crossings(A, B, C, D, gamma, imag_tol=_IMAG_TOL):
     """Non-negative frequencies of (near-)imaginary eigenvalues of H(gamma)."""
-    ev = np.linalg.eigvals(_hamiltonian(A, B, C, D, gamma))
+    H = _hamiltonian(A, B, C, D, gamma)
+    if not np.all(np.isfinite(H)):
+        return np.zeros(0)
+    ev = np.linalg.eigvals(H)
     scale = max(1.0, float(np.max(np.abs(ev)))) if ev.size else 1.0
     on = np.abs(ev.real) <= imag_tol * np.maximum(scale, np.abs(ev))
-    w = np.sort(np.unique(np.round(np.abs(ev[on].imag), 14)))
-    return w
+    return np.sort(np.unique(np.round(np.abs(ev[on].imag), 14)))
 
 
-def hamiltonian_test(sys, gamma: float, *, imag_tol: float = _IMAG_TOL,
-                     validate_rtol: float = 1e-10) -> bool:
-    """``True`` if ``||G||_inf < gamma`` is proven by the Hamiltonian test.
-
-    The system must be stable (else ``False``) and ``gamma > sigma_max(D)``;
-    ``H(gamma)`` must have no imaginary-axis eigenvalue at which
-    ``sigma_max(G(jw)) >= gamma (1 - validate_rtol)`` at ``w``, ``w (1 +- 1e-6)``,
-    the midpoints between candidates, 0, or just outside them (candidates
-    with sigma below the level are rounding artefacts of lightly damped
-    modes; the direct evaluation is independent of the eigenvalue solver).
-
-    Parameters
-    ----------
-    sys : control.StateSpace or tuple (A, B, C, D)
-    gamma : float
-        Level to test, > 0.
-    """
-    A, B, C, D = _abcd(sys)
-    if A.shape[0] and np.max(np.linalg.eigvals(A).real) >= 0:
-        return False
-    if D.size and np.linalg.norm(D, 2) >= gamma:
-        return False
-    if A.shape[0] == 0 or B.size == 0 or C.size == 0:
-        return True
+def _probe_max(A, B, C, D, gamma, imag_tol=_IMAG_TOL):
+    """Largest sigma_max at the Hamiltonian test's probes at ``gamma``: (sigma, omega); (0, 0) if none."""
     ws = _crossings(A, B, C, D, gamma, imag_tol)
     if ws.size == 0:
-        return True
+        return 0.0, 0.0
     # probe the candidates, their neighbours and the midpoints between them: a true
     # crossing pair encloses frequencies where sigma_max > gamma even when rounding
     # has moved the computed crossings slightly outward
@@ -161,10 +322,53 @@ def hamiltonian_test(sys, gamma: float, *, imag_tol: float = _IMAG_TOL,
     for w in ws:
         probes += [w * (1 - 1e-6), w, w * (1 + 1e-6)]
     probes += list(0.5 * (ws[:-1] + ws[1:]))
-    for w in probes:
-        if sigma_max(A, B, C, D, w) >= gamma * (1 - validate_rtol):
-            return False
-    return True
+    s = sigma_max_grid(A, B, C, D, probes)
+    i = int(np.argmax(s))
+    return float(s[i]), float(probes[i])
+
+
+def _test_balanced(A, B, C, D, gamma, imag_tol=_IMAG_TOL, validate_rtol=1e-10) -> bool:
+    """The Hamiltonian test at ``gamma`` on a balanced realization (no reliability check)."""
+    if D.size and np.linalg.norm(D, 2) >= gamma:
+        return False
+    if A.shape[0] == 0 or B.size == 0 or C.size == 0:
+        return True
+    if sigma_max(A, B, C, D, 0.0) >= gamma * (1 - validate_rtol):  # a crossing pair merged at 0
+        return False
+    return _probe_max(A, B, C, D, gamma, imag_tol)[0] < gamma * (1 - validate_rtol)
+
+
+def hamiltonian_test(sys, gamma: float, *, imag_tol: float = _IMAG_TOL,
+                     validate_rtol: float = 1e-10) -> bool:
+    """``True`` if ``||G||_inf < gamma`` is proven by the Hamiltonian test.
+
+    Run on a diagonally balanced realization. The system must be stable
+    (else ``False``) and ``gamma > sigma_max(D)``; ``H(gamma)`` must have no
+    imaginary-axis eigenvalue at which ``sigma_max(G(jw)) >= gamma (1 -
+    validate_rtol)`` at ``w``, ``w (1 +- 1e-6)``, the midpoints between
+    candidates, 0, or just outside them (candidates with sigma below the
+    level are rounding artefacts of lightly damped modes; the direct
+    evaluation is independent of the eigenvalue solver).
+
+    Parameters
+    ----------
+    sys : control.StateSpace or tuple (A, B, C, D)
+    gamma : float
+        Level to test, > 0.
+    imag_tol : float
+        Relative real-part tolerance for an eigenvalue to count as imaginary.
+    validate_rtol : float
+        Relative tolerance of the direct evaluation at the candidates.
+
+    Returns
+    -------
+    bool
+    """
+    A, B, C, D = _abcd(sys)
+    if A.shape[0] and spectral_abscissa(A) >= 0:
+        return False
+    A, B, C = _balance(A, B, C)
+    return _test_balanced(A, B, C, D, gamma, imag_tol, validate_rtol)
 
 
 def _ab13dd_peak(A, B, C, D, equils=("N", "S")):
@@ -190,119 +394,117 @@ def _ab13dd_peak(A, B, C, D, equils=("N", "S")):
     return best, wbest, float(reported)
 
 
-def _refine_peak(A, B, C, D, g, w):
-    """Local maximization of sigma_max(G(jw)) in log w around w (Brent, bounded)."""
-    import scipy.optimize as so
-    if not np.isfinite(w):
-        return g, w
-    lw = np.log(max(w, 1e-8))
-    r = so.minimize_scalar(lambda t: -sigma_max(A, B, C, D, np.exp(t)), bounds=(lw - 0.7, lw + 0.7),
-                           method="bounded", options={"xatol": 1e-10})
-    if -r.fun > g:
-        return float(-r.fun), float(np.exp(r.x))
-    return g, w
-
-
-def _bisection(A, B, C, D, g0, w0, rtol, maxit=200, scan=True):
+def _bisection(A, B, C, D, g0, w0, rtol, maxit=200):
     """Boyd-Balakrishnan / Bruinsma-Steinbuch iteration from the lower bound g0 at w0."""
-    ev = np.linalg.eigvals(A) if scan else np.zeros(0)
-    cands = ([0.0] + [abs(l.imag) for l in ev] + [abs(l) for l in ev]) if scan else []
     g, wpk = g0, w0
-    Dn = float(np.linalg.norm(D, 2)) if D.size else 0.0
-    if Dn > g:
-        g, wpk = Dn, np.inf
-    for w in cands:
-        s = sigma_max(A, B, C, D, w)
-        if s > g:
-            g, wpk = s, w
-    if g == 0.0:
+    if g <= 0.0:
         g = 1e-300
     for _ in range(maxit):
         gt = g * (1 + 2 * rtol)
         ws = _crossings(A, B, C, D, gt)
         if ws.size == 0:
             return g, wpk
-        probes = list(ws)
+        probes = list(ws) + [0.5 * ws[0], 2.0 * ws[-1]]
         if ws.size >= 2:
             probes += list(0.5 * (ws[:-1] + ws[1:]))
             probes += list(np.sqrt(np.maximum(ws[:-1], 1e-300) * ws[1:]))
-        probes += [0.5 * ws[0], 2.0 * ws[-1]]
-        gnew, wnew = g, wpk
-        for w in probes:
-            s = sigma_max(A, B, C, D, w)
-            if s > gnew:
-                gnew, wnew = s, w
-        if gnew <= gt:
-            # only spurious near-axis eigenvalues are left: nothing above gt there
-            if all(sigma_max(A, B, C, D, w) < gt * (1 - 1e-6) for w in ws):
-                return g, wpk
+        s = sigma_max_grid(A, B, C, D, probes)
+        i = int(np.argmax(s))
+        if s[i] <= gt:  # only spurious near-axis eigenvalues are left: nothing above gt there
             return g, wpk
-        g, wpk = gnew, wnew
+        g, wpk = float(s[i]), float(probes[i])
     raise CertificateError(f"Hamiltonian bisection did not converge in {maxit} steps (norm >= {g:.6g})")
 
 
-def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool = False) -> NormResult:
-    """H-infinity norm by two methods, certified by the Hamiltonian test.
+def _lower_side(A, B, C, D, fast):
+    """Largest exact sigma_max found by the grid, AB13DD and refinement: (g, w, grid, reported)."""
+    g, w, gg = grid_peak(A, B, C, D, refine=1 if fast else 4)
+    s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D, equils=("S",) if fast else ("N", "S"))
+    if s_ab > g:
+        g, w = s_ab, w_ab
+        if w_ab > 0:
+            g, w = _refine(A, B, C, D, w_ab / 2, w_ab * 2, g, w)
+    return g, w, gg, reported
+
+
+def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool = False, min_decay: float = 0.0,
+                        agree: tuple = _AGREE) -> NormResult:
+    """H-infinity norm bracketed by a peak search and the Hamiltonian test (see the module text).
 
     Parameters
     ----------
     sys : control.StateSpace or tuple (A, B, C, D)
         Continuous-time system.
     rtol : float
-        Relative accuracy: ``value <= ||G||_inf < value (1 + rtol)`` (the
-        upper side up to :func:`hamiltonian_test`'s tolerance).
+        Relative accuracy: ``value <= ||G||_inf < value (1 + 4 rtol)``.
     fast : bool
-        For optimizers' inner loops: AB13DD (with and without
-        equilibration), its peak refined locally, then the Hamiltonian bisection from that
-        value (with the scan of pole frequencies), accepted if the
-        Hamiltonian test at ``value (1 + 4 rtol)`` confirms it; otherwise
-        the full computation. (AB13DD alone has returned local peaks here,
-        and the Hamiltonian eigenvalues of stiff loops can be inaccurate
-        enough to miss a crossing, hence the scan.)
+        For optimizers' inner loops: fewer refinements, one AB13DD call and
+        no independent bisection from zero (the agreement check still runs).
+    min_decay : float
+        Stability margin, 1/s: a pole at or right of ``-min_decay`` gives ``value = inf``.
+    agree : tuple of float
+        The Hamiltonian test must refuse ``value (1 - a)`` for each ``a``
+        (levels below a proven lower bound; accepting one shows its
+        eigenvalues to be unreliable on this system).
 
     Returns
     -------
     NormResult
-        ``value = inf`` when the system is not stable.
+        ``value = inf`` when the system is not stable with the margin.
 
     Raises
     ------
+    InputError
+        A non-finite system matrix.
     CertificateError
-        The Hamiltonian test does not confirm the value.
+        The two sides disagree (the Hamiltonian test accepts a level below a
+        proven lower bound, or does not confirm the value).
     """
     A, B, C, D = _abcd(sys)
     for nm, M in (("A", A), ("B", B), ("C", C), ("D", D)):
         if not np.all(np.isfinite(M)):
             raise InputError(f"system matrix {nm} has a non-finite entry")
     n = A.shape[0]
-    alpha = float(np.max(np.linalg.eigvals(A).real)) if n else -np.inf
+    alpha = spectral_abscissa(A)
+    nan = float("nan")
+    if alpha >= -min_decay:
+        return NormResult(np.inf, 0.0, rtol, np.inf, np.inf, alpha, np.inf, min_decay)
     if B.size == 0 or C.size == 0:
-        return NormResult(0.0 if alpha < 0 else np.inf, 0.0, rtol, 0.0, 0.0, alpha)
+        return NormResult(0.0, 0.0, rtol, 0.0, 0.0, alpha, 0.0, min_decay)
     if n == 0:
         s = float(np.linalg.norm(D, 2))
-        return NormResult(s, 0.0, rtol, s, s, alpha)
-    if alpha >= 0:
-        return NormResult(np.inf, 0.0, rtol, np.inf, np.inf, alpha)
-    if fast:
-        s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D)
-        if s_ab > 0:
-            g, w = _refine_peak(A, B, C, D, s_ab, w_ab)
-            g, w = _bisection(A, B, C, D, g, w, rtol, scan=True)
-            if hamiltonian_test((A, B, C, D), g * (1 + 4 * rtol)):
-                return NormResult(g, w, 4 * rtol, reported, float("nan"), alpha)
-    s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D)
-    g_bb, w_bb = _bisection(A, B, C, D, 0.0, 0.0, rtol)
-    g, w = (s_ab, w_ab) if s_ab > g_bb else (g_bb, w_bb)
-    g, w = _refine_peak(A, B, C, D, g, w)
-    # confirm the upper side independently; refine if AB13DD and the bisection both fell short
+        return NormResult(s, np.inf, rtol, s, s, alpha, s, min_decay)
+    A, B, C = _balance(A, B, C)
+    g, w, gg, reported = _lower_side(A, B, C, D, fast)
+    g_bb = nan
+    if not fast:  # independent run: from the response at 0 and at the pole frequencies only
+        lam = np.linalg.eigvals(A)
+        w0 = np.unique(np.r_[0.0, np.abs(lam.imag), np.abs(lam)])
+        s0 = sigma_max_grid(A, B, C, D, w0)
+        g_bb, w_bb = _bisection(A, B, C, D, float(s0.max()), float(w0[np.argmax(s0)]), rtol)
+        if g_bb > g:
+            g, w = g_bb, w_bb
     for _ in range(5):
-        if hamiltonian_test((A, B, C, D), g * (1 + 4 * rtol)):
-            return NormResult(g, w, 4 * rtol, reported, g_bb, alpha)
-        g, w = _bisection(A, B, C, D, g * (1 + 4 * rtol), w, rtol)
-    raise CertificateError(f"H-infinity norm could not be certified (last value {g:.8g}); "
-                           "the system may be nearly unstable or badly scaled")
+        g, w = _bisection(A, B, C, D, g, w, rtol)
+        ok = _test_balanced(A, B, C, D, g * (1 + 4 * rtol))
+        if ok:
+            break
+        s, ws = _probe_max(A, B, C, D, g * (1 + 4 * rtol))
+        if s > g:  # the test's own probes found a higher peak: a new lower bound
+            g, w = s, ws
+    else:
+        raise CertificateError(f"H-infinity norm could not be certified (lower bound {g:.8g} at {w:.6g} "
+                               "rad/s): the Hamiltonian test does not confirm it")
+    for f in agree:
+        if _test_balanced(A, B, C, D, g * (1 - f)):
+            raise CertificateError(
+                f"H-infinity norm refused: the Hamiltonian test accepts {g * (1 - f):.8g} although sigma_max "
+                f"reaches {g:.8g} at {w:.6g} rad/s, so its eigenvalues are unreliable on this system "
+                f"(spectral radius {np.max(np.abs(np.linalg.eigvals(A))):.3g} 1/s); rescale the system "
+                "or bound its fastest pole")
+    return NormResult(float(g), float(w), 4 * rtol, float(reported), float(g_bb), alpha, float(gg), min_decay)
 
 
-def hinf_norm(sys, *, rtol: float = 1e-7, fast: bool = False) -> float:
-    """Certified H-infinity norm (see :func:`hinf_norm_certified`); ``inf`` if unstable."""
-    return hinf_norm_certified(sys, rtol=rtol, fast=fast).value
+def hinf_norm(sys, *, rtol: float = 1e-7, fast: bool = False, min_decay: float = 0.0) -> float:
+    """Certified H-infinity norm (see :func:`hinf_norm_certified`); ``inf`` if not stable with the margin."""
+    return hinf_norm_certified(sys, rtol=rtol, fast=fast, min_decay=min_decay).value

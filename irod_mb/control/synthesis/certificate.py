@@ -2,8 +2,10 @@
 
 The closed loop is built independently of the optimizer's own LFT (through
 :func:`irod_mb.control.sensitivity.sensitivity_closed_loop`), its stability checked
-(spectral abscissa < 0) and its H-infinity norm computed by two methods and
-confirmed by the Hamiltonian test (:mod:`irod_mb.control.norms`). A design whose
+with a margin (every pole left of ``-min_decay``, by default
+:func:`default_min_decay` of the plant, hidden modes included) and its
+H-infinity norm bracketed by a peak search and the Hamiltonian test
+(:mod:`irod_mb.control.norms`). A design whose
 certificate fails is refused with :class:`~irod_mb.errors.CertificateError`.
 """
 
@@ -20,7 +22,7 @@ from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import (Controller, closed_loop, sensitivity_closed_loop,
                                  spectral_abscissa)
 
-__all__ = ["Certificate", "certify", "certify_models"]
+__all__ = ["Certificate", "certify", "certify_models", "default_min_decay"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,6 +42,8 @@ class Certificate:
         The Hamiltonian test refuses ``gamma (1 - tight)`` (tightness).
     tight : float
         Relative distance used for ``refused_below``.
+    min_decay : float
+        Stability margin required of every closed-loop pole, 1/s.
     """
 
     gamma: float
@@ -47,10 +51,22 @@ class Certificate:
     norms: tuple
     refused_below: bool
     tight: float
+    min_decay: float = 0.0
+
+
+def default_min_decay(plants: Sequence[GeneralizedPlant], rel: float = 1e-6) -> float:
+    """The default stability margin, 1/s: ``rel`` times the fastest plant mode's magnitude (at least 1e-12).
+
+    A closed-loop pole slower than that is "stable in name only" on the
+    plant's own time scale (e.g. a mode at -2e-9 that w cannot excite).
+    """
+    fast = max((float(np.max(np.abs(np.linalg.eigvals(p.A)))) if p.n else 0.0) for p in plants)
+    return max(rel * fast, 1e-12)
 
 
 def certify_models(models: Sequence[tuple], controller: Controller, *, claimed: float | None = None,
-                   claimed_rtol: float = 1e-6, tight: float = 1e-3) -> Certificate:
+                   claimed_rtol: float = 1e-6, tight: float = 1e-3,
+                   min_decay: float | None = None) -> Certificate:
     """Certify ``controller`` on every ``(plant, dplants, weights)`` model.
 
     Parameters
@@ -62,21 +78,30 @@ def certify_models(models: Sequence[tuple], controller: Controller, *, claimed: 
         ``claimed (1 + claimed_rtol)``.
     tight : float
         ``gamma (1 - tight)`` must be refused by the Hamiltonian test.
+    min_decay : float, optional
+        Every closed-loop pole must lie left of ``-min_decay`` (1/s); default
+        :func:`default_min_decay` of the models' plants.
+
+    Returns
+    -------
+    Certificate
 
     Raises
     ------
     CertificateError
         Unstable closed loop, norm above the claim, or a failed tightness check.
     """
+    if min_decay is None:
+        min_decay = default_min_decay([m[0] for m in models])
     norms, alphas, sys_worst, gworst = [], [], None, -np.inf
     for pl, dps, ws in models:
         T = sensitivity_closed_loop(pl, dps, controller, ws) if len(dps) else closed_loop(pl, controller)
         a = spectral_abscissa(np.asarray(T.A))
         alphas.append(a)
-        if not a < 0:
-            raise CertificateError(f"{pl.name}: closed loop is not stable (spectral abscissa "
-                                   f"{a:.3g} >= 0); the design is refused")
-        r: NormResult = hinf_norm_certified(T)
+        if not a < -min_decay:
+            raise CertificateError(f"{pl.name}: closed loop is not stable with the margin (spectral abscissa "
+                                   f"{a:.3g} >= -{min_decay:.3g} 1/s); the design is refused")
+        r: NormResult = hinf_norm_certified(T, min_decay=min_decay)
         norms.append(r)
         if r.value > gworst:
             gworst, sys_worst = r.value, T
@@ -89,7 +114,7 @@ def certify_models(models: Sequence[tuple], controller: Controller, *, claimed: 
     if not refused:
         raise CertificateError(f"tightness check failed: the Hamiltonian test accepts "
                                f"{gworst * (1 - tight):.8g} < certified norm {gworst:.8g}")
-    return Certificate(float(gworst), float(max(alphas)), tuple(norms), refused, tight)
+    return Certificate(float(gworst), float(max(alphas)), tuple(norms), refused, tight, float(min_decay))
 
 
 def certify(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant], controller: Controller,

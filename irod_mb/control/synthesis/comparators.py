@@ -19,7 +19,7 @@ from typing import Sequence
 
 import numpy as np
 
-from irod_mb.errors import InputError
+from irod_mb.errors import CertificateError, InputError
 from irod_mb.control.norms import hinf_norm
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller, closed_loop
@@ -37,7 +37,9 @@ class HinfsynCheck:
     gamma : float
         SB10AD's estimated optimal gamma.
     gamma_closed_loop : float
-        Certified norm of the closed loop with SB10AD's controller.
+        Certified norm of the closed loop with SB10AD's controller (``nan``
+        when the norm of that loop is refused: SB10AD's near-optimal
+        controllers can be so fast that the loop's norm cannot be certified).
     controller : Controller
     """
 
@@ -73,7 +75,10 @@ def hinfsyn_reference(plant: GeneralizedPlant, gamma0: float) -> HinfsynCheck | 
         return None
     K = Controller(out[1], out[2], out[3], out[4])
     # SLICOT's controller uses u = K y with positive feedback, as eq. 3.5
-    g = hinf_norm(closed_loop(plant, K))
+    try:
+        g = hinf_norm(closed_loop(plant, K))
+    except CertificateError:
+        g = float("nan")
     return HinfsynCheck(float(out[0]), float(g), K)
 
 

@@ -78,7 +78,7 @@ def test_direct_gradient_matches_finite_differences():
 def test_relaxed_lower_bound_is_below_a_design_in_its_box():
     """(3.21) with McCormick envelopes: below the certified norm of any design inside the box,
     and a larger box can only lower it."""
-    from irod_mb.control.synthesis.lmi import relaxed_lower_bound
+    from irod_mb.control.synthesis.bounds import relaxed_lower_bound
     pl, d = dc_motor()
     K = Controller.static([[-3.0]])
     l = LFTModel.build(pl, [d], None, 0)

@@ -1,4 +1,4 @@
-"""``irod synthesize PLANT.json [--sensitivity DPLANT.json]... [--order N|full] [--json]``.
+"""``irod synthesize PLANT.json [--sensitivity DPLANT.json]... [--order N|full] [--starts N] [--seed S] [--json]``.
 
 PLANT.json holds a generalized plant with COMPleib keys (A, B1, B, C1, C,
 D11, D12, D21, D22); each DPLANT.json holds dG/db for one uncertain
@@ -6,7 +6,12 @@ parameter in the same keys and shapes. The controller follows thesis
 eq. 3.5 (``x_c' = Ac x_c + Bc y, u = Cc x_c + Dc y``). With ``--json`` the
 output is one JSON object with the keys ``gamma`` (certified),
 ``gamma_lower``, ``gamma_lower_method``, ``gamma_lmi_upper``, ``controller``
-(``Ac, Bc, Cc, Dc``), ``spectral_abscissa`` and ``seconds``.
+(``Ac, Bc, Cc, Dc``), ``spectral_abscissa``, ``min_decay``,
+``max_controller_pole``, ``controller_fastest_pole``,
+``controller_largest_gain``, ``starts`` and ``seconds``. ``--starts N``
+adds N seeded random starts to the structured ones (run in parallel);
+the same ``--seed`` gives the same controller. An order above the plant's
+is refused at once (exit status 2).
 """
 
 from __future__ import annotations
@@ -26,6 +31,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--sensitivity", type=pathlib.Path, action="append", default=[], metavar="DPLANT.json",
                    help="dG/db for one uncertain parameter (repeat for several)")
     p.add_argument("--order", default="full", help="controller order: an integer >= 0 or 'full' (default)")
+    p.add_argument("--starts", default="0", help="seeded random starts in addition to the structured ones (default 0)")
+    p.add_argument("--seed", default="0", help="seed of the random starts (default 0)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.set_defaults(func=run)
 
@@ -42,18 +49,29 @@ def _order(text: str):
     return k
 
 
+def _count(name: str, text: str) -> int:
+    try:
+        k = int(text)
+    except ValueError:
+        raise InputError(f"--{name} must be an integer >= 0, got {text!r}") from None
+    if k < 0:
+        raise InputError(f"--{name} must be >= 0, got {k}")
+    return k
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the synthesis and print the result."""
     from irod_mb.control.plant import GeneralizedPlant
     from irod_mb.control.synthesis import synthesize
 
     order = _order(args.order)
+    starts, seed = _count("starts", args.starts), _count("seed", args.seed)
     plant = GeneralizedPlant.from_compleib(args.plant)
     dplants = []
     for i, path in enumerate(args.sensitivity):
         d = GeneralizedPlant.from_compleib(path)
         dplants.append(d)
-    res = synthesize(plant, dplants, order=order)
+    res = synthesize(plant, dplants, order=order, starts=starts, seed=seed)
     if args.json:
         print(json.dumps(res.to_json_dict()))
     else:
@@ -61,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"gamma (certified)   {res.gamma:.6g}")
         print(f"gamma lower bound   {res.gamma_lower:.6g}  ({res.gamma_lower_method})")
         print(f"gamma LMI upper     {res.gamma_lmi_upper:.6g}")
-        print(f"spectral abscissa   {res.spectral_abscissa:.6g} 1/s")
+        print(f"spectral abscissa   {res.spectral_abscissa:.6g} 1/s (margin {res.min_decay:.3g})")
+        print(f"controller poles    fastest {res.controller_fastest_pole:.6g} 1/s "
+              f"(bound {res.max_controller_pole:.3g}); largest gain {res.controller_largest_gain:.6g}")
         print(f"seconds             {res.seconds:.2f}")
     return 0

@@ -235,7 +235,8 @@ def _scan(A, B, C, D, omegas, max_cond: float = 1e6) -> np.ndarray:
     return out
 
 
-def grid_peak(A, B, C, D, *, refine: int = 3, grid: np.ndarray | None = None) -> tuple[float, float, float]:
+def grid_peak(A, B, C, D, *, refine: int = 3, grid: np.ndarray | None = None,
+              coarse: bool = False) -> tuple[float, float, float]:
     """Peak of ``sigma_max(G(jw))`` by the dense grid of :func:`frequency_grid` and local refinement.
 
     Parameters
@@ -246,6 +247,9 @@ def grid_peak(A, B, C, D, *, refine: int = 3, grid: np.ndarray | None = None) ->
         How many of the best local grid maxima are refined (Brent between neighbours).
     grid : ndarray, optional
         Frequencies to use instead of :func:`frequency_grid`.
+    coarse : bool
+        A coarser :func:`frequency_grid` (poles only, 6 points a decade, 3
+        each side of a mode), for optimizers' inner loops where the bisection follows.
 
     Returns
     -------
@@ -256,7 +260,10 @@ def grid_peak(A, B, C, D, *, refine: int = 3, grid: np.ndarray | None = None) ->
     grid_value : float
         The largest grid value before refinement.
     """
-    w = frequency_grid(A, B, C, D) if grid is None else np.sort(np.asarray(grid, dtype=float))
+    if grid is None:
+        w = frequency_grid(A, per_decade=6, local=3) if coarse else frequency_grid(A, B, C, D)
+    else:
+        w = np.sort(np.asarray(grid, dtype=float))
     s = _scan(A, B, C, D, w)
     i0 = int(np.argmax(s))
     s[i0] = sigma_max(A, B, C, D, w[i0])  # only exact evaluations count
@@ -418,7 +425,7 @@ def _bisection(A, B, C, D, g0, w0, rtol, maxit=200):
 
 def _lower_side(A, B, C, D, fast):
     """Largest exact sigma_max found by the grid, AB13DD and refinement: (g, w, grid, reported)."""
-    g, w, gg = grid_peak(A, B, C, D, refine=1 if fast else 4)
+    g, w, gg = grid_peak(A, B, C, D, refine=1 if fast else 4, coarse=fast)
     s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D, equils=("S",) if fast else ("N", "S"))
     if s_ab > g:
         g, w = s_ab, w_ab

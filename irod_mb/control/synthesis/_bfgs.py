@@ -14,13 +14,6 @@ import numpy as np
 __all__ = ["bfgs"]
 
 
-class StopNow(Exception):
-    """Raised by an objective to end the optimization at once (its argument is kept)."""
-
-    def __init__(self, x=None):
-        self.x = x
-
-
 def bfgs(fun, x0, *, maxiter: int = 500, c1: float = 1e-4, c2: float = 0.5, max_ls: int = 40,
          gtol: float = 1e-10, deadline: float | None = None):
     """Minimize ``fun(x) -> (f, g)`` from ``x0``.

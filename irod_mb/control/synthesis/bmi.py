@@ -37,6 +37,7 @@ from scipy.linalg import block_diag
 
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import sensitivity_augment
+from irod_mb.control.synthesis.objective import bounded_real_block
 
 __all__ = [
     "LFTModel",
@@ -197,10 +198,7 @@ def nu_gamma(lft: LFTModel, theta: np.ndarray, P: np.ndarray, gamma: float, *,
     N = lft.N
     Acl, Bcl, Ccl, Dcl = lft.closed_loop(theta)
     nw, nz = Bcl.shape[1], Ccl.shape[0]
-    PA = P @ Acl
-    M = np.block([[PA + PA.T, P @ Bcl, Ccl.T],
-                  [Bcl.T @ P, -gamma * np.eye(nw), Dcl.T],
-                  [Ccl, Dcl, -gamma * np.eye(nz)]])
+    M = bounded_real_block(P @ Acl, P @ Bcl, Ccl, Dcl, gamma)
     lam, V = np.linalg.eigh(M)
     lamm = lam + eps
     pos = lamm > 0
@@ -212,7 +210,6 @@ def nu_gamma(lft: LFTModel, theta: np.ndarray, P: np.ndarray, gamma: float, *,
     if not grad:
         return nu, None, None, float(lam[-1]), float(lp[0])
     S = (V[:, pos] * lamm[pos]) @ V[:, pos].T
-    m = lft.B0.shape[1]
     # U = [B0^T P, 0, E0^T] ; V = [C0, D0w, 0]
     S11, S12 = S[:N, :N], S[:N, N:N + nw]
     S31, S32 = S[N + nw:, :N], S[N + nw:, N:N + nw]
@@ -226,7 +223,6 @@ def nu_gamma(lft: LFTModel, theta: np.ndarray, P: np.ndarray, gamma: float, *,
     if np.any(posp):
         SP = (Vp[:, posp] * lpp[posp]) @ Vp[:, posp].T
         g_P -= 2.0 * SP
-    _ = m
     return nu, g_theta, g_P, float(lam[-1]), float(lp[0])
 
 
@@ -262,10 +258,7 @@ def lyapunov_for(lft: LFTModel, theta: np.ndarray, gamma: float,
                 return P
     P = cp.Variable((N, N), symmetric=True)
     t = cp.Variable()
-    PA = P @ Acl
-    M = cp.bmat([[PA + PA.T, P @ Bcl, Ccl.T], [Bcl.T @ P, -gamma * np.eye(nw), Dcl.T],
-                 [Ccl, Dcl, -gamma * np.eye(nz)]])
-    M = 0.5 * (M + M.T)
+    M = bounded_real_block(P @ Acl, P @ Bcl, Ccl, Dcl, gamma)
     prob = cp.Problem(cp.Maximize(t), [M << -t * np.eye(M.shape[0]), P >> 1e-9 * np.eye(N), t <= 1])
     try:
         prob.solve(solver=cp.CLARABEL)

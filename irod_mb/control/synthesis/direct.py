@@ -8,7 +8,8 @@ singular value at the peak frequency,
     R = (j w I - Acl)^-1,
 
 where ``(u, v)`` are the singular vectors at the peak ``w``. Unstable
-points get ``f = inf`` (the line search backs off). Used by the benchmark
+points, points not stable with the margin and controllers with a pole
+beyond the bound get ``f = inf`` (the line search backs off). Used by the benchmark
 as the baseline and by the tests as an independent optimizer.
 """
 
@@ -19,6 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
+from irod_mb.errors import CertificateError
 from irod_mb.control.norms import hinf_norm_certified
 from irod_mb.control.synthesis._bfgs import bfgs
 from irod_mb.control.synthesis.bmi import LFTModel
@@ -26,13 +28,20 @@ from irod_mb.control.synthesis.bmi import LFTModel
 __all__ = ["direct_hinf"]
 
 
-def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray, stiff_limit: float = np.inf):
+def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray, stiff_limit: float = np.inf,
+                min_decay: float = 0.0, max_pole: float = np.inf):
     best, grad = -np.inf, None
+    nc = lfts[0].nc
+    if nc and np.isfinite(max_pole) and np.max(np.abs(np.linalg.eigvals(theta[:nc, :nc]))) > max_pole:
+        return np.inf, np.zeros(theta.shape)
     for l in lfts:
         Acl, Bcl, Ccl, Dcl = l.closed_loop(theta)
-        if np.linalg.norm(Acl, 1) > stiff_limit or np.max(np.linalg.eigvals(Acl).real) >= 0:
+        if np.linalg.norm(Acl, 1) > stiff_limit or np.max(np.linalg.eigvals(Acl).real) >= -min_decay:
             return np.inf, np.zeros(theta.shape)
-        r = hinf_norm_certified((Acl, Bcl, Ccl, Dcl), fast=True)
+        try:
+            r = hinf_norm_certified((Acl, Bcl, Ccl, Dcl), fast=True, min_decay=min_decay)
+        except CertificateError:
+            return np.inf, np.zeros(theta.shape)
         if r.value > best:
             best = r.value
             w = r.omega
@@ -54,7 +63,8 @@ def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray, stiff_limit: float 
 
 
 def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 500,
-                time_limit: float | None = None, free_mask=None, stiffness: float = 1e3):
+                time_limit: float | None = None, free_mask=None, stiffness: float = 1e3,
+                min_decay: float = 0.0, max_pole: float = np.inf):
     """BFGS on the worst closed-loop H-infinity norm over the controller entries.
 
     Parameters
@@ -72,6 +82,10 @@ def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 
         start's count as infeasible: the optimizer otherwise drives
         controller poles towards -infinity, where the norm computations lose
         accuracy and the optimizer learns to exploit their errors.
+    min_decay : float
+        Points whose closed loop has a pole right of ``-min_decay`` (1/s) are infeasible.
+    max_pole : float
+        Points whose controller has a pole of magnitude above ``max_pole`` (1/s) are infeasible.
 
     Returns
     -------
@@ -98,7 +112,7 @@ def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 
 
     def fun(x):
         best["n"] += 1
-        f, g = _value_grad(lfts, full(x), limit)
+        f, g = _value_grad(lfts, full(x), limit, min_decay, max_pole)
         if f < best["f"]:
             best["f"], best["x"] = f, x.copy()
         if not np.isfinite(f):

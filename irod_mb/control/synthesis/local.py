@@ -1,0 +1,139 @@
+"""The local phase of the synthesis: one picklable job per start, for any executor.
+
+:func:`local_job` runs, from one start, the direct nonsmooth BFGS on the
+certified norm (:mod:`~irod_mb.control.synthesis.direct`) and the local BMI
+with bisection on gamma (:mod:`~irod_mb.control.synthesis.bmi`), keeping the
+controller balanced between the steps. Every evaluation goes through
+:func:`worst_norm`, which counts a controller with a pole beyond
+``max_pole`` or a closed loop not stable with the margin ``min_decay`` as
+``inf``: the bounds are enforced by the optimizer (line searches back off,
+BMI levels are not accepted), not only checked afterwards.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import warnings
+from typing import Sequence
+
+import numpy as np
+
+from irod_mb.control.sensitivity import Controller
+from irod_mb.control.synthesis.bmi import LFTModel, bmi_bisection, stabilize
+from irod_mb.control.synthesis.objective import HINF
+
+__all__ = ["LocalSettings", "local_job", "quiet", "worst_norm"]
+
+
+@dataclasses.dataclass(frozen=True)
+class LocalSettings:
+    """Settings of one local run (see :func:`irod_mb.control.synthesis.synthesize`)."""
+
+    min_decay: float = 0.0
+    max_pole: float = np.inf
+    rtol: float = 2e-3
+    max_steps: int = 8
+    maxiter: int = 150
+    polish: bool = True
+    polish_iter: int = 1000
+    time_limit: float | None = None
+    bmi: bool | str = "auto"
+    gamma_lower: float = 0.0
+    full_order_nominal: bool = False
+    objective: object = HINF
+
+
+@contextlib.contextmanager
+def quiet(statuses: dict):
+    """Capture warnings (solver accuracy notes, numpy RuntimeWarnings) into ``statuses["warnings"]``."""
+    with warnings.catch_warnings(record=True) as caught, np.errstate(all="ignore"):
+        warnings.simplefilter("always")
+        try:
+            yield
+        finally:
+            msgs = sorted({f"{w.category.__name__}: {' '.join(str(w.message).split())[:160]}" for w in caught})
+            if msgs:
+                statuses["warnings"] = sorted(set(statuses.get("warnings", [])) | set(msgs))
+
+
+def worst_norm(lfts: Sequence[LFTModel], theta: np.ndarray, fast: bool = True, *, min_decay: float = 0.0,
+               max_pole: float = np.inf, objective=HINF) -> float:
+    """Worst certified closed-loop norm over the LFT models for ``theta``.
+
+    ``inf`` when a loop is not stable with the margin ``min_decay`` (1/s),
+    when the controller has a pole of magnitude above ``max_pole`` (1/s),
+    or when a norm is refused by its certificate.
+    """
+    nc = lfts[0].nc
+    if nc and np.isfinite(max_pole) and np.max(np.abs(np.linalg.eigvals(theta[:nc, :nc]))) > max_pole:
+        return np.inf
+    g = 0.0
+    for l in lfts:
+        Acl, Bcl, Ccl, Dcl = l.closed_loop(theta)
+        if not np.all(np.isfinite(Acl)):
+            return np.inf
+        g = max(g, objective.norm((Acl, Bcl, Ccl, Dcl), fast=fast, min_decay=min_decay))
+        if not np.isfinite(g):
+            return np.inf
+    return g
+
+
+def _balanced(theta, nc):
+    from irod_mb.control.synthesis.starts import balance_controller
+    return balance_controller(Controller.from_theta(theta, nc)).theta
+
+
+def _direct(lfts, theta, gamma, st, cert, statuses, label):
+    from irod_mb.control.synthesis.direct import direct_hinf
+    th2, _, nfev, _ = direct_hinf(lfts, _balanced(theta, lfts[0].nc), maxiter=st.polish_iter,
+                                  time_limit=st.time_limit, min_decay=st.min_decay, max_pole=st.max_pole)
+    g2 = cert(th2)
+    statuses[label] = f"nonsmooth BFGS on the norm, {nfev} evaluations, gamma {gamma:.6g} -> {g2:.6g}"
+    return (th2, g2) if g2 < gamma else (theta, gamma)
+
+
+def local_job(job) -> tuple:
+    """One local run: ``job = (lfts, theta0, settings)`` -> ``(gamma, theta, history, statuses)``.
+
+    A start that is not stabilizing (with the margin, inside the pole bound)
+    is first moved by minimizing the spectral abscissa; if that fails the run
+    returns ``gamma = inf``. Module-level and fed only picklable data, so it
+    runs on any :class:`concurrent.futures.Executor` (process pools, Dask).
+    """
+    lfts, theta, st = job
+    statuses: dict = {}
+    with quiet(statuses):
+        return _local(lfts, np.asarray(theta, dtype=float), st, statuses) + (statuses,)
+
+
+def _local(lfts, theta, st: LocalSettings, statuses):
+    def cert(th):
+        return worst_norm(lfts, th, min_decay=st.min_decay, max_pole=st.max_pole, objective=st.objective)
+
+    gamma = cert(theta)
+    if not np.isfinite(gamma):
+        theta, a = stabilize(lfts, theta, target=-max(st.min_decay, 1e-3) * 2)
+        gamma = cert(theta)
+        statuses["stabilization"] = f"spectral abscissa {a:.3g}, gamma {gamma:.6g}"
+        if not np.isfinite(gamma):
+            return np.inf, theta, ()
+    bmi_on = st.bmi is True or (st.bmi == "auto" and not st.full_order_nominal)
+    gap = lambda g: (g - st.gamma_lower) > st.rtol * g  # noqa: E731
+    hist: tuple = ()
+    if st.polish and gap(gamma):
+        theta, gamma = _direct(lfts, theta, gamma, st, cert, statuses, "direct")
+    if bmi_on and gap(gamma):
+        gb = gamma
+        res = bmi_bisection(lfts, _balanced(theta, lfts[0].nc), gamma, cert, gamma_lower=st.gamma_lower,
+                            rtol=st.rtol, max_steps=st.max_steps,
+                            maxiter=min(st.maxiter, 100) if st.polish else st.maxiter, time_limit=st.time_limit,
+                            first_step=0.01 if st.polish else 0.05, max_fails=1 if st.polish else 4,
+                            certify_one=lambda l, th: worst_norm([l], th, min_decay=st.min_decay))
+        statuses["BMI"] = f"{res.status}, {len(res.history)} levels, gamma {gb:.6g} -> {res.gamma:.6g}"
+        hist = res.history
+        if res.gamma < gamma:
+            theta, gamma = res.theta, res.gamma
+            if st.polish and (gb - gamma) > st.rtol * gb:
+                theta, gamma = _direct(lfts, theta, gamma, st, cert, statuses, "direct (after BMI)")
+    return gamma, theta, hist

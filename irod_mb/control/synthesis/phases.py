@@ -1,0 +1,181 @@
+"""The phases of :func:`irod_mb.control.synthesis.synthesize`, one function each.
+
+* :func:`nominal_phase` -- nominal full-order LMI controllers and the certified nominal bound;
+* :func:`lmi_starts_for` -- the LMI starts (3.25)/(3.31) and the nominal full-order ones;
+* :func:`stabilized_start` -- a stabilizing start when no structured one is;
+* :func:`augmented_bounds` -- the full-order bound of the augmented plant;
+* :func:`run_jobs` -- the local runs on an executor, best kept;
+* :func:`relaxed_bound_for` -- the relaxed LMI (3.21) around the design, with a certifying P.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import os
+
+import numpy as np
+
+from irod_mb.errors import SolverError
+from irod_mb.parallel import default_executor, map_ordered
+from irod_mb.control.sensitivity import Controller, sensitivity_augment
+from irod_mb.control.synthesis.bmi import LFTModel, lyapunov_for, stabilize
+from irod_mb.control.synthesis.bounds import full_order_bound, relaxed_lower_bound
+from irod_mb.control.synthesis.lmi import full_order_lmi, output_feedback_lmi, state_feedback_lmi
+from irod_mb.control.synthesis.local import LocalSettings, local_job, worst_norm
+
+__all__ = ["augmented_bounds", "lmi_starts_for", "nominal_phase", "relaxed_bound_for", "run_jobs",
+           "stabilized_start"]
+
+
+def nominal_phase(models, lower_bound, solver_opts, statuses, st: LocalSettings):
+    """Nominal full-order LMI controller per model and, if asked, the certified nominal bound.
+
+    Returns
+    -------
+    controllers : list of Controller
+    lower : dict
+        ``{"full-order LMI (nominal)": bound}`` (empty without ``lower_bound``),
+        each bound <= the certified nominal norm of that model's LMI controller.
+    """
+    controllers, lower = [], {}
+    for i, (pl, _, _) in enumerate(models):
+        r = full_order_lmi(pl, solver_opts=solver_opts)
+        statuses[f"full-order LMI (nominal) model {i}"] = f"{r.status}, primal gamma={r.gamma:.6g}"
+        controllers.append(r.controller)
+        if not lower_bound:
+            continue
+        gK = worst_norm([LFTModel.build(pl, [], None, pl.n)], r.controller.theta, min_decay=st.min_decay)
+        lb, s = full_order_bound(pl, upper=gK if np.isfinite(gK) else r.gamma * 1.01, solver_opts=solver_opts)
+        statuses[f"full-order bound (nominal) model {i}"] = s
+        if np.isfinite(gK) and lb > gK:
+            statuses[f"full-order bound (nominal) model {i}"] += f"; {lb:.8g} > certified {gK:.8g}: dropped"
+            continue
+        key = "full-order LMI (nominal)"
+        lower[key] = max(lower.get(key, 0.0), lb)
+    return controllers, lower
+
+
+def lmi_starts_for(models, use, nominal_full, solver_opts, statuses, st: LocalSettings):
+    """The LMI starts: (3.31) from the (3.25) gain, and the nominal full-order controllers.
+
+    Returns
+    -------
+    starts : list of Controller
+    F : ndarray or None
+        The state-feedback gain.
+    lmi_upper : float
+        Best certified norm (augmented, worst over models) of a full-order LMI start; ``nan`` if none.
+    """
+    if not use:
+        return [], None, np.nan
+    starts, F = [], None
+    p0 = models[0][0]
+    try:
+        sf = state_feedback_lmi(models, solver_opts=solver_opts)
+        statuses["state-feedback LMI (3.25)"] = f"{sf.status}, gamma={sf.gamma:.6g}"
+        F = sf.F
+        of = output_feedback_lmi(models, F=F, solver_opts=solver_opts)
+        statuses["output-feedback LMI (3.31)"] = f"{of.status}, gamma={of.gamma:.6g}"
+        starts.append(of.controller)
+    except SolverError as exc:
+        if len(models) == 1 and not len(models[0][1]):
+            raise
+        statuses["output-feedback LMI (3.31)"] = f"failed: {exc}"
+    starts += nominal_full
+    full = [LFTModel.build(pl, dps, ws, p0.n) for pl, dps, ws in models]
+    vals = [worst_norm(full, K.theta, min_decay=st.min_decay) for K in starts if K.nc == p0.n]
+    finite = [v for v in vals if np.isfinite(v)]
+    return starts, F, (min(finite) if finite else np.nan)
+
+
+def stabilized_start(scored, lfts, nc, st: LocalSettings, statuses):
+    """``scored`` with a stabilizing start first, minimizing the spectral abscissa if none is."""
+    if scored and np.isfinite(scored[0][0]):
+        return scored
+
+    def alpha(K):
+        return max(np.max(np.linalg.eigvals(l.closed_loop(K.theta)[0]).real) for l in lfts)
+
+    tries = [K for _, K in sorted(scored, key=lambda t: alpha(t[1]))[:3]]
+    if tries:
+        rng = np.random.default_rng(0)
+        scale = max(1.0, np.abs(tries[0].theta).max())
+        tries += [Controller.from_theta(tries[0].theta + 0.1 * scale * rng.standard_normal(tries[0].theta.shape),
+                                        nc) for _ in range(2)]
+    for K in tries:
+        th, a = stabilize(lfts, K.theta, target=-max(2 * st.min_decay, 1e-3))
+        v = worst_norm(lfts, th, min_decay=st.min_decay, max_pole=st.max_pole)
+        if np.isfinite(v):
+            statuses["stabilization"] = f"spectral abscissa minimized to {a:.3g}"
+            return [(v, Controller.from_theta(th, nc))] + list(scored)
+    raise SolverError(f"no stabilizing order-{nc} start found (tried {len(scored)} "
+                      "reductions of the LMI controllers and the abscissa minimization); try another order "
+                      "or a warm_start")
+
+
+def augmented_bounds(models, K0, g0, nc, lower, solver_opts, statuses):
+    """The certified full-order bound of each augmented plant (free controller), into ``lower``."""
+    for i, (pl, dps, ws) in enumerate(models):
+        if not len(dps):
+            continue
+        ga = worst_norm([LFTModel.build(pl, dps, ws, nc)], K0.theta)
+        lb, s = full_order_bound(sensitivity_augment(pl, dps, ws), upper=ga if np.isfinite(ga) else g0,
+                                 solver_opts=solver_opts)
+        statuses[f"full-order bound (augmented) model {i}"] = s
+        key = "full-order LMI (augmented)"
+        lower[key] = max(lower.get(key, 0.0), lb)
+
+
+def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None, statuses):
+    """Local runs from every start of ``pool`` (on ``executor`` when there are several); best kept.
+
+    Returns
+    -------
+    best : (gamma, theta)
+        Lowest certified gamma (ties: the earliest start), never worse than ``(g0, K0)``.
+    history : tuple
+        The best run's BMI history.
+    runs : int
+    """
+    pool = pool or [K0]
+    jobs = [(lfts, K.theta, st) for K in pool]
+    if len(jobs) == 1:
+        outs = [local_job(jobs[0])]
+    elif executor is None:
+        ex = default_executor(min(len(jobs), int(os.environ.get("IROD_WORKERS", "0")) or os.cpu_count() or 1))
+        try:
+            outs = map_ordered(local_job, jobs, ex)
+        finally:
+            ex.shutdown()
+    else:
+        outs = map_ordered(local_job, jobs, executor)
+    best, hist, bi = (g0, K0.theta), (), -1
+    for i, (g, th, h, s) in enumerate(outs):
+        for k, v in s.items():
+            statuses[f"{k} (start {i})" if len(outs) > 1 else k] = v
+        if g < best[0]:
+            best, hist, bi = (g, th), h, i
+    statuses["local phase"] = f"{len(outs)} run(s), best from start {bi} (-1: the start itself), gamma {best[0]:.6g}"
+    return best, hist, len(outs)
+
+
+def relaxed_bound_for(relaxed_bound, lfts, K, gamma, lower, solver_opts, statuses):
+    """The relaxed LMI (3.21) in a box holding the design and a Lyapunov matrix that certifies it."""
+    if not relaxed_bound or len(lfts) != 1:
+        return
+    l0 = lfts[0]
+    if not (relaxed_bound is True or l0.N * (l0.N + 1) // 2 * l0.n_theta <= 6000):
+        return
+    P = lyapunov_for(l0, K.theta, gamma * (1 + 1e-6), gamma_now=gamma)
+    if P is None:
+        statuses["relaxed LMI (3.21)"] = "not computed: no Lyapunov matrix certifies the design"
+        return
+    tb = 2.0 * max(1e-6, float(np.max(np.abs(K.theta))))
+    pb = 2.0 * max(1e-6, float(np.max(np.abs(P))))
+    try:
+        rb = relaxed_lower_bound(l0, tb, pb, max_products=10 ** 6, solver_opts=solver_opts)
+    except SolverError as exc:
+        statuses["relaxed LMI (3.21)"] = f"failed: {exc}"
+        return
+    if rb is not None:
+        lower[f"relaxed LMI (3.21), box |theta|<={tb:.3g}, |P|<={pb:.3g}"] = rb

@@ -1,0 +1,212 @@
+"""Starting controllers and implementable realizations for the local phase.
+
+* :func:`reduce_controller` -- order-nc versions of a controller (balanced,
+  modal and singularly perturbed truncation, padding);
+* :func:`candidate_starts` -- the structured starts (LMI controllers reduced or
+  padded, least-squares fits of a state-feedback gain);
+* :func:`random_starts` -- seeded random starts scaled like a reference;
+* :func:`balance_controller` -- a well-scaled realization of the same controller;
+* :func:`limit_controller_poles` -- move controller poles beyond the bound inside it;
+* :func:`default_max_controller_pole`, :func:`fastest_pole`, :func:`largest_gain`.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import control
+import numpy as np
+import scipy.linalg as sla
+
+from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.sensitivity import Controller
+
+__all__ = [
+    "balance_controller",
+    "candidate_starts",
+    "default_max_controller_pole",
+    "fastest_pole",
+    "largest_gain",
+    "limit_controller_poles",
+    "pad_controller",
+    "random_starts",
+    "reduce_controller",
+]
+
+
+def default_max_controller_pole(plants: Sequence[GeneralizedPlant], decades: float = 3.0) -> float:
+    """``10**decades`` times the fastest plant mode's magnitude (1/s; ``||A||_2`` or 1 when all modes are 0)."""
+    fast = 0.0
+    for p in plants:
+        if p.n:
+            r = float(np.max(np.abs(np.linalg.eigvals(p.A))))
+            fast = max(fast, r if r > 0 else float(np.linalg.norm(p.A, 2)))
+    return 10.0 ** decades * (fast if fast > 0 else 1.0)
+
+
+def fastest_pole(K: Controller) -> float:
+    """Largest magnitude of the controller's poles, 1/s (0 for a static controller)."""
+    return float(np.max(np.abs(np.linalg.eigvals(K.Ac)))) if K.nc else 0.0
+
+
+def largest_gain(K: Controller) -> float:
+    """Largest entry (absolute value) of ``Bc``, ``Cc``, ``Dc`` in the balanced realization."""
+    Kb = balance_controller(K)
+    return float(max((np.max(np.abs(M)) for M in (Kb.Bc, Kb.Cc, Kb.Dc) if M.size), default=0.0))
+
+
+def balance_controller(K: Controller) -> Controller:
+    """The same controller in a diagonally scaled realization with balanced ``Bc`` rows and ``Cc`` columns.
+
+    State ``i`` is scaled so that row ``i`` of ``Bc`` and column ``i`` of
+    ``Cc`` have equal norms, then ``Ac`` is balanced (LAPACK gebal): the
+    transfer function is unchanged, the entries no longer span decades for no reason.
+    """
+    if K.nc == 0:
+        return K
+    b = np.linalg.norm(K.Bc, axis=1)
+    c = np.linalg.norm(K.Cc, axis=0)
+    t = np.where((b > 0) & (c > 0), np.sqrt(np.where(c > 0, b / np.where(c > 0, c, 1.0), 1.0)), 1.0)
+    Ac = K.Ac * t[None, :] / t[:, None]
+    Bc, Cc = K.Bc / t[:, None], K.Cc * t[None, :]
+    Ab, (s, _) = sla.matrix_balance(Ac, permute=False, separate=True)
+    return Controller(Ab, Bc / s[:, None], Cc * s[None, :], K.Dc)
+
+
+def limit_controller_poles(K: Controller, max_pole: float) -> Controller:
+    """A controller of the same order whose poles all have magnitude <= ``max_pole``.
+
+    The modes beyond the bound are residualized (singular perturbation: their
+    DC contribution is kept in ``Dc``) and replaced by uncoupled states at
+    ``-max_pole / 10``; an unchanged controller is returned when nothing is beyond.
+    """
+    if K.nc == 0 or fastest_pole(K) <= max_pole:
+        return K
+    n = K.nc
+    T, Z, sdim = sla.schur(K.Ac, output="real", sort=lambda x, y=0.0: abs(complex(x, y)) <= max_pole)
+    A = Z.T @ K.Ac @ Z
+    B, C = Z.T @ K.Bc, K.Cc @ Z
+    k = sdim
+    A11, A12, A21, A22 = A[:k, :k], A[:k, k:], A[k:, :k], A[k:, k:]
+    try:
+        iA = np.linalg.inv(A22)
+    except np.linalg.LinAlgError:
+        iA = np.zeros_like(A22)
+    Ar = A11 - A12 @ iA @ A21
+    Br = B[:k] - A12 @ iA @ B[k:]
+    Cr = C[:, :k] - C[:, k:] @ iA @ A21
+    Dr = K.Dc - C[:, k:] @ iA @ B[k:]
+    Kr = Controller(Ar, Br, Cr, Dr)
+    if fastest_pole(Kr) > max_pole:  # residualization moved a slow pole out: drop the coupling instead
+        Kr = Controller(A11, B[:k], C[:, :k], K.Dc)
+    return pad_controller(Kr, n, pole=-0.1 * max_pole)
+
+
+def pad_controller(K: Controller, nc: int, pole: float = -1.0) -> Controller:
+    """``K`` with ``nc - K.nc`` uncoupled states at ``pole`` added (same transfer function)."""
+    pad = nc - K.nc
+    if pad <= 0:
+        return K
+    n = K.nc
+    Ac = np.block([[K.Ac, np.zeros((n, pad))], [np.zeros((pad, n)), pole * np.eye(pad)]])
+    return Controller(Ac, np.vstack([K.Bc, np.zeros((pad, K.ny))]), np.hstack([K.Cc, np.zeros((K.nu, pad))]),
+                      K.Dc)
+
+
+def _balred(K: Controller, nc: int) -> list[Controller]:
+    out = []
+    ss = K.to_statespace()
+    for method in (("matchdc", "truncate") if nc > 0 else ("truncate",)):
+        r = control.balred(ss, nc, method=method)
+        out.append(Controller(np.atleast_2d(r.A).reshape(nc, nc), np.asarray(r.B).reshape(nc, K.ny),
+                              np.asarray(r.C).reshape(K.nu, nc), np.asarray(r.D).reshape(K.nu, K.ny)))
+    return out
+
+
+def _modal(K: Controller, nc: int) -> list[Controller]:
+    """Keep the nc slowest modes (real Schur form): plain and singularly perturbed truncation."""
+    ev = np.linalg.eigvals(K.Ac)
+    thr = np.sort(np.abs(ev))[nc - 1]
+    _, Zm, sdim = sla.schur(K.Ac, output="real", sort=lambda x, y=0.0: abs(complex(x, y)) <= thr + 1e-12)
+    if sdim != nc:
+        return []
+    Ab = Zm.T @ K.Ac @ Zm
+    Bb, Cb = Zm.T @ K.Bc, K.Cc @ Zm
+    A11, A12, A21, A22 = Ab[:nc, :nc], Ab[:nc, nc:], Ab[nc:, :nc], Ab[nc:, nc:]
+    out = [Controller(A11, Bb[:nc], Cb[:, :nc], K.Dc)]
+    if np.linalg.cond(A22) < 1e10:  # singular perturbation (keeps DC gain)
+        iA = np.linalg.inv(A22)
+        out.append(Controller(A11 - A12 @ iA @ A21, Bb[:nc] - A12 @ iA @ Bb[nc:],
+                              Cb[:, :nc] - Cb[:, nc:] @ iA @ A21, K.Dc - Cb[:, nc:] @ iA @ Bb[nc:]))
+    return out
+
+
+def reduce_controller(K: Controller, nc: int) -> list[Controller]:
+    """Order-nc versions of K: balanced truncation (stable K), modal truncation, DC fits; padding if nc > K.nc."""
+    if nc == K.nc:
+        return [K]
+    if nc > K.nc:
+        return [pad_controller(K, nc)]
+    out: list[Controller] = []
+    for make in (_balred, _modal):
+        if make is _balred and not (K.nc and np.max(np.linalg.eigvals(K.Ac).real) < 0):
+            continue
+        if make is _modal and nc == 0:
+            continue
+        try:
+            out += make(K, nc)
+        except Exception:  # noqa: BLE001 - a failed reduction is just one start fewer
+            pass
+    if nc == 0:
+        try:
+            out.append(Controller.static(K.Dc - K.Cc @ np.linalg.solve(K.Ac, K.Bc)))
+        except np.linalg.LinAlgError:
+            pass
+        out.append(Controller.static(K.Dc))
+    return out
+
+
+def candidate_starts(plant: GeneralizedPlant, nc: int, starts: Sequence[Controller],
+                     F: np.ndarray | None) -> list[Controller]:
+    """Order-nc starting controllers from given starts (any order) and a state-feedback gain F (nu, n)."""
+    out = []
+    for K in starts:
+        if K is not None:
+            out += reduce_controller(K, nc)
+    if F is not None:
+        Dc = F @ np.linalg.pinv(plant.C2)
+        if nc == 0:
+            out += [Controller.static(s * Dc) for s in (1.0, 0.5, 0.1)]
+        else:
+            out.append(Controller(-np.eye(nc), np.zeros((nc, plant.ny)), np.zeros((plant.nu, nc)), Dc))
+    out.append(Controller(-np.eye(nc), np.zeros((nc, plant.ny)), np.zeros((plant.nu, nc)),
+                          np.zeros((plant.nu, plant.ny))))
+    return out
+
+
+def random_starts(reference: Controller, count: int, seed: int, *, max_pole: float) -> list[Controller]:
+    """``count`` seeded random controllers of the reference's order, entries scaled like the reference.
+
+    Poles are drawn stable, with magnitudes log-uniform below ``max_pole``;
+    ``Bc``, ``Cc`` and ``Dc`` are the reference's (balanced) entries' RMS
+    times standard normal draws. The same seed gives the same starts.
+    """
+    rng = np.random.default_rng(seed)
+    Kb = balance_controller(reference)
+    nc, nu, ny = Kb.nc, Kb.nu, Kb.ny
+
+    def rms(M):
+        return float(np.sqrt(np.mean(M ** 2))) if M.size and np.any(M) else 1.0
+
+    out = []
+    for _ in range(count):
+        if nc:
+            poles = -10.0 ** rng.uniform(-1, np.log10(max(max_pole, 1.0)) - 1, nc)
+            Q = np.linalg.qr(rng.standard_normal((nc, nc)))[0]
+            Ac = Q @ np.diag(poles) @ Q.T
+        else:
+            Ac = np.zeros((0, 0))
+        out.append(Controller(Ac, rms(Kb.Bc) * rng.standard_normal((nc, ny)),
+                              rms(Kb.Cc) * rng.standard_normal((nu, nc)),
+                              rms(Kb.Dc) * rng.standard_normal((nu, ny))))
+    return out

@@ -1,0 +1,117 @@
+"""Multistart, pole bound, order handling and quiet runs of ``synthesize`` (issue 14, items 2, 4, 6)."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import pickle
+import warnings
+
+import numpy as np
+import pytest
+
+from irod_mb.cli import main
+from irod_mb.control.errors import OrderError
+from irod_mb.control.norms import hinf_norm, sigma_max_grid
+from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.sensitivity import sensitivity_closed_loop
+from irod_mb.control.synthesis import synthesize
+from irod_mb.control.synthesis.bmi import LFTModel
+from irod_mb.control.synthesis.local import LocalSettings, local_job
+from irod_mb.control.synthesis.starts import (balance_controller, fastest_pole, limit_controller_poles,
+                                              random_starts)
+from irod_mb.parallel import SerialExecutor
+
+from test_synthesis_plants import dc_motor
+
+
+def test_same_seed_same_controller_and_multistart_never_worse():
+    pl, d = dc_motor()
+    kw = dict(order=0, lower_bound=False, polish_iter=200, executor=SerialExecutor())
+    one = synthesize(pl, [d], starts=0, **kw)
+    a = synthesize(pl, [d], starts=2, seed=5, **kw)
+    b = synthesize(pl, [d], starts=2, seed=5, **kw)
+    np.testing.assert_array_equal(a.controller.theta, b.controller.theta)
+    assert a.gamma == b.gamma and a.starts == 5  # 3 structured + 2 random
+    assert a.gamma <= one.gamma * (1 + 1e-9)
+
+
+def test_local_job_is_picklable_and_runs_in_a_process_pool():
+    pl, d = dc_motor()
+    lfts = [LFTModel.build(pl, [d], None, 0)]
+    job = (lfts, np.array([[-1.0]]), LocalSettings(polish_iter=50, bmi=False))
+    pickle.loads(pickle.dumps(job))
+    with cf.ProcessPoolExecutor(max_workers=1) as ex:
+        g_pool, th_pool, _, st = ex.submit(local_job, job).result()
+    g_ser, th_ser, _, _ = SerialExecutor().submit(local_job, job).result()
+    assert g_pool == g_ser and np.array_equal(th_pool, th_ser)
+    assert "direct" in st
+
+
+def test_order_above_the_plant_is_refused_at_once(tmp_path, capsys):
+    pl, d = dc_motor()
+    with pytest.raises(OrderError, match=r"0\.\.2") as exc:
+        synthesize(pl, [d], order=3)
+    assert exc.value.order == 3 and exc.value.max_order == 2
+    p = tmp_path / "p.json"
+    p.write_text(__import__("json").dumps(pl.to_dict()))
+    assert main(["synthesize", str(p), "--order", "3"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1 and "0..2" in err
+    assert main(["synthesize", str(p), "--starts", "-1"]) == 2
+    assert "--starts" in capsys.readouterr().err
+
+
+def test_order_n_plus_1_never_worse_than_order_n(compleib_dir):
+    """REA1: order 1 was worse than order 0 (0.8847 vs 0.8682); the padded order-0 design is a start."""
+    pl = GeneralizedPlant.from_compleib(compleib_dir / "REA1.json")
+    r0 = synthesize(pl, order=0, lower_bound=False)
+    r1 = synthesize(pl, order=1, lower_bound=False)
+    assert r1.gamma <= r0.gamma * (1 + 1e-6)
+
+
+def test_pole_bound_is_enforced_and_reported():
+    pl, d = dc_motor()
+    res = synthesize(pl, [d], order=1, max_controller_pole=50.0, lower_bound=False)
+    assert res.max_controller_pole == 50.0
+    assert res.controller_fastest_pole <= 50.0 * (1 + 1e-9)
+    assert res.controller_fastest_pole == pytest.approx(fastest_pole(res.controller))
+    assert res.gamma == pytest.approx(hinf_norm(sensitivity_closed_loop(pl, [d], res.controller)), rel=1e-9)
+    assert np.isfinite(res.controller_largest_gain) and res.min_decay > 0
+
+
+def test_start_helpers():
+    pl, d = dc_motor()
+    K = synthesize(pl, [d], order=2, lower_bound=False, bmi=False, polish=False).controller
+    Kl = limit_controller_poles(K, 1.0)
+    assert Kl.nc == K.nc and fastest_pole(Kl) <= 1.0 * (1 + 1e-9)
+    Kb = balance_controller(K)
+    w = np.logspace(-2, 3, 50)
+    s0 = sigma_max_grid(K.Ac, K.Bc, K.Cc, K.Dc, w)
+    np.testing.assert_allclose(sigma_max_grid(Kb.Ac, Kb.Bc, Kb.Cc, Kb.Dc, w), s0, rtol=1e-9)
+    r1, r2 = random_starts(K, 3, 7, max_pole=100.0), random_starts(K, 3, 7, max_pole=100.0)
+    assert all(np.array_equal(a.theta, b.theta) for a, b in zip(r1, r2))
+    assert all(fastest_pole(k) <= 100.0 for k in r1)
+
+
+def test_no_warnings_escape():
+    pl, d = dc_motor()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = synthesize(pl, [d], order=0, lower_bound="nominal", polish_iter=100)
+    assert isinstance(res.statuses.get("warnings", []), list)
+
+
+@pytest.mark.slow
+def test_stiff_norm_reproducer_gives_an_implementable_controller_and_honest_gamma(root):
+    """The two-mass plant of tests/data/stiff_norm at full order: poles inside the bound, gamma >= the grid."""
+    from test_norms_stiff import stiff_case
+    pl, dp, _, _ = stiff_case(root)
+    res = synthesize(pl, [dp], order="full")
+    assert res.controller_fastest_pole <= res.max_controller_pole
+    T = sensitivity_closed_loop(pl, [dp], res.controller)
+    A, B, C, D = (np.asarray(M) for M in (T.A, T.B, T.C, T.D))
+    grid = float(np.max(sigma_max_grid(A, B, C, D, np.logspace(-3, 4, 20000))))
+    assert grid <= res.gamma * (1 + 1e-9)
+    import slycot
+    g_ab, _ = slycot.ab13dd("C", "I", "N", "D", A.shape[0], B.shape[1], C.shape[0], A, np.eye(A.shape[0]), B, C, D)
+    assert g_ab <= res.gamma * (1 + 1e-6)

@@ -1,18 +1,21 @@
-"""Benchmark of the synthesis: our local optimizer vs a HIFOO-style baseline, same start.
+"""Benchmark of the synthesis against an independent HIFOO-style baseline.
 
-For every problem the start controller is the best certified start of
-:func:`irod_mb.control.synthesis.synthesize` (LMI steps (3.25)/(3.31), the nominal
-full-order LMI controller, reductions for lower orders). From that start:
+For every problem:
 
-* ours: ``synthesize(..., warm_start=start, lmi_starts=False)`` -- direct
-  nonsmooth BFGS step + local BMI (nu_gamma, bisection) + certificate;
-* baseline: BFGS on the closed-loop H-infinity norm over the controller
-  entries (HIFOO-style, :func:`irod_mb.control.synthesis.direct.direct_hinf`) run
-  to convergence (1000 iterations or 120 s).
+* ours: :func:`irod_mb.control.synthesis.synthesize` as a user calls it
+  (LMI starts, padded and reduced starts, local phase, certificate, bounds);
+* baseline: HIFOO's method (Burke, Henrion, Lewis, Overton 2006) with nothing
+  shared with ours but the problem: its own seeded random controllers
+  (entries N(0, 1), so no LMI, no reduction, no warm start), each stabilized
+  by minimizing the spectral abscissa and then optimized by nonsmooth BFGS on
+  the closed-loop norm, restarted with new random starts until it has used
+  the same wall-clock time as ours (at least one start); best certified kept;
+* lower bound: ours (certified: solver-proven infeasibility or a checked dual certificate).
 
-Targets (issue 3): gamma <= 1.01 x baseline at <= its time. Also reported:
-the full synthesis (LMIs, lower bounds, local phase) wall time, and the
-certified lower bound with its method.
+Columns: ours, baseline, lower bound, gamma ratio (ours / baseline, <= 1 is
+better), time ratio (ours / baseline). Full order is also compared with
+SB10AD (hinfsyn) where its rank assumptions hold, and with SB10AD after
+adding 1e-3 measurement noise where they do not.
 
 Run: ``PYTHONPATH=. python bench/synthesis.py [--quick]``; writes
 ``bench/synthesis_results.md``.
@@ -24,7 +27,6 @@ import argparse
 import pathlib
 import sys
 import time
-import warnings
 
 import numpy as np
 
@@ -33,103 +35,126 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from irod_mb.control.plant import GeneralizedPlant  # noqa: E402
+from irod_mb.control.sensitivity import closed_loop  # noqa: E402
 from irod_mb.control.synthesis import synthesize  # noqa: E402
 from irod_mb.control.synthesis.bmi import LFTModel  # noqa: E402
-from irod_mb.control.synthesis.core import worst_norm  # noqa: E402
+from irod_mb.control.synthesis.comparators import hinfsyn_reference  # noqa: E402
 from irod_mb.control.synthesis.direct import direct_hinf  # noqa: E402
+from irod_mb.control.synthesis.local import quiet, worst_norm  # noqa: E402
+from irod_mb.control.synthesis.starts import stabilize  # noqa: E402
+from irod_mb.errors import IrodError  # noqa: E402
 
 from test_synthesis_plants import compleib_entry, dc_motor, two_mass  # noqa: E402
 
 DATA = ROOT / "irod_mb" / "data" / "compleib"
-HINFSYN = {"AC4": 0.557291, "AC8": 1.61648, "NN13": 10.1843}
-SOF = ["AC1", "AC2", "AC4", "AC8", "AC15", "AC16", "HE1", "HE3", "NN2", "NN4", "NN13", "REA1", "DIS1", "TF1"]
+SOF = ["AC1", "AC2", "AC3", "AC4", "AC6", "AC7", "AC8", "AC9", "AC11", "AC15", "AC16", "AC17", "HE1", "HE2",
+       "HE3", "HE4", "HE5", "NN1", "NN2", "NN4", "NN13", "REA1", "REA2", "DIS1", "DIS2", "TF1", "WEC1"]
+SENS = [("two-mass, k", two_mass), ("DC motor, J", dc_motor), ("AC4, A[0,0]", lambda: compleib_entry("AC4")),
+        ("AC8, A[0,0]", lambda: compleib_entry("AC8")), ("AC1, A[0,0]", lambda: compleib_entry("AC1")),
+        ("HE1, A[0,0]", lambda: compleib_entry("HE1")), ("REA1, A[0,0]", lambda: compleib_entry("REA1")),
+        ("AC7, A[1,1]", lambda: compleib_entry("AC7", (1, 1))), ("NN2, A[0,0]", lambda: compleib_entry("NN2"))]
+FULL = ["AC4", "AC8", "NN13", "AC1", "HE1", "AC7"]
 
 
-def compleib(name):
-    return GeneralizedPlant.from_compleib(DATA / f"{name}.json"), []
+def baseline(plant, dplants, nc, budget, seed=2006, maxiter=1000):
+    """HIFOO-style: random starts, abscissa minimization, BFGS on the norm, until ``budget`` seconds."""
+    lfts = [LFTModel.build(plant, dplants, None, nc)]
+    rng = np.random.default_rng(seed)
+    t0, best, runs = time.perf_counter(), np.inf, 0
+    shape = (nc + plant.nu, nc + plant.ny)
+    while runs == 0 or time.perf_counter() - t0 < budget:
+        runs += 1
+        th, a = stabilize(lfts, rng.standard_normal(shape), target=-1e-3)
+        if a >= 0:
+            continue
+        left = max(1.0, budget - (time.perf_counter() - t0))
+        th, _, _, _ = direct_hinf(lfts, th, maxiter=maxiter, time_limit=left)
+        best = min(best, worst_norm(lfts, th, fast=False))
+    return best, time.perf_counter() - t0, runs
 
 
 def run_case(label, plant, dplants, order):
     t0 = time.perf_counter()
-    full = synthesize(plant, dplants, order=order)
-    t_full = time.perf_counter() - t0
-    # the start both local methods share
-    start = synthesize(plant, dplants, order=order, bmi=False, polish=False, lower_bound=False)
-    K0 = start.controller
-    t1 = time.perf_counter()
-    ours = synthesize(plant, dplants, order=order, warm_start=K0, lmi_starts=False, lower_bound=False)
-    t_ours = time.perf_counter() - t1
-    lfts = [LFTModel.build(plant, dplants, None, K0.nc)]
-    t2 = time.perf_counter()
-    th, g_base, nfev, _ = direct_hinf(lfts, K0.theta, maxiter=1000, time_limit=120.0)
-    t_base = time.perf_counter() - t2
-    g_base = worst_norm(lfts, th, fast=False)
-    return {
-        "problem": label, "n": plant.n, "order": K0.nc, "p": len(dplants),
-        "start": start.gamma, "gamma": ours.gamma, "t_ours": t_ours,
-        "lower": full.gamma_lower, "lower_method": full.gamma_lower_method,
-        "full_gamma": full.gamma, "t_full": t_full,
-        "lmi_upper": full.gamma_lmi_upper, "base": g_base, "t_base": t_base, "nfev": nfev,
-    }
+    ours = synthesize(plant, dplants, order=order)
+    t_ours = time.perf_counter() - t0
+    g_base, t_base, runs = baseline(plant, dplants, ours.order, t_ours)
+    return {"problem": label, "n": plant.n, "order": ours.order, "p": len(dplants), "gamma": ours.gamma,
+            "t_ours": t_ours, "lower": ours.gamma_lower, "base": g_base, "t_base": t_base, "runs": runs}
 
 
 def fmt(rows, title):
-    out = [f"### {title}", "",
-           "| problem | n | order | p | start | ours gamma | ours s | baseline gamma | baseline s | "
-           "gamma ratio | time ratio | target | full synth gamma | full synth s | lower bound (method) |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    out = [f"### {title}", "", "| problem | n | order | p | ours | baseline (runs) | lower bound | gamma ratio | "
+           "time ratio | ours s |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if "error" in r:
-            out.append(f"| {r['problem']} | | | | | failed: {r['error'][:80]} | | | | | | | | | |")
+            out.append(f"| {r['problem']} | | | | failed: {r['error'][:90]} | | | | | |")
             continue
-        gr, tr = r["gamma"] / r["base"], r["t_ours"] / max(r["t_base"], 1e-9)
-        ok = "yes" if (gr <= 1.01 and tr <= 1.0) else ("gamma only" if gr <= 1.01 else "no")
-        out.append(f"| {r['problem']} | {r['n']} | {r['order']} | {r['p']} | {r['start']:.5g} | {r['gamma']:.5g} | "
-                   f"{r['t_ours']:.2f} | {r['base']:.5g} | {r['t_base']:.2f} | {gr:.4f} | {tr:.2f} | {ok} | "
-                   f"{r['full_gamma']:.5g} | {r['t_full']:.2f} | {r['lower']:.4g} ({r['lower_method']}) |")
+        gr = r["gamma"] / r["base"] if np.isfinite(r["base"]) else 0.0
+        out.append(f"| {r['problem']} | {r['n']} | {r['order']} | {r['p']} | {r['gamma']:.5g} | {r['base']:.5g} "
+                   f"({r['runs']}) | {r['lower']:.4g} | {gr:.4f} | {r['t_ours'] / max(r['t_base'], 1e-9):.2f} | "
+                   f"{r['t_ours']:.1f} |")
+    ok = [r for r in rows if "error" not in r and np.isfinite(r["base"])]
+    if ok:
+        out.append(f"\nmean gamma ratio {np.mean([r['gamma'] / r['base'] for r in ok]):.4f} over {len(ok)} rows; "
+                   f"worst {max(r['gamma'] / r['base'] for r in ok):.4f}")
     return "\n".join(out) + "\n"
+
+
+def full_order_rows(names):
+    rows = ["### Full order, no sensitivity, vs SB10AD (hinfsyn)", "",
+            "| problem | n | ours | hinfsyn closed loop | diff | note | lower bound | s |", "|---|---|---|---|---|---|---|---|"]
+    for name in names:
+        pl = GeneralizedPlant.from_compleib(DATA / f"{name}.json")
+        t0 = time.perf_counter()
+        r = synthesize(pl, order="full")
+        sec = time.perf_counter() - t0
+        ref, note = hinfsyn_reference(pl, 10 * r.gamma), "assumptions hold"
+        if ref is None:  # add small measurement noise so the Riccati assumptions hold
+            noisy = pl.replace(B1=np.hstack([pl.B1, np.zeros((pl.n, pl.ny))]),
+                               D11=np.hstack([pl.D11, np.zeros((pl.nz, pl.ny))]),
+                               D21=np.hstack([pl.D21, 1e-3 * np.eye(pl.ny)]))
+            ref, note = hinfsyn_reference(noisy, 10 * r.gamma), "SB10AD with 1e-3 noise, closed on the plant"
+            if ref is not None:
+                from irod_mb.control.norms import hinf_norm
+                try:
+                    ref = type(ref)(ref.gamma, hinf_norm(closed_loop(pl, ref.controller)), ref.controller)
+                except IrodError:
+                    ref = None
+        g_ref = ref.gamma_closed_loop if ref is not None else np.nan
+        diff = f"{100 * (r.gamma / g_ref - 1):+.3f}%" if np.isfinite(g_ref) else "n/a"
+        rows.append(f"| {name} | {pl.n} | {r.gamma:.6g} | {g_ref:.6g} | {diff} | {note} | {r.gamma_lower:.5g} | "
+                    f"{sec:.1f} |")
+        print(rows[-1], flush=True)
+    return "\n".join(rows) + "\n"
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer problems")
+    ap.add_argument("--quick", action="store_true", help="a reduced row set (3 + 6 + 3 rows)")
     ap.add_argument("--out", type=pathlib.Path, default=ROOT / "bench" / "synthesis_results.md")
     args = ap.parse_args(argv)
-    warnings.filterwarnings("ignore")
     sections = []
-    sens = [("two-mass, k", *two_mass()), ("DC motor, J", *dc_motor()), ("AC4, A[0,0]", *compleib_entry()),
-            ("AC8, A[0,0] (9 states)", *compleib_entry("AC8"))]
-    cases = [(f"{lab} (full)", pl, [d], "full") for lab, pl, d in sens]
-    cases += [(f"{lab} (order 1)", pl, [d], 1) for lab, pl, d in sens[:3]]
-    rows = []
-    for lab, pl, dps, order in (cases[:3] if args.quick else cases):
-        try:
-            rows.append(run_case(lab, pl, dps, order))
-        except Exception as exc:  # noqa: BLE001 - a benchmark row records the failure
-            rows.append({"problem": lab, "error": f"{type(exc).__name__}: {exc}"})
-        print(fmt(rows[-1:], lab), flush=True)
-    sections.append(fmt(rows, "Sensitivity-augmented design (one uncertain parameter)"))
-    rows = []
-    for name in (SOF[:4] if args.quick else SOF):
-        pl, _ = compleib(name)
-        try:
-            rows.append(run_case(name, pl, [], 0))
-        except Exception as exc:  # noqa: BLE001
-            rows.append({"problem": name, "error": f"{type(exc).__name__}: {exc}"})
-        print(fmt(rows[-1:], name), flush=True)
-    sections.append(fmt(rows, "Static output feedback (order 0), COMPleib"))
-    rows = []
-    for name, ref in HINFSYN.items():
-        pl, _ = compleib(name)
-        t0 = time.perf_counter()
-        r = synthesize(pl, order="full")
-        rows.append(f"| {name} | {pl.n} | {r.gamma:.6g} | {ref} | {100 * (r.gamma / ref - 1):+.3f}% | "
-                    f"{r.gamma_lower:.5g} | {time.perf_counter() - t0:.2f} |")
-    sections.append("### Full order, no sensitivity (vs hinfsyn optimum)\n\n| problem | n | gamma | hinfsyn | "
-                    "diff | lower bound | s |\n|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n")
+    statuses: dict = {}
+    with quiet(statuses):
+        for title, cases in (
+                ("Sensitivity-augmented design (one uncertain parameter), full order",
+                 [(lab, *make(), "full") for lab, make in (SENS[:3] if args.quick else SENS)]),
+                ("Static output feedback (order 0), COMPleib",
+                 [(n, GeneralizedPlant.from_compleib(DATA / f"{n}.json"), [], 0) for n in
+                  (SOF[:6] if args.quick else SOF)])):
+            rows = []
+            for lab, pl, d, order in cases:
+                dps = [d] if isinstance(d, GeneralizedPlant) else list(d)
+                try:
+                    rows.append(run_case(lab, pl, dps, order))
+                except IrodError as exc:
+                    rows.append({"problem": lab, "error": f"{type(exc).__name__}: {exc}"})
+                print(fmt(rows[-1:], lab), flush=True)
+            sections.append(fmt(rows, title))
+        sections.append(full_order_rows(FULL[:3] if args.quick else FULL))
     text = ("# Synthesis benchmark\n\nGenerated by `bench/synthesis.py`"
-            f"{' --quick' if args.quick else ''}; times are wall seconds on the shared 2-core machine "
-            "(other jobs running), so compare ratios within a row.\n\n" + "\n".join(sections))
+            f"{' --quick' if args.quick else ''}; wall seconds on the shared 2-core machine (other jobs "
+            "running). The baseline gets the same wall-clock budget as ours on each row.\n\n" + "\n".join(sections))
     args.out.write_text(text)
     print(text)
     return 0

@@ -15,7 +15,8 @@ from irod_mb.control.sensitivity import Controller, closed_loop, sensitivity_clo
 from test_synthesis_plants import dc_motor
 
 KEYS = {"gamma", "gamma_lower", "gamma_lower_method", "gamma_lmi_upper", "controller",
-        "spectral_abscissa", "seconds"}
+        "spectral_abscissa", "min_decay", "max_controller_pole", "controller_fastest_pole",
+        "controller_largest_gain", "starts", "seconds"}
 
 
 def _write(path, plant):

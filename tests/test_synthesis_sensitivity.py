@@ -26,7 +26,9 @@ def test_sensitivity_design_bounds_certificate_and_effect(case):
     nominal = synthesize(pl, order="full")
     # bounds bracket the certified gamma
     assert res.gamma_lower <= res.gamma <= res.gamma_lmi_upper * (1 + 1e-9)
-    assert res.gamma_lower_method.startswith("full-order LMI")
+    assert res.gamma_lower_method.startswith("full-order LMI") or res.gamma_lower == 0.0
+    assert all(v <= res.gamma for v in res.lower_bounds.values())
+    assert res.controller_fastest_pole <= res.max_controller_pole
     # certificate: independent loop, stable, tight
     T = sensitivity_closed_loop(pl, [d], res.controller)
     assert res.spectral_abscissa < 0

@@ -46,8 +46,14 @@ __all__ = [
     "bmi_feasibility",
     "bmi_bisection",
     "lyapunov_for",
-    "stabilize",
 ]
+
+
+def __getattr__(name):  # stabilize moved to .starts (it makes starts); the old path keeps working
+    if name == "stabilize":
+        from irod_mb.control.synthesis.starts import stabilize
+        return stabilize
+    raise AttributeError(name)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -197,7 +203,7 @@ def nu_gamma(lft: LFTModel, theta: np.ndarray, P: np.ndarray, gamma: float, *,
     """
     N = lft.N
     Acl, Bcl, Ccl, Dcl = lft.closed_loop(theta)
-    nw, nz = Bcl.shape[1], Ccl.shape[0]
+    nw = Bcl.shape[1]
     M = bounded_real_block(P @ Acl, P @ Bcl, Ccl, Dcl, gamma)
     lam, V = np.linalg.eigh(M)
     lamm = lam + eps
@@ -239,7 +245,7 @@ def lyapunov_for(lft: LFTModel, theta: np.ndarray, gamma: float,
     """
     import scipy.linalg as sla
     Acl, Bcl, Ccl, Dcl = lft.closed_loop(theta)
-    N, nw, nz = lft.N, Bcl.shape[1], Ccl.shape[0]
+    N, nw = lft.N, Bcl.shape[1]
     if gamma_now is not None and np.isfinite(gamma_now) and gamma_now < gamma:
         g1 = np.sqrt(gamma_now * gamma)
         R = g1 ** 2 * np.eye(nw) - Dcl.T @ Dcl
@@ -470,52 +476,3 @@ def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
     else:
         status = "step limit"
     return BMIResult(best, hi, float(gamma0), tuple(hist), status)
-
-
-def stabilize(lfts: Sequence[LFTModel], theta0: np.ndarray, *, free_mask=None, target: float = -1e-3,
-              maxiter: int = 500, deadline: float | None = None):
-    """Minimize the worst closed-loop spectral abscissa over ``theta`` (BFGS, HIFOO-style).
-
-    Stops at the first ``theta`` with abscissa ``< target`` (1/s).
-
-    Returns
-    -------
-    theta : ndarray
-    alpha : float
-        Worst spectral abscissa reached.
-    """
-    import scipy.linalg as sla
-    if free_mask is None:
-        free_mask = np.ones(theta0.shape, dtype=bool)
-    free = np.asarray(free_mask, dtype=bool).ravel()
-    base = theta0.ravel().copy()
-    best = {"a": np.inf, "x": base[free].copy()}
-
-    def full(x):
-        th = base.copy()
-        th[free] = x
-        return th.reshape(theta0.shape)
-
-    def fun(x):
-        th = full(x)
-        amax, gbest = -np.inf, None
-        for l in lfts:
-            Acl = l.closed_loop(th)[0]
-            ev, W, V = sla.eig(Acl, left=True, right=True)
-            i = int(np.argmax(ev.real))
-            if ev[i].real > amax:
-                w, v = W[:, i], V[:, i]
-                G = np.real(np.outer(np.conj(w), v) / (np.conj(w) @ v))
-                gbest = l.theta_grad(l.B0.T @ G @ l.C0.T)
-                amax = ev[i].real
-        if amax < best["a"]:
-            best["a"], best["x"] = amax, x.copy()
-        if amax < target or (deadline is not None and time.perf_counter() > deadline):
-            raise _Found(x.copy())
-        return amax, gbest.ravel()[free]
-
-    try:
-        so.minimize(fun, base[free], jac=True, method="BFGS", options={"maxiter": maxiter, "gtol": 1e-12})
-    except _Found:
-        pass
-    return full(best["x"]), float(best["a"])

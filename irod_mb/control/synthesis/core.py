@@ -34,7 +34,7 @@ from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller
 from irod_mb.control.synthesis.bmi import LFTModel
 from irod_mb.control.synthesis.certificate import Certificate, certify_models, default_min_decay
-from irod_mb.control.synthesis.local import LocalSettings, local_job, quiet, worst_norm
+from irod_mb.control.synthesis.local import LocalSettings, quiet, worst_norm
 from irod_mb.control.synthesis.lmi import as_models, check_detectable, check_stabilizable
 from irod_mb.control.synthesis.phases import (augmented_bounds, lmi_starts_for, nominal_phase, relaxed_bound_for,
                                               run_jobs, stabilized_start)
@@ -149,11 +149,15 @@ def _check_inputs(models, order, warm_start, starts):
     return nc
 
 
-def _padded_start(models, nc, kw) -> Controller | None:
-    """The order-(nc - 1) design (no bounds, no random starts), padded by the caller."""
+def _padded_start(models, nc, warm_start, st: LocalSettings, o: dict) -> Controller | None:
+    """The order-(nc - 1) design (no bounds, no random starts), padded by :func:`candidate_starts`."""
     try:
-        r = synthesize(models[0][0], models[0][1], order=nc - 1, models=models,
-                       **dict(kw, lower_bound=False, relaxed_bound=False, starts=0))
+        r = synthesize(models[0][0], models[0][1], order=nc - 1, models=models, warm_start=warm_start,
+                       bmi=st.bmi, rtol=st.rtol, max_steps=st.max_steps, maxiter=st.maxiter, polish=st.polish,
+                       polish_iter=st.polish_iter, time_limit=st.time_limit, lmi_starts=o["lmi_starts"],
+                       solver_opts=o["solver_opts"], max_controller_pole=st.max_pole, min_decay=st.min_decay,
+                       executor=o["executor"], padded_start=o["padded_start"], lower_bound=False,
+                       relaxed_bound=False, starts=0)
     except SolverError:
         return None
     return r.controller
@@ -197,49 +201,39 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     order : "full" or int
         Controller order, 0 (static output feedback) to ``plant.n`` (``"full"``).
     warm_start : Controller, optional
-        A start (e.g. the previous design of an outer loop); reduced or padded when its order differs.
+        A start (e.g. an outer loop's previous design); reduced or padded to the order.
     weights : sequence, optional
         Static weights on each z_bi (scalar or (k, nz) matrix).
     models : sequence of (plant, dplants, weights), optional
-        Multi-model robust design: minimize the worst norm over these models
-        (``plant``/``dplants`` then only name the first).
+        Multi-model robust design: the worst norm over these models is minimized.
     bmi : bool or "auto"
-        Run the local BMI (``"auto"``: not at full order without sensitivity
-        blocks, where the direct step alone runs).
+        Run the local BMI (``"auto"``: not at full order without sensitivity blocks).
     rtol : float
         Relative gap at which the bisections stop.
     max_steps, maxiter : int
         BMI bisection steps; BFGS iterations per step.
-    polish : bool
-        Run the direct nonsmooth BFGS on the certified norm (before and after the BMI).
-    polish_iter : int
-        BFGS iterations of the direct step.
+    polish, polish_iter : bool, int
+        Run the direct nonsmooth BFGS on the certified norm; its iterations.
     time_limit : float, optional
         Seconds for each local run; the best certified controller is kept.
     relaxed_bound : bool or "auto"
-        Compute the relaxed LMI bound (3.21) in a box around the design ("auto": only when small).
+        The relaxed LMI bound (3.21) around the design ("auto": only when small).
     lower_bound : bool or "nominal"
-        Compute the full-order lower bounds (``"nominal"``: only the nominal one,
-        valid for the augmented loop too and much cheaper).
+        The certified full-order bounds (``"nominal"``: only the nominal one, cheaper).
     lmi_starts : bool
         Use the LMI starts (False: only ``warm_start``, the padded and trivial starts).
     solver_opts : dict, optional
-        Extra cvxpy ``solve`` options (e.g. ``{"max_iter": 200}``).
-    starts : int
-        Seeded random starts in addition to the best structured ones.
-    seed : int
-        Seed of the random starts (the same seed gives the same controller).
+        Extra cvxpy ``solve`` options.
+    starts, seed : int
+        Seeded random starts besides the structured ones; the same seed gives the same controller.
     executor : concurrent.futures.Executor, optional
-        Where the local runs go when there are several (default: a process
-        pool; :class:`irod_mb.parallel.SerialExecutor` or a Dask executor work unchanged).
+        Runs the local phases when there are several (default a process pool; Serial/Dask work).
     max_controller_pole : float, optional
-        Bound on the controller's pole magnitudes, 1/s, enforced in the local
-        phase (default: 1e3 times the fastest plant mode).
+        Controller pole magnitude bound, 1/s, enforced by the optimizer (default 1e3 x fastest plant mode).
     min_decay : float, optional
-        Closed-loop poles must lie left of ``-min_decay``, 1/s (default 1e-6
-        times the fastest plant mode).
+        Closed-loop poles left of ``-min_decay``, 1/s (default 1e-6 x fastest plant mode).
     padded_start : bool or "auto"
-        Start also from the padded order-(nc - 1) design ("auto": for 1 <= nc <= 3 below full order).
+        Also start from the padded order-(nc - 1) design ("auto": 1 <= nc <= 3 below full order).
 
     Returns
     -------
@@ -254,40 +248,42 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     t0 = time.perf_counter()
     models = as_models(plant, dplants, weights) if models is None else as_models(models)
     nc = _check_inputs(models, order, warm_start, starts)
-    p0, plants = models[0][0], [m[0] for m in models]
+    plants = [m[0] for m in models]
     st = LocalSettings(min_decay=default_min_decay(plants) if min_decay is None else float(min_decay),
                        max_pole=default_max_controller_pole(plants) if max_controller_pole is None
                        else float(max_controller_pole), rtol=rtol, max_steps=max_steps, maxiter=maxiter,
                        polish=polish, polish_iter=polish_iter, time_limit=time_limit, bmi=bmi)
-    statuses: dict = {}
+    opts = dict(lower_bound=lower_bound, relaxed_bound=relaxed_bound, lmi_starts=lmi_starts,
+                solver_opts=solver_opts, starts=starts, seed=seed, executor=executor, padded_start=padded_start)
+    return _synthesize(models, nc, warm_start, st, opts, t0)
+
+
+def _synthesize(models, nc, warm_start, st: LocalSettings, o: dict, t0: float) -> SynthesisResult:
+    p0, statuses = models[0][0], {}
     with quiet(statuses):
-        nominal_full, lower = nominal_phase(models, lower_bound, solver_opts, statuses, st)
+        nominal_full, lower = nominal_phase(models, o["lower_bound"], o["solver_opts"], statuses, st)
         lfts = [LFTModel.build(pl, dps, ws, nc) for pl, dps, ws in models]
-        structured, F, lmi_upper = lmi_starts_for(models, lmi_starts, nominal_full, solver_opts, statuses, st)
+        structured, F, lmi_upper = lmi_starts_for(models, o["lmi_starts"], nominal_full, o["solver_opts"],
+                                                  statuses, st)
         if warm_start is not None:
             structured = [warm_start] + structured
-        if padded_start is True or (padded_start == "auto" and 1 <= nc <= 3 and nc < p0.n):
-            kw = dict(bmi=bmi, rtol=rtol, max_steps=max_steps, maxiter=maxiter, polish=polish,
-                      polish_iter=polish_iter, time_limit=time_limit, lmi_starts=lmi_starts,
-                      solver_opts=solver_opts, max_controller_pole=st.max_pole, min_decay=st.min_decay,
-                      warm_start=warm_start, executor=executor, padded_start=padded_start)
-            Kp = _padded_start(models, nc, kw)
-            if Kp is not None:
-                structured = [Kp] + structured
+        pad = o["padded_start"]
+        if pad is True or (pad == "auto" and 1 <= nc <= 3 and nc < p0.n):
+            Kp = _padded_start(models, nc, warm_start, st, o)
+            structured = ([Kp] if Kp is not None else []) + structured
         scored = _score(candidate_starts(p0, nc, structured, F), nc, lfts, st, statuses)
         scored = stabilized_start(scored, lfts, nc, st, statuses)
         g0, K0 = scored[0]
         statuses["start"] = f"best of {len(scored)} starts, gamma={g0:.6g}"
-        if lower_bound is True:
-            augmented_bounds(models, K0, g0, nc, lower, solver_opts, statuses)
-        gamma_lower = max(lower.values()) if lower else 0.0
-        st = dataclasses.replace(st, gamma_lower=gamma_lower, full_order_nominal=(
+        if o["lower_bound"] is True:
+            augmented_bounds(models, K0, g0, nc, lower, o["solver_opts"], statuses)
+        st = dataclasses.replace(st, gamma_lower=max(lower.values()) if lower else 0.0, full_order_nominal=(
             nc == p0.n and len(models) == 1 and not len(models[0][1]) and warm_start is None))
-        pool = [K for g, K in scored[:1 + min(starts, 2)] if np.isfinite(g)]
-        pool += random_starts(K0, starts, seed, max_pole=st.max_pole)
-        best, hist, n_runs = run_jobs(lfts, pool, g0, K0, st, executor, statuses)
+        pool = [K for g, K in scored[:1 + min(o["starts"], 2)] if np.isfinite(g)]
+        pool += random_starts(K0, o["starts"], o["seed"], max_pole=st.max_pole)
+        best, hist, n_runs = run_jobs(lfts, pool, g0, K0, st, o["executor"], statuses)
         K = balance_controller(Controller.from_theta(best[1], nc))
-        relaxed_bound_for(relaxed_bound, lfts, K, best[0], lower, solver_opts, statuses)
+        relaxed_bound_for(o["relaxed_bound"], lfts, K, best[0], lower, o["solver_opts"], statuses)
         c = certify_models(models, K, claimed=best[0], claimed_rtol=1e-3, min_decay=st.min_decay)
     return _result(K, c, lower, lmi_upper, nc, statuses, hist, t0, st, n_runs)
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Sequence
+import warnings
 
 import cvxpy as cp
 import numpy as np
@@ -173,7 +173,9 @@ def solve_named(prob: cp.Problem, named: dict, what: str, solver_opts: dict | No
     opts = {"solver": cp.CLARABEL}
     opts.update(solver_opts or {})
     try:
-        prob.solve(**opts)
+        with warnings.catch_warnings():  # accuracy notes are in the status ("optimal_inaccurate")
+            warnings.simplefilter("ignore")
+            prob.solve(**opts)
     except cp.error.SolverError as exc:
         raise LMISolverError(f"{what}: the LMI solver failed ({' '.join(str(exc).split())[:200]}); "
                              "try rescaling the plant (states, inputs, parameter units) "
@@ -233,10 +235,8 @@ def state_feedback_lmi(plant, dplants=(), weights=None, *, margin: float = 1e-7,
         The gain F is taken from a second solve at ``gamma (1 + backoff)``
         that minimizes ``mu`` with ``F Q F^T <= mu I`` (optimal state
         feedback is often high-gain, which ruins the (3.31) step).
-    solver_opts : dict, optional
-        Extra cvxpy ``solve`` options.
-    objective : Objective
-        Builds the LMI blocks (:mod:`irod_mb.control.synthesis.objective`).
+    solver_opts, objective : dict, Objective
+        Extra cvxpy ``solve`` options; builds the LMI blocks (:mod:`~irod_mb.control.synthesis.objective`).
 
     Returns
     -------
@@ -273,8 +273,7 @@ def state_feedback_lmi(plant, dplants=(), weights=None, *, margin: float = 1e-7,
         BB = np.vstack([pl.B1] + [d.B1 for d in dps])
         DD = np.vstack([pl.D11] + [ws[i] @ d.D11 for i, d in enumerate(dps)])
         lmi = objective.lmi_block(_bl(Ab), BB, _bl(Cbw), DD, gamma)  # dual form, P = Q^-1
-        name = f"state-feedback bounded-real LMI (3.25), model {m}"
-        named[name] = (lmi, "nsd")
+        named[f"state-feedback bounded-real LMI (3.25), model {m}"] = (lmi, "nsd")
         cons.append(lmi << -margin * np.eye(lmi.shape[0]))
     prob = cp.Problem(cp.Minimize(gamma), cons)
     status = solve_named(prob, named, "state-feedback LMI (3.25)", solver_opts,
@@ -445,7 +444,7 @@ def full_order_lmi(plant: GeneralizedPlant, *, backoff: float = 1e-3, margin: fl
     check_stabilizable(pl)
     check_detectable(pl)
     A, B1, B2, C1, C2, D11, D12, D21 = (pl.A, pl.B1, pl.B2, pl.C1, pl.C2, pl.D11, pl.D12, pl.D21)
-    n, nu, ny, nw, nz = pl.n, pl.nu, pl.ny, pl.nw, pl.nz
+    n, nu, ny = pl.n, pl.nu, pl.ny
     X = cp.Variable((n, n), symmetric=True)
     Y = cp.Variable((n, n), symmetric=True)
     Kh = cp.Variable((n, n))

@@ -20,7 +20,7 @@ from typing import Sequence
 import numpy as np
 
 from irod_mb.control.sensitivity import Controller
-from irod_mb.control.synthesis.bmi import LFTModel, bmi_bisection, stabilize
+from irod_mb.control.synthesis.bmi import LFTModel, bmi_bisection
 from irod_mb.control.synthesis.objective import HINF
 
 __all__ = ["LocalSettings", "local_job", "quiet", "worst_norm"]
@@ -113,6 +113,7 @@ def _local(lfts, theta, st: LocalSettings, statuses):
 
     gamma = cert(theta)
     if not np.isfinite(gamma):
+        from irod_mb.control.synthesis.starts import stabilize
         theta, a = stabilize(lfts, theta, target=-max(st.min_decay, 1e-3) * 2)
         gamma = cert(theta)
         statuses["stabilization"] = f"spectral abscissa {a:.3g}, gamma {gamma:.6g}"

@@ -18,7 +18,8 @@ import numpy as np
 from irod_mb.errors import SolverError
 from irod_mb.parallel import default_executor, map_ordered
 from irod_mb.control.sensitivity import Controller, sensitivity_augment
-from irod_mb.control.synthesis.bmi import LFTModel, lyapunov_for, stabilize
+from irod_mb.control.synthesis.bmi import LFTModel, lyapunov_for
+from irod_mb.control.synthesis.starts import stabilize
 from irod_mb.control.synthesis.bounds import full_order_bound, relaxed_lower_bound
 from irod_mb.control.synthesis.lmi import full_order_lmi, output_feedback_lmi, state_feedback_lmi
 from irod_mb.control.synthesis.local import LocalSettings, local_job, worst_norm

@@ -7,19 +7,23 @@
 * :func:`random_starts` -- seeded random starts scaled like a reference;
 * :func:`balance_controller` -- a well-scaled realization of the same controller;
 * :func:`limit_controller_poles` -- move controller poles beyond the bound inside it;
+* :func:`stabilize` -- minimize the closed-loop spectral abscissa (HIFOO-style BFGS);
 * :func:`default_max_controller_pole`, :func:`fastest_pole`, :func:`largest_gain`.
 """
 
 from __future__ import annotations
 
+import time
 from typing import Sequence
 
 import control
 import numpy as np
 import scipy.linalg as sla
+import scipy.optimize as so
 
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller
+from irod_mb.control.synthesis.bmi import LFTModel, _Found
 
 __all__ = [
     "balance_controller",
@@ -31,6 +35,7 @@ __all__ = [
     "pad_controller",
     "random_starts",
     "reduce_controller",
+    "stabilize",
 ]
 
 
@@ -210,3 +215,51 @@ def random_starts(reference: Controller, count: int, seed: int, *, max_pole: flo
                               rms(Kb.Cc) * rng.standard_normal((nu, nc)),
                               rms(Kb.Dc) * rng.standard_normal((nu, ny))))
     return out
+
+
+def stabilize(lfts: Sequence[LFTModel], theta0: np.ndarray, *, free_mask=None, target: float = -1e-3,
+              maxiter: int = 500, deadline: float | None = None):
+    """Minimize the worst closed-loop spectral abscissa over ``theta`` (BFGS, HIFOO-style).
+
+    Stops at the first ``theta`` with abscissa ``< target`` (1/s).
+
+    Returns
+    -------
+    theta : ndarray
+    alpha : float
+        Worst spectral abscissa reached.
+    """
+    if free_mask is None:
+        free_mask = np.ones(theta0.shape, dtype=bool)
+    free = np.asarray(free_mask, dtype=bool).ravel()
+    base = theta0.ravel().copy()
+    best = {"a": np.inf, "x": base[free].copy()}
+
+    def full(x):
+        th = base.copy()
+        th[free] = x
+        return th.reshape(theta0.shape)
+
+    def fun(x):
+        th = full(x)
+        amax, gbest = -np.inf, None
+        for l in lfts:
+            Acl = l.closed_loop(th)[0]
+            ev, W, V = sla.eig(Acl, left=True, right=True)
+            i = int(np.argmax(ev.real))
+            if ev[i].real > amax:
+                w, v = W[:, i], V[:, i]
+                G = np.real(np.outer(np.conj(w), v) / (np.conj(w) @ v))
+                gbest = l.theta_grad(l.B0.T @ G @ l.C0.T)
+                amax = ev[i].real
+        if amax < best["a"]:
+            best["a"], best["x"] = amax, x.copy()
+        if amax < target or (deadline is not None and time.perf_counter() > deadline):
+            raise _Found(x.copy())
+        return amax, gbest.ravel()[free]
+
+    try:
+        so.minimize(fun, base[free], jac=True, method="BFGS", options={"maxiter": maxiter, "gtol": 1e-12})
+    except _Found:
+        pass
+    return full(best["x"]), float(best["a"])

@@ -1,0 +1,184 @@
+"""Peak search of ``sigma_max(G(jw))``: exact evaluations on a dense grid around every pole and zero.
+
+The lower side of the certified norm (:mod:`irod_mb.control.norms`): only
+exact evaluations (a linear solve and an SVD per frequency) count; a modal
+scan, when the eigenvectors are well conditioned, only chooses where to
+evaluate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.optimize as so
+
+__all__ = ["frequency_grid", "grid_peak", "sigma_max", "sigma_max_grid"]
+
+
+def sigma_max(A, B, C, D, omega: float) -> float:
+    """Largest singular value of ``G(j omega) = C (j omega I - A)^-1 B + D``."""
+    n = A.shape[0]
+    if not np.isfinite(omega):
+        G = D.astype(complex)
+    elif n:
+        G = C @ np.linalg.solve(1j * omega * np.eye(n) - A, B) + D
+    else:
+        G = D.astype(complex)
+    if G.size == 0:
+        return 0.0
+    return float(np.linalg.svd(G, compute_uv=False)[0])
+
+
+def sigma_max_grid(A, B, C, D, omegas, *, chunk: int = 256) -> np.ndarray:
+    """``sigma_max(G(j w))`` for every ``w`` in ``omegas`` by exact (batched) solves, shape (len(omegas),)."""
+    omegas = np.asarray(omegas, dtype=float).ravel()
+    n = A.shape[0]
+    out = np.empty(omegas.size)
+    if B.size == 0 or C.size == 0:
+        out[:] = float(np.linalg.norm(D, 2)) if D.size else 0.0
+        return out
+    eye = np.eye(n)
+    for k in range(0, omegas.size, chunk):
+        w = omegas[k:k + chunk]
+        if n:
+            M = 1j * w[:, None, None] * eye[None] - A[None]
+            G = C[None] @ np.linalg.solve(M, np.broadcast_to(B, (w.size,) + B.shape)) + D[None]
+        else:
+            G = np.broadcast_to(D.astype(complex), (w.size,) + D.shape)
+        out[k:k + chunk] = np.linalg.svd(G, compute_uv=False)[:, 0]
+    return out
+
+
+def _projected_zeros(A, B, C, D, seed: int = 0) -> np.ndarray:
+    """Invariant zeros of ``u^T G v`` for fixed (seeded) directions u, v: where the response dips and turns."""
+    n = A.shape[0]
+    if n == 0 or B.size == 0 or C.size == 0:
+        return np.zeros(0)
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal(C.shape[0])
+    v = rng.standard_normal(B.shape[1])
+    M = np.block([[A, (B @ v)[:, None]], [(u @ C)[None, :], np.array([[u @ D @ v]])]])
+    N = sla.block_diag(np.eye(n), np.zeros((1, 1)))
+    try:
+        z = sla.eigvals(M, N)
+    except (np.linalg.LinAlgError, ValueError):
+        return np.zeros(0)
+    return z[np.isfinite(z)]
+
+
+def frequency_grid(A, B=None, C=None, D=None, *, per_decade: int = 12, local: int = 7) -> np.ndarray:
+    """Frequencies (rad/s, sorted, with 0) for the peak search of ``G(jw)``.
+
+    A log grid over the band the poles and zeros span (two decades beyond
+    each end, ``per_decade`` points a decade) and, around every pole and
+    zero ``lambda``, points at ``|lambda|`` and ``|Im lambda|`` spaced by
+    the mode's relative damping (so a resonance of damping ``zeta`` gets
+    points within ``zeta`` of its peak).
+    """
+    lam = np.linalg.eigvals(A) if A.shape[0] else np.zeros(0)
+    if B is not None and C is not None and D is not None:
+        lam = np.concatenate([lam, _projected_zeros(A, B, C, D)])
+    mag = np.abs(lam)
+    mag = mag[(mag > 0) & np.isfinite(mag)]
+    lo = max(float(mag.min()) if mag.size else 1.0, 1e-12) / 100.0
+    hi = min(float(mag.max()) if mag.size else 1.0, 1e15) * 100.0
+    nd = max(2, int(np.ceil(np.log10(hi / lo) * per_decade)))
+    parts = [np.zeros(1), np.logspace(np.log10(lo), np.log10(hi), nd)]
+    k = np.arange(-local, local + 1)
+    for l in lam:
+        r = abs(l)
+        if not (np.isfinite(r) and r > 0):
+            continue
+        zeta = min(max(abs(l.real) / r, 1e-12), 1.0)
+        for c in {r, abs(l.imag)} - {0.0}:
+            parts.append(c * np.exp(zeta * k))
+            parts.append(c * np.exp(0.25 * k / local))
+    w = np.unique(np.concatenate(parts))
+    return w[np.isfinite(w) & (w >= 0)]
+
+
+def _refine(A, B, C, D, w_lo, w_hi, g, w):
+    """Bounded Brent maximization of sigma_max in log w on [w_lo, w_hi] (both > 0)."""
+    if not (0 < w_lo < w_hi and np.isfinite(w_hi)):
+        return g, w
+    r = so.minimize_scalar(lambda t: -sigma_max(A, B, C, D, np.exp(t)), bounds=(np.log(w_lo), np.log(w_hi)),
+                           method="bounded", options={"xatol": 1e-8})
+    if -r.fun > g:
+        return float(-r.fun), float(np.exp(r.x))
+    return g, w
+
+
+def _scan(A, B, C, D, omegas, max_cond: float = 1e6) -> np.ndarray:
+    """sigma_max on a grid, through the modal form when the eigenvectors are well conditioned.
+
+    ``G(jw) = (C V) diag(1 / (jw - lambda)) (V^-1 B) + D`` costs no solve per
+    frequency; the scan only locates peaks (the values that count are
+    re-evaluated exactly), so an ill-conditioned V falls back to exact solves.
+    """
+    n = A.shape[0]
+    if n == 0 or B.size == 0 or C.size == 0:
+        return sigma_max_grid(A, B, C, D, omegas)
+    lam, V = np.linalg.eig(A)
+    if np.linalg.cond(V) > max_cond:
+        return sigma_max_grid(A, B, C, D, omegas)
+    Bm = np.linalg.solve(V, B)
+    Cm = C @ V
+    out = np.empty(omegas.size)
+    for k in range(0, omegas.size, 512):
+        w = omegas[k:k + 512]
+        Rd = 1.0 / (1j * w[:, None] - lam[None, :])
+        G = np.einsum("pn,fn,nm->fpm", Cm, Rd, Bm) + D[None]
+        out[k:k + 512] = np.linalg.svd(G, compute_uv=False)[:, 0]
+    return out
+
+
+def grid_peak(A, B, C, D, *, refine: int = 3, grid: np.ndarray | None = None,
+              coarse: bool = False) -> tuple[float, float, float]:
+    """Peak of ``sigma_max(G(jw))`` by the dense grid of :func:`frequency_grid` and local refinement.
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray
+        A stable system.
+    refine : int
+        How many of the best local grid maxima are refined (Brent between neighbours).
+    grid : ndarray, optional
+        Frequencies to use instead of :func:`frequency_grid`.
+    coarse : bool
+        A coarser :func:`frequency_grid` (poles only, 6 points a decade, 3
+        each side of a mode), for optimizers' inner loops where the bisection follows.
+
+    Returns
+    -------
+    value : float
+        Largest ``sigma_max`` found (exact evaluation: a lower bound on the norm).
+    omega : float
+        Its frequency, rad/s (``inf`` when the feedthrough dominates).
+    grid_value : float
+        The largest grid value before refinement.
+    """
+    if grid is None:
+        w = frequency_grid(A, per_decade=6, local=3) if coarse else frequency_grid(A, B, C, D)
+    else:
+        w = np.sort(np.asarray(grid, dtype=float))
+    s = _scan(A, B, C, D, w)
+    i0 = int(np.argmax(s))
+    s[i0] = sigma_max(A, B, C, D, w[i0])  # only exact evaluations count
+    g, wp, gg = float(s[i0]), float(w[i0]), float(s[i0])
+    dn = float(np.linalg.norm(D, 2)) if D.size else 0.0
+    if dn > g:
+        g, wp = dn, np.inf
+    # local maxima of the grid, best first
+    left = np.r_[-np.inf, s[:-1]]
+    right = np.r_[s[1:], -np.inf]
+    peaks = np.nonzero((s >= left) & (s >= right))[0]
+    peaks = peaks[np.argsort(-s[peaks])][:refine]
+    for i in peaks:
+        s[i] = sigma_max(A, B, C, D, w[i])
+        if s[i] > g:
+            g, wp = float(s[i]), float(w[i])
+    for i in peaks:
+        a = w[i - 1] if i > 0 else w[i] / 2
+        b = w[i + 1] if i + 1 < w.size else w[i] * 2
+        g, wp = _refine(A, B, C, D, max(a, w[i] * 1e-3, 1e-300), b, g, wp)
+    return g, wp, gg

@@ -89,3 +89,27 @@ def test_relaxed_lower_bound_is_below_a_design_in_its_box():
     assert 0 <= lb <= g
     assert relaxed_lower_bound(l, 4 * tb, 4 * pb) <= lb * (1 + 1e-6)
     assert relaxed_lower_bound(l, tb, pb, max_products=5) is None  # too large: refused, not guessed
+
+
+def test_lft_to_statespace_matches_the_sensitivity_loop():
+    """The LFT's closed loop equals the loop built by sensitivity_closed_loop; closing the open loop agrees."""
+    import control
+    pl, d = dc_motor()
+    K = Controller(np.array([[-2.0]]), np.array([[1.0]]), np.array([[-0.5]]), np.array([[-1.0]]))
+    l = LFTModel.build(pl, [d], None, 1)
+    T = l.to_statespace(K.theta)
+    ref = sensitivity_closed_loop(pl, [d], K)
+    w = np.logspace(-2, 3, 30)
+    np.testing.assert_allclose(np.abs(T(1j * w)), np.abs(ref(1j * w)), rtol=1e-9, atol=1e-12)
+    ol = l.to_statespace()
+    assert (ol.noutputs, ol.ninputs) == (l.C0z.shape[0] + l.C0.shape[0], l.B0w.shape[1] + l.B0.shape[1])
+    # closing v = Theta_a e by hand (e has no feedthrough from v) gives the same loop
+    Ta = l.theta_a(K.theta)
+    A, B, C, D = (np.asarray(M) for M in (ol.A, ol.B, ol.C, ol.D))
+    nw, nz = l.B0w.shape[1], l.C0z.shape[0]
+    Acl = A + B[:, nw:] @ Ta @ C[nz:]
+    Bcl = B[:, :nw] + B[:, nw:] @ Ta @ D[nz:, :nw]
+    Ccl = C[:nz] + D[:nz, nw:] @ Ta @ C[nz:]
+    Dcl = D[:nz, :nw] + D[:nz, nw:] @ Ta @ D[nz:, :nw]
+    np.testing.assert_allclose(np.abs(control.ss(Acl, Bcl, Ccl, Dcl)(1j * w)), np.abs(ref(1j * w)), rtol=1e-8,
+                               atol=1e-12)

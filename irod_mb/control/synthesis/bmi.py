@@ -30,6 +30,7 @@ import dataclasses
 import time
 from typing import Sequence
 
+import control
 import cvxpy as cp
 import numpy as np
 import scipy.optimize as so
@@ -135,6 +136,17 @@ class LFTModel:
             e[b] = 1.0
             out.append(self.theta_a(e.reshape(r, c)))
         return np.array(out)
+
+    def to_statespace(self, theta: np.ndarray | None = None) -> control.StateSpace:
+        """The closed loop for ``theta`` (w to z) or, without it, the open loop.
+
+        The open loop maps ``[w; v]`` to ``[z; e]`` with the controller closing
+        ``v = Theta_a e``: ``A0``, ``[B0w, B0]``, ``[C0z; C0]``, ``[[D11, E0], [D0w, 0]]``.
+        """
+        if theta is not None:
+            return control.ss(*self.closed_loop(np.asarray(theta, dtype=float)))
+        D = np.block([[self.D11, self.E0], [self.D0w, np.zeros((self.C0.shape[0], self.B0.shape[1]))]])
+        return control.ss(self.A0, np.hstack([self.B0w, self.B0]), np.vstack([self.C0z, self.C0]), D)
 
     def closed_loop(self, theta: np.ndarray):
         """``(Acl, Bcl, Ccl, Dcl)`` for ``theta`` (LFT coordinates ``[x_aug; x_c copies]``)."""

@@ -115,3 +115,13 @@ def test_stiff_norm_reproducer_gives_an_implementable_controller_and_honest_gamm
     import slycot
     g_ab, _ = slycot.ab13dd("C", "I", "N", "D", A.shape[0], B.shape[1], C.shape[0], A, np.eye(A.shape[0]), B, C, D)
     assert g_ab <= res.gamma * (1 + 1e-6)
+
+
+def test_dask_executor_works_unchanged():
+    distributed = pytest.importorskip("distributed")
+    pl, d = dc_motor()
+    kw = dict(order=0, lower_bound=False, polish_iter=100, starts=1, seed=3)
+    with distributed.Client(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None) as client:
+        a = synthesize(pl, [d], executor=client.get_executor(), **kw)
+    b = synthesize(pl, [d], executor=SerialExecutor(), **kw)
+    np.testing.assert_array_equal(a.controller.theta, b.controller.theta)

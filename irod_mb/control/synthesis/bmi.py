@@ -30,6 +30,7 @@ import dataclasses
 import time
 from typing import Sequence
 
+import control
 import cvxpy as cp
 import numpy as np
 import scipy.optimize as so
@@ -37,6 +38,7 @@ from scipy.linalg import block_diag
 
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import sensitivity_augment
+from irod_mb.control.synthesis.objective import bounded_real_block
 
 __all__ = [
     "LFTModel",
@@ -45,8 +47,14 @@ __all__ = [
     "bmi_feasibility",
     "bmi_bisection",
     "lyapunov_for",
-    "stabilize",
 ]
+
+
+def __getattr__(name):  # stabilize moved to .starts (it makes starts); the old path keeps working
+    if name == "stabilize":
+        from irod_mb.control.synthesis.starts import stabilize
+        return stabilize
+    raise AttributeError(name)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -129,6 +137,17 @@ class LFTModel:
             out.append(self.theta_a(e.reshape(r, c)))
         return np.array(out)
 
+    def to_statespace(self, theta: np.ndarray | None = None) -> control.StateSpace:
+        """The closed loop for ``theta`` (w to z) or, without it, the open loop.
+
+        The open loop maps ``[w; v]`` to ``[z; e]`` with the controller closing
+        ``v = Theta_a e``: ``A0``, ``[B0w, B0]``, ``[C0z; C0]``, ``[[D11, E0], [D0w, 0]]``.
+        """
+        if theta is not None:
+            return control.ss(*self.closed_loop(np.asarray(theta, dtype=float)))
+        D = np.block([[self.D11, self.E0], [self.D0w, np.zeros((self.C0.shape[0], self.B0.shape[1]))]])
+        return control.ss(self.A0, np.hstack([self.B0w, self.B0]), np.vstack([self.C0z, self.C0]), D)
+
     def closed_loop(self, theta: np.ndarray):
         """``(Acl, Bcl, Ccl, Dcl)`` for ``theta`` (LFT coordinates ``[x_aug; x_c copies]``)."""
         Ta = self.theta_a(theta)
@@ -196,11 +215,8 @@ def nu_gamma(lft: LFTModel, theta: np.ndarray, P: np.ndarray, gamma: float, *,
     """
     N = lft.N
     Acl, Bcl, Ccl, Dcl = lft.closed_loop(theta)
-    nw, nz = Bcl.shape[1], Ccl.shape[0]
-    PA = P @ Acl
-    M = np.block([[PA + PA.T, P @ Bcl, Ccl.T],
-                  [Bcl.T @ P, -gamma * np.eye(nw), Dcl.T],
-                  [Ccl, Dcl, -gamma * np.eye(nz)]])
+    nw = Bcl.shape[1]
+    M = bounded_real_block(P @ Acl, P @ Bcl, Ccl, Dcl, gamma)
     lam, V = np.linalg.eigh(M)
     lamm = lam + eps
     pos = lamm > 0
@@ -212,7 +228,6 @@ def nu_gamma(lft: LFTModel, theta: np.ndarray, P: np.ndarray, gamma: float, *,
     if not grad:
         return nu, None, None, float(lam[-1]), float(lp[0])
     S = (V[:, pos] * lamm[pos]) @ V[:, pos].T
-    m = lft.B0.shape[1]
     # U = [B0^T P, 0, E0^T] ; V = [C0, D0w, 0]
     S11, S12 = S[:N, :N], S[:N, N:N + nw]
     S31, S32 = S[N + nw:, :N], S[N + nw:, N:N + nw]
@@ -226,7 +241,6 @@ def nu_gamma(lft: LFTModel, theta: np.ndarray, P: np.ndarray, gamma: float, *,
     if np.any(posp):
         SP = (Vp[:, posp] * lpp[posp]) @ Vp[:, posp].T
         g_P -= 2.0 * SP
-    _ = m
     return nu, g_theta, g_P, float(lam[-1]), float(lp[0])
 
 
@@ -243,7 +257,7 @@ def lyapunov_for(lft: LFTModel, theta: np.ndarray, gamma: float,
     """
     import scipy.linalg as sla
     Acl, Bcl, Ccl, Dcl = lft.closed_loop(theta)
-    N, nw, nz = lft.N, Bcl.shape[1], Ccl.shape[0]
+    N, nw = lft.N, Bcl.shape[1]
     if gamma_now is not None and np.isfinite(gamma_now) and gamma_now < gamma:
         g1 = np.sqrt(gamma_now * gamma)
         R = g1 ** 2 * np.eye(nw) - Dcl.T @ Dcl
@@ -262,10 +276,7 @@ def lyapunov_for(lft: LFTModel, theta: np.ndarray, gamma: float,
                 return P
     P = cp.Variable((N, N), symmetric=True)
     t = cp.Variable()
-    PA = P @ Acl
-    M = cp.bmat([[PA + PA.T, P @ Bcl, Ccl.T], [Bcl.T @ P, -gamma * np.eye(nw), Dcl.T],
-                 [Ccl, Dcl, -gamma * np.eye(nz)]])
-    M = 0.5 * (M + M.T)
+    M = bounded_real_block(P @ Acl, P @ Bcl, Ccl, Dcl, gamma)
     prob = cp.Problem(cp.Maximize(t), [M << -t * np.eye(M.shape[0]), P >> 1e-9 * np.eye(N), t <= 1])
     try:
         prob.solve(solver=cp.CLARABEL)
@@ -477,52 +488,3 @@ def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
     else:
         status = "step limit"
     return BMIResult(best, hi, float(gamma0), tuple(hist), status)
-
-
-def stabilize(lfts: Sequence[LFTModel], theta0: np.ndarray, *, free_mask=None, target: float = -1e-3,
-              maxiter: int = 500, deadline: float | None = None):
-    """Minimize the worst closed-loop spectral abscissa over ``theta`` (BFGS, HIFOO-style).
-
-    Stops at the first ``theta`` with abscissa ``< target`` (1/s).
-
-    Returns
-    -------
-    theta : ndarray
-    alpha : float
-        Worst spectral abscissa reached.
-    """
-    import scipy.linalg as sla
-    if free_mask is None:
-        free_mask = np.ones(theta0.shape, dtype=bool)
-    free = np.asarray(free_mask, dtype=bool).ravel()
-    base = theta0.ravel().copy()
-    best = {"a": np.inf, "x": base[free].copy()}
-
-    def full(x):
-        th = base.copy()
-        th[free] = x
-        return th.reshape(theta0.shape)
-
-    def fun(x):
-        th = full(x)
-        amax, gbest = -np.inf, None
-        for l in lfts:
-            Acl = l.closed_loop(th)[0]
-            ev, W, V = sla.eig(Acl, left=True, right=True)
-            i = int(np.argmax(ev.real))
-            if ev[i].real > amax:
-                w, v = W[:, i], V[:, i]
-                G = np.real(np.outer(np.conj(w), v) / (np.conj(w) @ v))
-                gbest = l.theta_grad(l.B0.T @ G @ l.C0.T)
-                amax = ev[i].real
-        if amax < best["a"]:
-            best["a"], best["x"] = amax, x.copy()
-        if amax < target or (deadline is not None and time.perf_counter() > deadline):
-            raise _Found(x.copy())
-        return amax, gbest.ravel()[free]
-
-    try:
-        so.minimize(fun, base[free], jac=True, method="BFGS", options={"maxiter": maxiter, "gtol": 1e-12})
-    except _Found:
-        pass
-    return full(best["x"]), float(best["a"])

@@ -261,7 +261,9 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
 def _synthesize(models, nc, warm_start, st: LocalSettings, o: dict, t0: float) -> SynthesisResult:
     p0, statuses = models[0][0], {}
     with quiet(statuses):
-        nominal_full, lower = nominal_phase(models, o["lower_bound"], o["solver_opts"], statuses, st)
+        # the nominal full-order LMI is only a start (lmi_starts) or a bound (lower_bound): else skipped
+        nominal_full, lower = (nominal_phase(models, o["lower_bound"], o["solver_opts"], statuses, st)
+                               if o["lmi_starts"] or o["lower_bound"] else ([], {}))
         lfts = [LFTModel.build(pl, dps, ws, nc) for pl, dps, ws in models]
         structured, F, lmi_upper = lmi_starts_for(models, o["lmi_starts"], nominal_full, o["solver_opts"],
                                                   statuses, st)

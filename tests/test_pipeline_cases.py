@@ -169,7 +169,8 @@ def _grid_norm(sys) -> float:
     dc = C @ np.linalg.solve(-A, B) + D
     best = max(float(vals.max()), float(np.linalg.norm(D, 2)), float(np.linalg.norm(dc, 2)))
     step = grid[1] - grid[0]
-    for k in np.argsort(vals)[-8:]:
+    peaks = [k for k in range(1, len(grid) - 1) if vals[k] >= vals[k - 1] and vals[k] >= vals[k + 1]]
+    for k in sorted(peaks, key=lambda k: vals[k])[-8:]:        # the 8 highest local maxima
         r = scipy.optimize.minimize_scalar(lambda x: -sigma(x), bounds=(grid[k] - step, grid[k] + step),
                                            method="bounded", options={"xatol": 1e-10})
         best = max(best, -float(r.fun))

@@ -34,9 +34,10 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))          # the sympy oracle lives with the tests
 
+from manifold_oracle import linearize_fd  # noqa: E402
+
 from irod_mb.multibody.derivatives import parameter_derivative  # noqa: E402
 from irod_mb.multibody.linearize import linearize  # noqa: E402
-from manifold_oracle import linearize_fd  # noqa: E402
 from irod_mb.multibody.mechanism import load_mechanism  # noqa: E402
 from irod_mb.multibody.operating import find_operating_point  # noqa: E402
 
@@ -86,7 +87,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats")
     args = ap.parse_args(argv)
-    print(f"# bench/linearize.py  (times: min over repeats, ms unless noted; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())})")
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    print(f"# bench/linearize.py  (times: min over repeats, ms unless noted; {stamp})")
     print(f"{'model':18s} {'nv':>3s} {'m':>3s} {'n':>3s} {'op':>8s} {'lin':>8s} {'lin+QR':>8s} "
           f"{'deriv':>8s} {'fd':>8s} {'fd/lin':>7s} {'|dA| fd':>9s} {'fwd us':>7s}")
     rows = []

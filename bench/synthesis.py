@@ -34,6 +34,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
+from test_synthesis_plants import compleib_entry, dc_motor, two_mass  # noqa: E402
+
 from irod_mb.control.plant import GeneralizedPlant  # noqa: E402
 from irod_mb.control.sensitivity import closed_loop  # noqa: E402
 from irod_mb.control.synthesis import synthesize  # noqa: E402
@@ -43,8 +45,6 @@ from irod_mb.control.synthesis.direct import direct_hinf  # noqa: E402
 from irod_mb.control.synthesis.local import quiet, worst_norm  # noqa: E402
 from irod_mb.control.synthesis.starts import stabilize  # noqa: E402
 from irod_mb.errors import IrodError  # noqa: E402
-
-from test_synthesis_plants import compleib_entry, dc_motor, two_mass  # noqa: E402
 
 DATA = ROOT / "irod_mb" / "data" / "compleib"
 SOF = ["AC1", "AC2", "AC3", "AC4", "AC6", "AC7", "AC8", "AC9", "AC11", "AC15", "AC16", "AC17", "HE1", "HE2",

@@ -8,12 +8,12 @@ import sys
 
 import numpy as np
 import pytest
+from mech_helpers import FOURBAR, FOURBAR_FLOATING, ROOT, fourbar_variant
 
 from irod_mb.cli import main
 from irod_mb.multibody.linearize import linearize
 from irod_mb.multibody.mechanism import load_mechanism
 from irod_mb.multibody.operating import find_operating_point
-from mech_helpers import FOURBAR, FOURBAR_FLOATING, ROOT, fourbar_variant
 
 KEYS = {"order", "A", "B", "C", "D", "state_names", "input_names", "output_names", "eigenvalues",
         "operating_point"}

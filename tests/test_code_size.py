@@ -20,13 +20,7 @@ MAX_MODULE_LINES = 500
 #: ``"path" -> lines`` for modules and ``"path:qualified.name" -> lines`` for functions.
 ALLOWED: dict[str, int] = {
     "irod_mb/control/design.py:integrated_design": 121,
-    "irod_mb/control/synthesis/bmi.py": 528,
     "irod_mb/control/synthesis/bmi.py:bmi_bisection": 85,
-    "irod_mb/control/synthesis/core.py:synthesize": 254,
-    "irod_mb/control/synthesis/lmi.py": 690,
-    "irod_mb/control/synthesis/lmi.py:state_feedback_lmi": 89,
-    "irod_mb/control/synthesis/lmi.py:output_feedback_lmi": 123,
-    "irod_mb/control/synthesis/lmi.py:full_order_bound": 81,
 }
 
 

@@ -11,10 +11,10 @@ import concurrent.futures as cf
 
 import numpy as np
 import pytest
+from mech_helpers import ALL_SPECS, FOURBAR, FOURBAR_FLOATING, mass_spring, spec_ids
 
 from irod_mb.multibody.derivatives import parameter_derivative
 from irod_mb.multibody.mechanism import ParameterError, load_mechanism
-from mech_helpers import ALL_SPECS, FOURBAR, FOURBAR_FLOATING, mass_spring, spec_ids
 
 
 @pytest.fixture()

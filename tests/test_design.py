@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from irod_mb.control.design import integrated_design
+from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.errors import InputError
 from irod_mb.parallel import SerialExecutor
-from irod_mb.control.plant import GeneralizedPlant
 
 B_STAR = 0.3
 

@@ -68,6 +68,8 @@ def _modules(names):
         yield mod
         if hasattr(mod, "__path__"):
             for info in pkgutil.walk_packages(mod.__path__, prefix=name + "."):
+                if info.name.endswith("__main__"):  # running it would start the CLI
+                    continue
                 yield importlib.import_module(info.name)
 
 

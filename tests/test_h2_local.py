@@ -72,7 +72,9 @@ def test_sensitivity_design_lowers_the_augmented_norm(nn14):
     dP = _dplant(nn14)
     nominal = h2_fixed_order(nn14, nn14.n, executor=SerialExecutor())
     robust = h2_fixed_order(nn14, nn14.n, dplants=[dP], starts=[nominal.controller], executor=SerialExecutor())
-    aug_of = lambda K: control.norm(sensitivity_closed_loop(nn14, [dP], K), 2)
+    def aug_of(K):
+        return control.norm(sensitivity_closed_loop(nn14, [dP], K), 2)
+
     # independent recomputation: a separately built augmented loop and python-control's norm
     assert robust.norm.value == pytest.approx(aug_of(robust.controller), rel=1e-7)
     assert robust.norm.value < 0.97 * aug_of(nominal.controller)  # measured 43.52 vs 46.09

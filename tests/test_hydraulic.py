@@ -39,7 +39,7 @@ def test_tool_finds_5_49_and_5_50():
     eq, law = H.hydraulic_law()
     assert law.r == 1
     assert sp.simplify(law.a) == 0                       # L_f y~ = 0: y~' = nu (5.49)
-    x, u, rho = eq["x"], eq["u"], eq["rho"]
+    x, rho = eq["x"], eq["rho"]
     xp, vp, xe, ve, pA, pB = x
     PA, PB = C["P_s"] / 2 + pA, C["P_s"] / 2 + pB
     VA = C["A_A"] * (C["x_p0"] + xp) + C["V0_A"]
@@ -59,7 +59,7 @@ def test_sensitivity_equations_match_corrected_5_53_to_5_57():
     eq, law = H.hydraulic_law()
     aug = law.aug
     x, xb, u, rho = eq["x"], aug.xb, eq["u"], eq["rho"]
-    xp, vp = x[0], x[1]
+    vp = x[1]
     xpr, vpr, pAr, pBr = xb[0], xb[1], xb[4], xb[5]
     ur = sp.Symbol("x_sp_rho")
     PA, PB, VA, VB = eq["P_A"], eq["P_B"], eq["V_A"], eq["V_B"]

@@ -13,13 +13,13 @@ import pathlib
 import numpy as np
 import pinocchio as pin
 import pytest
-
-from irod_mb.multibody.linearize import LinearModel, linearize
 from frozen_r_oracle import linearize_frozen_R
 from manifold_oracle import linearize_fd
+from mech_helpers import ALL_SPECS, FOURBAR, FOURBAR_FLOATING, spec_ids, write
+
+from irod_mb.multibody.linearize import LinearModel, linearize
 from irod_mb.multibody.mechanism import NotEquilibriumError, load_mechanism
 from irod_mb.multibody.operating import find_operating_point
-from mech_helpers import ALL_SPECS, FOURBAR, FOURBAR_FLOATING, spec_ids, write
 
 ERD = pathlib.Path(pin.__file__).resolve()
 for parent in ERD.parents:
@@ -135,7 +135,7 @@ def test_state_space_conversion():
     assert np.array_equal(sys.A, lm.A) and np.array_equal(sys.D, lm.D)
     assert list(sys.input_labels) == list(lm.input_names) == ["tau_crank", "ground", "ground_rate"]
     assert list(sys.output_labels) == mech.sensors
-    with pytest.raises(Exception):
+    with pytest.raises(AttributeError):  # dataclasses.FrozenInstanceError
         lm.A = 0                                            # frozen dataclass
     assert isinstance(lm, LinearModel)
 

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 import sympy_fourbar as sf
+from mech_helpers import FOURBAR, FOURBAR_FLOATING
+
 from irod_mb.multibody.linearize import linearize
 from irod_mb.multibody.mechanism import load_mechanism
 from irod_mb.multibody.operating import find_operating_point
-from mech_helpers import FOURBAR, FOURBAR_FLOATING
 
 RTOL = 1e-8
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from irod_mb.cases.casestudy import CaseStudy
-from irod_mb.cases.machine_plant import control_scales, machine_plant, machine_plant_derivative
+from irod_mb.cases.machine_plant import control_scales, machine_plant
 from irod_mb.cases.pipeline_spec import read_pipeline
 
 

@@ -14,6 +14,7 @@ import re
 import numpy as np
 import pinocchio as pin
 import pytest
+from mech_helpers import ALL_SPECS, FOURBAR, FOURBAR_FLOATING, drop_blocks, fourbar_variant, spec_ids
 
 from irod_mb.errors import IrodError
 from irod_mb.multibody.kinematics import force_hessian, point_jacobian
@@ -28,7 +29,6 @@ from irod_mb.multibody.mechanism import (
     load_mechanism,
 )
 from irod_mb.multibody.operating import find_operating_point
-from mech_helpers import ALL_SPECS, FOURBAR, FOURBAR_FLOATING, drop_blocks, fourbar_variant, spec_ids
 
 RNG = np.random.default_rng(7)
 
@@ -148,7 +148,7 @@ def test_forward_dynamics_of_an_open_chain_matches_aba(tmp_path):
 def test_mass_parameter_matches_reparsed_urdf(tmp_path):
     m = load_mechanism(FOURBAR)
     m.set_parameter("m_coupler", 3.0)
-    p = fourbar_variant(tmp_path, urdf_edit=[('<mass value="2.0"/>', '<mass value="3.0"/>')])
+    fourbar_variant(tmp_path, urdf_edit=[('<mass value="2.0"/>', '<mass value="3.0"/>')])
     ref = pin.buildModelFromUrdf(str(tmp_path / "variant.urdf"))   # raw parse: no spec parameters
     # the reference URDF has mass 3 but the same COM and inertia about the COM
     for name in m.joint_names:

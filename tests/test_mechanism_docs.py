@@ -10,7 +10,6 @@ import os
 import re
 
 import pytest
-
 from mech_helpers import ROOT
 
 

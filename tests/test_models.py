@@ -18,10 +18,10 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
-
-from irod_mb.multibody.linearize import linearize
 from frozen_r_oracle import linearize_frozen_R
 from manifold_oracle import linearize_fd
+
+from irod_mb.multibody.linearize import linearize
 from irod_mb.multibody.mechanism import ParameterError, load_mechanism
 from irod_mb.multibody.operating import assemble, find_operating_point
 

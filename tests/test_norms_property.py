@@ -13,8 +13,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from irod_mb.errors import CertificateError
 from irod_mb.control.norms import hamiltonian_test, hinf_norm_certified, sigma_max_grid
+from irod_mb.errors import CertificateError
 
 
 def random_system(seed: int, kind: str):

@@ -18,10 +18,9 @@ import pathlib
 import subprocess
 import sys
 
+import control
 import numpy as np
 import pytest
-
-import control
 import scipy.optimize
 
 from irod_mb.cases.machine_plant import machine_plant, machine_plant_derivative

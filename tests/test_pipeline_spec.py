@@ -4,8 +4,8 @@ import pathlib
 
 import pytest
 
-from irod_mb.cli import main
 from irod_mb.cases.pipeline_spec import PipelineError, read_pipeline
+from irod_mb.cli import main
 
 
 def _write(tmp_path: pathlib.Path, root: pathlib.Path, text: str) -> pathlib.Path:

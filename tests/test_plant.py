@@ -7,11 +7,10 @@ import json
 import control
 import numpy as np
 import pytest
-
-from irod_mb.errors import DimensionError, ModelError
-from irod_mb.control.plant import GeneralizedPlant, PlantInputError, pade_delay
-
 from test_synthesis_plants import dc_motor
+
+from irod_mb.control.plant import GeneralizedPlant, PlantInputError, pade_delay
+from irod_mb.errors import DimensionError, ModelError
 
 
 def _freq(sys, w):

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from irod_mb.errors import DimensionError
-from irod_mb.control.plant import GeneralizedPlant
-from irod_mb.control.sensitivity import (Controller, closed_loop_matrices, sensitivity_augment,
-                                 sensitivity_closed_loop)
-
 from test_synthesis_plants import dc_motor, two_mass
+
+from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.sensitivity import (
+    Controller,
+    closed_loop_matrices,
+    sensitivity_augment,
+    sensitivity_closed_loop,
+)
+from irod_mb.errors import DimensionError
 
 
 def _controller(nc, nu, ny, seed=0):
@@ -54,7 +57,8 @@ def test_two_parameters_and_weights():
     _, d2 = dc_motor()  # wrong dimensions on purpose below
     aug = sensitivity_augment(pl, [d, d], weights=[1.0, 3.0])
     assert aug.n == 3 * pl.n and aug.nz == 3 * pl.nz and aug.nu == 3 * pl.nu and aug.ny == 3 * pl.ny
-    np.testing.assert_allclose(aug.C1[2 * pl.nz:], 3 * aug.C1[pl.nz:2 * pl.nz][:, [*range(pl.n), *range(2 * pl.n, 3 * pl.n), *range(pl.n, 2 * pl.n)]])
+    swap = [*range(pl.n), *range(2 * pl.n, 3 * pl.n), *range(pl.n, 2 * pl.n)]
+    np.testing.assert_allclose(aug.C1[2 * pl.nz:], 3 * aug.C1[pl.nz:2 * pl.nz][:, swap])
     with pytest.raises(DimensionError, match="dG/db"):
         sensitivity_augment(pl, [d2])
 

@@ -19,10 +19,20 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 
 from irod_mb.errors import InputError, IrodError
-from irod_mb.rfl import (NotInputAffineError, OutputNotStateDependentError, RelativeDegreeError,
-                         augment, build_closed_loop, check_theorem1, from_expressions,
-                         lie_derivative, linearizing_law, relative_degree, simulate,
-                         total_derivative)
+from irod_mb.rfl import (
+    NotInputAffineError,
+    OutputNotStateDependentError,
+    RelativeDegreeError,
+    augment,
+    build_closed_loop,
+    check_theorem1,
+    from_expressions,
+    lie_derivative,
+    linearizing_law,
+    relative_degree,
+    simulate,
+    total_derivative,
+)
 
 M, G0, CDAMP = 1.0, 9.81, 0.2
 
@@ -226,6 +236,7 @@ def test_singular_correction_step_is_refused():
 def test_theorem3_sensitivity_equilibrium_5_31_corrected():
     """eta_b0 = -[df0/deta]^-1 df0/db is d(eta*)/db, checked against FD of the equilibrium."""
     from scipy.optimize import fsolve
+
     from irod_mb.rfl import sensitivity_equilibrium
     e1, e2, b = sp.symbols("e1 e2 b", real=True)
     f0 = sp.Matrix([-b * e1 + sp.sin(e2) + 1, -2 * e2 + e1 ** 2 - b])

@@ -8,17 +8,22 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_synthesis_plants import dc_motor, two_mass
 
-from irod_mb.errors import CertificateError, DimensionError, InputError
 from irod_mb.control.norms import hamiltonian_test, hinf_norm
 from irod_mb.control.plant import GeneralizedPlant, PlantInputError
 from irod_mb.control.sensitivity import Controller, closed_loop, sensitivity_closed_loop
-from irod_mb.control.synthesis import (InfeasibleLMIError, LMISolverError, UndetectableError,
-                               UnstabilizableError, certify, synthesize)
+from irod_mb.control.synthesis import (
+    InfeasibleLMIError,
+    LMISolverError,
+    UndetectableError,
+    UnstabilizableError,
+    certify,
+    synthesize,
+)
 from irod_mb.control.synthesis.comparators import hinfsyn_reference, nominal_hinf, robust_hinf
 from irod_mb.control.synthesis.lmi import output_feedback_lmi, state_feedback_lmi
-
-from test_synthesis_plants import dc_motor, two_mass
+from irod_mb.errors import CertificateError, DimensionError, InputError
 
 HINFSYN = {"AC4": 0.557291, "AC8": 1.61648, "NN13": 10.1843}
 

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_synthesis_plants import dc_motor, two_mass
 
 from irod_mb.control.norms import hinf_norm
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller, sensitivity_closed_loop
 from irod_mb.control.synthesis.bmi import LFTModel, lyapunov_for, nu_gamma
 from irod_mb.control.synthesis.direct import _value_grad
-
-from test_synthesis_plants import dc_motor, two_mass
 
 
 def _random_plant(rng, n=4, nw=2, nu=2, nz=3, ny=2):

@@ -14,6 +14,7 @@ import os
 
 import numpy as np
 import pytest
+from test_synthesis_plants import DATA, dc_motor
 
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.synthesis import synthesize
@@ -21,8 +22,6 @@ from irod_mb.control.synthesis.bounds import _EliminationLMIs, full_order_bound
 from irod_mb.control.synthesis.comparators import hinfsyn_reference
 from irod_mb.control.synthesis.objective import HINF
 from irod_mb.errors import IrodError
-
-from test_synthesis_plants import DATA, dc_motor
 
 RICCATI_AC7 = 0.0386  # hinfsyn after adding 1e-3 measurement noise, closed on the original AC7 (issue 14)
 

@@ -8,6 +8,7 @@ import warnings
 
 import numpy as np
 import pytest
+from test_synthesis_plants import dc_motor
 
 from irod_mb.cli import main
 from irod_mb.control.errors import OrderError
@@ -17,11 +18,13 @@ from irod_mb.control.sensitivity import sensitivity_closed_loop
 from irod_mb.control.synthesis import synthesize
 from irod_mb.control.synthesis.bmi import LFTModel
 from irod_mb.control.synthesis.local import LocalSettings, local_job
-from irod_mb.control.synthesis.starts import (balance_controller, fastest_pole, limit_controller_poles,
-                                              random_starts)
+from irod_mb.control.synthesis.starts import (
+    balance_controller,
+    fastest_pole,
+    limit_controller_poles,
+    random_starts,
+)
 from irod_mb.parallel import SerialExecutor
-
-from test_synthesis_plants import dc_motor
 
 
 def test_same_seed_same_controller_and_multistart_never_worse():

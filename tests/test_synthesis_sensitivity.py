@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_synthesis_plants import compleib_entry, dc_motor, two_mass
 
 from irod_mb.control.norms import hamiltonian_test, hinf_norm
 from irod_mb.control.sensitivity import sensitivity_closed_loop
 from irod_mb.control.synthesis import synthesize
-
-from test_synthesis_plants import compleib_entry, dc_motor, two_mass
 
 CASES = {
     "two-mass (stiffness k)": two_mass,

@@ -19,7 +19,8 @@ from viz import report as R
 
 __all__ = ["write_case_outputs"]
 
-_LABELS = {"nominal": "nominal H\u221e", "robust": "robust H\u221e", "irod": "IROD"}
+_LABELS = {"nominal": "nominal H\u221e", "robust": "robust H\u221e", "irod": "IROD",
+           "h2": "H2 (IROD mechanism)", "mixed": "mixed H2/H\u221e (IROD mechanism)"}
 
 
 def _json_default(x):

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from viz import report as R
-from viz.items import FIGSIZE
 from viz._files import write_text_atomic
+from viz.items import FIGSIZE
 
 __all__ = ["explain_pareto", "explain_sweep", "scatter3d_html", "write_pareto_report", "write_sweep_report"]
 

@@ -17,14 +17,18 @@ from collections import defaultdict
 
 import numpy as np
 
-from irod_mb.multibody.derivatives import ParameterDerivative, parameter_derivative
-from irod_mb.multibody.linearize import LinearModel, linearize
-from irod_mb.cases.machine_plant import (balancing_transform, machine_plant, machine_plant_derivative,
-                                   transform_states)
-from irod_mb.multibody.mechanism import Mechanism, load_mechanism
-from irod_mb.multibody.operating import OperatingPoint, find_operating_point
+from irod_mb.cases.machine_plant import (
+    balancing_transform,
+    machine_plant,
+    machine_plant_derivative,
+    transform_states,
+)
 from irod_mb.cases.pipeline_spec import PipelineSpec
 from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.multibody.derivatives import ParameterDerivative, parameter_derivative
+from irod_mb.multibody.linearize import LinearModel, linearize
+from irod_mb.multibody.mechanism import Mechanism, load_mechanism
+from irod_mb.multibody.operating import OperatingPoint, find_operating_point
 
 __all__ = ["CaseModel", "CaseStudy", "with_parameters"]
 

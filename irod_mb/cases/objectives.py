@@ -1,6 +1,6 @@
 """The optional fourth design of a case study: H2 or mixed H2/H-infinity at the IROD mechanism.
 
-``[designs] objective`` in a pipeline file (:data:`irod_mb.cases.pipeline_spec.OBJECTIVES`):
+``[designs] objective`` in a pipeline file (:data:`OBJECTIVES`):
 
 - ``"hinf"`` (default): the thesis's three designs only.
 - ``"h2"``: at the IROD mechanism, the controller that minimizes the H2 norm
@@ -31,7 +31,44 @@ from irod_mb.control.sensitivity import Controller
 from irod_mb.control.synthesis.mixed import Channels, MixedDesign, mixed_design
 from irod_mb.parallel import SerialExecutor
 
-__all__ = ["ObjectiveDesign", "check_objective", "h2_channels", "objective_design"]
+__all__ = ["OBJECTIVES", "ObjectiveDesign", "check_objective", "h2_channels", "objective_design", "read_objective"]
+
+
+#: ``[designs] objective``: "hinf" (the thesis's designs only), or a fourth design at the IROD
+#: mechanism started from the IROD controller: "h2" (H2 of the sensitivity-augmented loop on the
+#: chosen channels) or "mixed" (H2 of the chosen nominal channels, augmented H-infinity norm within
+#: ``mixed_level`` times IROD's).
+OBJECTIVES = ("hinf", "h2", "mixed")
+
+
+def read_objective(t, signals: list[str], outputs: list[str]) -> dict:
+    """The ``objective`` keys of a pipeline's ``[designs]`` table (see :data:`OBJECTIVES`).
+
+    Parameters
+    ----------
+    t : irod_mb.tomltable.Table
+        The ``[designs]`` table (keys read are marked used).
+    signals : list of str
+        The pipeline's signal names.
+    outputs : list of str
+        Its performance output names.
+
+    Returns
+    -------
+    dict
+        ``kind``, ``h2_signals``, ``h2_outputs``, ``mixed_level``, ``iterations``.
+    """
+    kind = t.get("objective", str, default="hinf", choices=OBJECTIVES)
+    sig = t.get("h2_signals", "strlist", default=list(signals))
+    out = t.get("h2_outputs", "strlist", default=list(outputs))
+    level = t.get("mixed_level", float, default=1.05, lo=1.0, hi=100.0)
+    iters = t.get("objective_iterations", int, default=60, lo=1, hi=10_000)
+    for name, given, known in (("h2_signals", sig, signals), ("h2_outputs", out, outputs)):
+        bad = [g for g in given if g not in known]
+        if bad or not given:
+            raise t.err(f"'{name}' must name at least one of {known}, found {given!r}")
+    return {"kind": kind, "h2_signals": list(sig), "h2_outputs": list(out), "mixed_level": float(level),
+            "iterations": int(iters)}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -37,6 +37,7 @@ from scipy.integrate import solve_ivp
 
 from irod_mb.cases.casestudy import CaseModel, CaseStudy, with_parameters
 from irod_mb.cases.machine_plant import unscale_controller
+from irod_mb.cases.objectives import check_objective, objective_design
 from irod_mb.cases.pipeline_spec import PipelineSpec, read_pipeline
 from irod_mb.cases.preflight import ScenarioError, preflight
 from irod_mb.cases.scenario import scenario_inputs
@@ -291,6 +292,7 @@ def _designs(study: CaseStudy, settings: dict, timing: dict):
     synth_kw = {"order": order, "polish_iter": settings["polish_iter"], "max_steps": settings["bmi_steps"]}
     with Progress(f"{spec.name}: designs", total=3) as bar:
         cm0 = study.model_at({})
+        check_objective(spec, cm0.plant)          # H2 channels without a direct term, before any design
         grid_design = [study.model_at({p_unc: v})
                        for v in study.uncertain_grid(settings["grid_design"])]
         grid_check = [study.model_at({p_unc: v}) for v in study.uncertain_grid(settings["grid_check"])]
@@ -331,7 +333,27 @@ def _designs(study: CaseStudy, settings: dict, timing: dict):
                         cm_star, grid_star)
         timing["IROD outer loop"] = time.perf_counter() - t0
         bar.update(note=f"IROD gamma={irod.gamma_objective:.4g} at {p_des}={b_star:.4g}")
-    return {"nominal": nom, "robust": rob, "irod": irod}, {"nominal": cm0, "irod": cm_star}, irod_history
+    designs = {"nominal": nom, "robust": rob, "irod": irod}
+    if spec.objective["kind"] != "hinf":
+        t0 = time.perf_counter()
+        designs[spec.objective["kind"]] = _objective_outcome(study, irod, cm_star, grid_star)
+        timing[f"{spec.objective['kind']} design"] = time.perf_counter() - t0
+    return designs, {"nominal": cm0, "irod": cm_star}, irod_history
+
+
+def _objective_outcome(study: CaseStudy, irod: DesignOutcome, cm: CaseModel, grid: list[CaseModel]):
+    """The fourth design of ``[designs] objective`` (h2 or mixed) at the IROD mechanism, certified."""
+    spec = study.spec
+    r = objective_design(spec, cm.plant, cm.dplant, irod.controller, irod.gamma_augmented)
+    aug, nom, worst = _evaluate(study, r.controller, cm, grid)
+    cert = certify(cm.plant, [cm.dplant], r.controller, weights=[spec.sensitivity_weight])
+    return DesignOutcome(label=spec.objective["kind"], params=dict(irod.params), controller=r.controller,
+                         controller_si=unscale_controller(spec, r.controller), gamma_objective=r.h2,
+                         objective=r.objective, gamma_augmented=aug, gamma_nominal_loop=nom,
+                         gamma_worst_grid=worst, gamma_lower=math.nan, gamma_lower_method="none (H2 objective)",
+                         gamma_lmi_upper=math.nan, spectral_abscissa=cert.spectral_abscissa,
+                         tightness_refused=bool(cert.refused_below), seconds=r.seconds,
+                         statuses={"objective": r.objective})
 
 
 def _simulations(spec: PipelineSpec, study: CaseStudy, designs: dict, settings: dict, h: float,

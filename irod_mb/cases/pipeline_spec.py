@@ -216,28 +216,6 @@ def _order(t: Table, key: str, default):
     return v
 
 
-#: ``[designs] objective``: "hinf" (the thesis's designs only), or a fourth design at the IROD
-#: mechanism started from the IROD controller: "h2" (H2 of the sensitivity-augmented loop on the
-#: chosen channels) or "mixed" (H2 of the chosen nominal channels, augmented H-infinity norm within
-#: ``mixed_level`` times IROD's).
-OBJECTIVES = ("hinf", "h2", "mixed")
-
-
-def _read_objective(t: Table, signals: list[str], outputs: list[str]) -> dict:
-    """The ``objective`` keys of ``[designs]`` (see :data:`OBJECTIVES`)."""
-    kind = t.get("objective", str, default="hinf", choices=OBJECTIVES)
-    sig = t.get("h2_signals", "strlist", default=list(signals))
-    out = t.get("h2_outputs", "strlist", default=list(outputs))
-    level = t.get("mixed_level", float, default=1.05, lo=1.0, hi=100.0)
-    iters = t.get("objective_iterations", int, default=60, lo=1, hi=MAX_ITERATIONS)
-    for name, given, known in (("h2_signals", sig, signals), ("h2_outputs", out, outputs)):
-        bad = [g for g in given if g not in known]
-        if bad or not given:
-            raise t.err(f"'{name}' must name at least one of {known}, found {given!r}")
-    return {"kind": kind, "h2_signals": list(sig), "h2_outputs": list(out), "mixed_level": float(level),
-            "iterations": int(iters)}
-
-
 def _setting(t: Table, key: str, order_default):
     kind, rng, default = DESIGN_SETTINGS[key]
     if kind == "order":
@@ -319,7 +297,9 @@ def read_pipeline(path: str | pathlib.Path, mech: Mechanism | None = None) -> Pi
     order = _order(dt, "order", "full")
     sweight = dt.get("sensitivity_weight", float, default=1.0, lo=0.0)
     design_settings = {k: _setting(dt, k, order) for k in DESIGN_SETTINGS}
-    objective = _read_objective(dt, sig_names, [q.name for q in perf])
+    from irod_mb.cases.objectives import read_objective  # the objective's own module
+
+    objective = read_objective(dt, sig_names, [q.name for q in perf])
     dt.finish()
     scen = _read_scenario(data, path, mech, sig_names, [m.name for m in measurements])
     quick = _read_quick(data, path, scen, order)

@@ -18,18 +18,18 @@ The state of the simulation is ``(q, v, x_c)``; the loop-closure drift
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from irod_mb.cases.errors import SimulationError
 from irod_mb.cases.metrics import control_energy, rms
+from irod_mb.control.sensitivity import Controller
 from irod_mb.errors import InputError, NumericalError
 from irod_mb.multibody.mechanism import Mechanism
 from irod_mb.multibody.operating import OperatingPoint
-from irod_mb.control.sensitivity import Controller
 
 __all__ = [
     "SimulationError",

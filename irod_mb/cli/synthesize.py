@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     starts, seed = _count("starts", args.starts), _count("seed", args.seed)
     plant = GeneralizedPlant.from_compleib(args.plant)
     dplants = []
-    for i, path in enumerate(args.sensitivity):
+    for path in args.sensitivity:
         d = GeneralizedPlant.from_compleib(path)
         dplants.append(d)
     res = synthesize(plant, dplants, order=order, starts=starts, seed=seed)

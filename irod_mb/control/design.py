@@ -15,16 +15,16 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import time
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import scipy.optimize as so
 
+from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.synthesis.core import SynthesisResult, synthesize
 from irod_mb.errors import InputError, NumericalError
 from irod_mb.parallel import map_ordered
-from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.progress import Progress
-from irod_mb.control.synthesis.core import SynthesisResult, synthesize
 
 __all__ = ["DesignPoint", "IntegratedDesign", "integrated_design", "evaluate_design"]
 

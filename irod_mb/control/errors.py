@@ -7,7 +7,7 @@ ones they raise (``irod_mb.control.synthesis.lmi.InfeasibleLMIError`` ...).
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from irod_mb.errors import InputError, ModelError, SolverError
 

@@ -30,8 +30,8 @@ import control
 import numpy as np
 import scipy.linalg as sla
 
-from irod_mb.errors import CertificateError, InputError
 from irod_mb.control.peaks import _refine, frequency_grid, grid_peak, sigma_max, sigma_max_grid
+from irod_mb.errors import CertificateError, InputError
 
 __all__ = [
     "NormResult",

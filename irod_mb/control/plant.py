@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
-from typing import Sequence
+from collections.abc import Sequence
 
 import control
 import numpy as np
@@ -197,14 +197,14 @@ class GeneralizedPlant:
         """The nine matrices as a dict keyed ``A, B1, B2, C1, C2, D11, D12, D21, D22``."""
         return {k: getattr(self, k) for k in _KEYS}
 
-    def replace(self, **changes) -> "GeneralizedPlant":
+    def replace(self, **changes) -> GeneralizedPlant:
         """A copy with some fields changed (checked again)."""
         return dataclasses.replace(self, **changes)
 
     # ----- constructors ------------------------------------------------------
     @classmethod
     def from_statespace(cls, sys: control.StateSpace, nw: int, nu: int, nz: int, ny: int,
-                        **names) -> "GeneralizedPlant":
+                        **names) -> GeneralizedPlant:
         """Partition a :class:`control.StateSpace` with inputs ``[w; u]`` and outputs ``[z; y]``.
 
         Parameters
@@ -233,7 +233,7 @@ class GeneralizedPlant:
                    D[nz:, :nw], D[nz:, nw:], **names)
 
     @classmethod
-    def from_dict(cls, data: dict, name: str = "plant") -> "GeneralizedPlant":
+    def from_dict(cls, data: dict, name: str = "plant") -> GeneralizedPlant:
         """Build from a dict with COMPleib keys ``A, B1, B, C1, C, D11, D12, D21, D22``.
 
         ``B2``/``C2`` are accepted for ``B``/``C``. Missing feedthroughs are zero.
@@ -266,7 +266,7 @@ class GeneralizedPlant:
         return cls(**kw, name=name, **names)
 
     @classmethod
-    def from_compleib(cls, path: str | pathlib.Path) -> "GeneralizedPlant":
+    def from_compleib(cls, path: str | pathlib.Path) -> GeneralizedPlant:
         """Read a COMPleib JSON plant (keys A, B1, B, C1, C, D11, D12, D21, D22).
 
         Every check is made by :func:`irod_mb.control.plant_file.read_plant_file`,
@@ -319,7 +319,7 @@ class GeneralizedPlant:
         return out
 
     def with_input_filter(self, F, channels=None, names: Sequence[str] | None = None, *,
-                          derivative: bool = False) -> "GeneralizedPlant":
+                          derivative: bool = False) -> GeneralizedPlant:
         """Drive some exogenous inputs through a filter ``F``: ``w[channels] = F w_new``.
 
         Parameters
@@ -374,7 +374,7 @@ class GeneralizedPlant:
                                 y_names=self.y_names, name=self.name)
 
     def with_output_weight(self, W, channels=None, names: Sequence[str] | None = None, *,
-                           derivative: bool = False) -> "GeneralizedPlant":
+                           derivative: bool = False) -> GeneralizedPlant:
         """Weight some exogenous outputs: ``z_new = W z[channels]``.
 
         Parameters

@@ -73,7 +73,8 @@ def _load_json(path: pathlib.Path) -> dict:
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise PlantFileError(f"{path}: cannot read the plant file: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+        raise PlantFileError(f"{path}: cannot read the plant file: not valid JSON "
+                             f"(line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
     if not isinstance(data, dict):
         raise PlantFileError(f"{path}: a plant file must be a JSON object with keys A, B1, B, C1, C, ...; "
                              f"found a JSON {type(data).__name__}")
@@ -160,7 +161,7 @@ def read_plant_file(path: str | pathlib.Path) -> dict:
                                      "correct it or remove it")
     n = sizes["n"]
     out = {}
-    for internal, (key, M) in mats.items():
+    for internal, (_key, M) in mats.items():
         if not M.size:          # [] is an empty block of the right shape
             shape = {"B1": (n, sizes["nw"]), "B2": (n, 0), "C1": (sizes["nz"], n), "C2": (0, n)}.get(internal)
             M = np.zeros(shape) if shape else None

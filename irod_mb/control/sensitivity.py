@@ -22,13 +22,13 @@ a misprint).
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
+from collections.abc import Sequence
 
 import control
 import numpy as np
 
-from irod_mb.errors import DimensionError, InputError, NumericalError
 from irod_mb.control.plant import GeneralizedPlant, as_matrix
+from irod_mb.errors import DimensionError, InputError, NumericalError
 
 __all__ = [
     "Controller",
@@ -87,13 +87,13 @@ class Controller:
         return self.Dc.shape[1]
 
     @classmethod
-    def static(cls, Dc) -> "Controller":
+    def static(cls, Dc) -> Controller:
         """Static output feedback ``u = Dc y``."""
         Dc = as_matrix("controller Dc", Dc)
         return cls(np.zeros((0, 0)), np.zeros((0, Dc.shape[1])), np.zeros((Dc.shape[0], 0)), Dc)
 
     @classmethod
-    def from_theta(cls, theta: np.ndarray, nc: int) -> "Controller":
+    def from_theta(cls, theta: np.ndarray, nc: int) -> Controller:
         """From ``Theta = [[Ac, Bc], [Cc, Dc]]`` with ``nc`` controller states."""
         theta = np.asarray(theta, dtype=float)
         return cls(theta[:nc, :nc], theta[:nc, nc:], theta[nc:, :nc], theta[nc:, nc:])
@@ -111,7 +111,7 @@ class Controller:
         """``{"Ac": [[...]], "Bc": ..., "Cc": ..., "Dc": ...}`` (nested lists)."""
         return {k: getattr(self, k).tolist() for k in ("Ac", "Bc", "Cc", "Dc")}
 
-    def repeated(self, k: int) -> "Controller":
+    def repeated(self, k: int) -> Controller:
         """``diag(K, ..., K)`` with ``k`` copies (states grouped per copy)."""
         I = np.eye(k)
         return Controller(np.kron(I, self.Ac), np.kron(I, self.Bc), np.kron(I, self.Cc),

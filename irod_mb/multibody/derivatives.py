@@ -13,8 +13,8 @@ for the extrapolated value) per matrix.
 from __future__ import annotations
 
 import concurrent.futures as cf
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 

@@ -22,8 +22,8 @@ the kinematics for each. The methods taking ``q`` (``constraint_residual``,
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from functools import lru_cache
-from typing import Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin

@@ -25,8 +25,8 @@ of order ``2 (nv - m)``. The matrices act on DEVIATIONS:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 import scipy.linalg

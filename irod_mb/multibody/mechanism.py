@@ -222,7 +222,7 @@ class Mechanism(KinematicsMixin, ParametersMixin, ElementsMixin, SensorsMixin, D
                     f"{self.spec.path}: [[loop]] '{name}': both frames are on the same rigid body "
                     f"'{self.model.names[ja]}'; the loop adds no constraint: remove it", loop=name)
 
-    def copy(self) -> "Mechanism":
+    def copy(self) -> Mechanism:
         """An independent deep copy (own model, data and parameters)."""
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)

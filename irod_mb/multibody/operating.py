@@ -15,8 +15,8 @@ the constraint-force stiffness ``d(Phi_q^T lambda)/dq``).
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
 
 import numpy as np
 

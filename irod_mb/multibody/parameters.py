@@ -211,7 +211,7 @@ class ParametersMixin:
             fr = m.frames[fid]
             fr.placement = m.frames[fr.parentFrame].placement * self._rel[fid]
             m.frames[fid] = fr
-        for name, link in self._links.items():
+        for link in self._links.values():
             src = link["fixed"] if link["fixed"] is not None else link["frame"]
             link["placement"] = m.frames[src].placement.copy()
         for jid in {l["jid"] for l in self._links.values()}:

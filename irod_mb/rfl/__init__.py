@@ -16,14 +16,21 @@ b-derivatives, augmented system 5.5, Theorem 1), :mod:`~irod_mb.rfl.law`,
 """
 
 from irod_mb.rfl.closedloop import ClosedLoop, CompiledClosedLoop, build_closed_loop
-from irod_mb.rfl.errors import (NotInputAffineError, OutputNotStateDependentError,
-                                RelativeDegreeError)
+from irod_mb.rfl.errors import NotInputAffineError, OutputNotStateDependentError, RelativeDegreeError
 from irod_mb.rfl.integrate import Trajectory, simulate
 from irod_mb.rfl.law import LinearizingLaw, linearizing_law
-from irod_mb.rfl.system import (AffineSystem, AugmentedSystem, augment, check_theorem1,
-                                from_expressions, lie_derivative, relative_degree,
-                                sensitivity_equilibrium, sensitivity_symbols,
-                                total_derivative)
+from irod_mb.rfl.system import (
+                                AffineSystem,
+                                AugmentedSystem,
+                                augment,
+                                check_theorem1,
+                                from_expressions,
+                                lie_derivative,
+                                relative_degree,
+                                sensitivity_equilibrium,
+                                sensitivity_symbols,
+                                total_derivative,
+)
 
 __all__ = [
     "AffineSystem", "AugmentedSystem", "ClosedLoop", "CompiledClosedLoop", "LinearizingLaw",

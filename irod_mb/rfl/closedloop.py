@@ -20,8 +20,8 @@ u = 0 both branches give the same vector field).
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
 
 import numpy as np
 import sympy as sp
@@ -86,7 +86,7 @@ class ClosedLoop:
         """
         return self.F[branch].subs(dict(zip(self.V, self.v[branch])))
 
-    def compile(self) -> "CompiledClosedLoop":
+    def compile(self) -> CompiledClosedLoop:
         """Lambdify v, dv/dX, F, F_X, F_v, F_b and the outputs (with cse)."""
         X, V = list(self.X), list(self.V)
         args = (self.t, X, self.b)

@@ -22,13 +22,19 @@ The correction is therefore only defined while C + K2 E has the sign of C.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Mapping, Sequence
 
 import sympy as sp
 
-from irod_mb.rfl.system import (AffineSystem, AugmentedSystem, augment, lie_derivative,
-                                relative_degree, total_derivative)
+from irod_mb.rfl.system import (
+    AffineSystem,
+    AugmentedSystem,
+    augment,
+    lie_derivative,
+    relative_degree,
+    total_derivative,
+)
 
 __all__ = ["LinearizingLaw", "linearizing_law"]
 

@@ -16,14 +16,13 @@ sensitivity-augmented system (5.5) and the numerical check of Theorem 1
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 import sympy as sp
 
-from irod_mb.rfl.errors import (NotInputAffineError, OutputNotStateDependentError,
-                                RelativeDegreeError)
+from irod_mb.rfl.errors import NotInputAffineError, OutputNotStateDependentError, RelativeDegreeError
 
 __all__ = [
     "AffineSystem",
@@ -207,7 +206,7 @@ def from_expressions(xdot: Sequence[sp.Expr], y: sp.Expr, x: Sequence[sp.Symbol]
     signs = (1, -1) if any(_depends_on_sign(e, u) for e in F) else (0,)
     f_by, g_by = {}, {}
     for s in signs:
-        Fs = F.applyfunc(lambda e: _branch_substitute(e, u, s)) if s else F
+        Fs = F.applyfunc(lambda e: _branch_substitute(e, u, s)) if s else F  # noqa: B023 - applied at once
         if any(_depends_on_sign(e, u) for e in Fs):
             raise NotInputAffineError(
                 f"xdot depends on u through a nonsmooth function other than its sign: {list(Fs)}; "

@@ -112,7 +112,7 @@ class HydraulicSettings:
     newton_tol: float = 1e-12
 
     @classmethod
-    def quick(cls) -> "HydraulicSettings":
+    def quick(cls) -> HydraulicSettings:
         """Short horizon, coarser band search (tests, ``--quick``)."""
         return cls(t_end=2.0, h=1e-2, band_log_tol=2e-2)
 
@@ -151,7 +151,7 @@ def plant_equations():
                 Q_A=QA, Q_B=QB, V_A=VA, V_B=VB)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def hydraulic_law():
     """(plant dict, LinearizingLaw) for the output y~ of (5.48)."""
     eq = plant_equations()
@@ -188,7 +188,7 @@ def closed_loop(design: str, coupling: str = "applied"):
                              outputs={"f_a": eq["f_a"], "x_e": xe, "e": e})
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def compiled_model(design: str, coupling: str = "applied") -> CompiledClosedLoop:
     """Compiled closed loop of ``design`` (cached per process)."""
     return closed_loop(design, coupling).compile()

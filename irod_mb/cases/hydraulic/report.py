@@ -7,10 +7,10 @@ import json
 import pathlib
 import time
 
-from irod_mb.cases.hydraulic.study import study
 from irod_mb.cases.hydraulic.model import HydraulicSettings
-from irod_mb.outdir import staged_dir
+from irod_mb.cases.hydraulic.study import study
 from irod_mb.errors import InputError
+from irod_mb.outdir import staged_dir
 from irod_mb.progress import Progress
 
 __all__ = ["run_case"]

@@ -15,10 +15,14 @@ Modules, in the order of the design flow (thesis section 3.3.1):
 """
 
 from irod_mb.control.synthesis.certificate import Certificate, certify, certify_models
-from irod_mb.control.synthesis.core import SynthesisResult, synthesize
 from irod_mb.control.synthesis.comparators import nominal_hinf, robust_hinf
-from irod_mb.control.synthesis.lmi import (InfeasibleLMIError, LMISolverError, UndetectableError,
-                                   UnstabilizableError)
+from irod_mb.control.synthesis.core import SynthesisResult, synthesize
+from irod_mb.control.synthesis.lmi import (
+                                   InfeasibleLMIError,
+                                   LMISolverError,
+                                   UndetectableError,
+                                   UnstabilizableError,
+)
 
 __all__ = [
     "Certificate",

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Sequence
+from collections.abc import Sequence
 
 import control
 import cvxpy as cp
@@ -80,7 +80,7 @@ class LFTModel:
 
     @classmethod
     def build(cls, plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = (),
-              weights=None, nc: int = 0) -> "LFTModel":
+              weights=None, nc: int = 0) -> LFTModel:
         aug = sensitivity_augment(plant, dplants, weights) if len(dplants) else plant
         k = 1 + len(dplants)
         na, m = aug.n, k * nc

@@ -12,15 +12,14 @@ certificate fails is refused with :class:`~irod_mb.errors.CertificateError`.
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
-from irod_mb.errors import CertificateError
 from irod_mb.control.norms import NormResult, hamiltonian_test, hinf_norm_certified
 from irod_mb.control.plant import GeneralizedPlant
-from irod_mb.control.sensitivity import (Controller, closed_loop, sensitivity_closed_loop,
-                                 spectral_abscissa)
+from irod_mb.control.sensitivity import Controller, closed_loop, sensitivity_closed_loop, spectral_abscissa
+from irod_mb.errors import CertificateError
 
 __all__ = ["Certificate", "certify", "certify_models", "default_min_decay"]
 

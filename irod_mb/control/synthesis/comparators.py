@@ -15,15 +15,15 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
-from irod_mb.errors import CertificateError, InputError
 from irod_mb.control.norms import hinf_norm
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller, closed_loop
 from irod_mb.control.synthesis.core import SynthesisResult, synthesize
+from irod_mb.errors import CertificateError, InputError
 
 __all__ = ["HinfsynCheck", "hinfsyn_reference", "nominal_hinf", "robust_hinf"]
 

@@ -24,22 +24,35 @@ from __future__ import annotations
 import concurrent.futures as cf
 import dataclasses
 import time
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
-from irod_mb.errors import DimensionError, InputError, SolverError
 from irod_mb.control.errors import OrderError
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller
 from irod_mb.control.synthesis.bmi import LFTModel
 from irod_mb.control.synthesis.certificate import Certificate, certify_models, default_min_decay
-from irod_mb.control.synthesis.local import LocalSettings, quiet, worst_norm
 from irod_mb.control.synthesis.lmi import as_models, check_detectable, check_stabilizable
-from irod_mb.control.synthesis.phases import (augmented_bounds, lmi_starts_for, nominal_phase, relaxed_bound_for,
-                                              run_jobs, stabilized_start)
-from irod_mb.control.synthesis.starts import (balance_controller, candidate_starts, default_max_controller_pole,
-                                              fastest_pole, largest_gain, limit_controller_poles, random_starts)
+from irod_mb.control.synthesis.local import LocalSettings, quiet, worst_norm
+from irod_mb.control.synthesis.phases import (
+    augmented_bounds,
+    lmi_starts_for,
+    nominal_phase,
+    relaxed_bound_for,
+    run_jobs,
+    stabilized_start,
+)
+from irod_mb.control.synthesis.starts import (
+    balance_controller,
+    candidate_starts,
+    default_max_controller_pole,
+    fastest_pole,
+    largest_gain,
+    limit_controller_poles,
+    random_starts,
+)
+from irod_mb.errors import DimensionError, InputError, SolverError
 
 __all__ = ["SynthesisResult", "synthesize", "candidate_starts", "worst_norm"]
 

@@ -16,14 +16,14 @@ as the baseline and by the tests as an independent optimizer.
 from __future__ import annotations
 
 import time
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
-from irod_mb.errors import CertificateError
 from irod_mb.control.norms import hinf_norm_certified
 from irod_mb.control.synthesis._bfgs import bfgs
 from irod_mb.control.synthesis.bmi import LFTModel
+from irod_mb.errors import CertificateError
 
 __all__ = ["direct_hinf"]
 

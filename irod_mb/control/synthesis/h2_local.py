@@ -221,7 +221,7 @@ def _bfgs(loop: AffineLoop, theta: np.ndarray, min_decay: float, maxiter: int, g
         return theta, f, 0
     H = np.eye(theta.size) / max(np.linalg.norm(g), 1e-12)
     it = 0
-    for it in range(1, maxiter + 1):
+    for it in range(1, maxiter + 1):  # noqa: B007 - the count is returned
         d = -H @ g
         if g @ d >= 0:
             H = np.eye(theta.size) / max(np.linalg.norm(g), 1e-12)

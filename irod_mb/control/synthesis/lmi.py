@@ -32,14 +32,13 @@ import warnings
 
 import cvxpy as cp
 import numpy as np
-
 from scipy.linalg import block_diag
 
-from irod_mb.errors import DimensionError, InputError, ModelError, SolverError
 from irod_mb.control.errors import InfeasibleLMIError, LMISolverError, UndetectableError, UnstabilizableError
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller, _check_dplants
 from irod_mb.control.synthesis.objective import HINF
+from irod_mb.errors import DimensionError, InputError, ModelError, SolverError
 
 __all__ = [
     "LMIResult",

@@ -15,7 +15,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import warnings
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

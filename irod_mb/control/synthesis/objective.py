@@ -16,8 +16,8 @@ from typing import Protocol
 import cvxpy as cp
 import numpy as np
 
-from irod_mb.errors import CertificateError
 from irod_mb.control.norms import hinf_norm
+from irod_mb.errors import CertificateError
 
 __all__ = ["Objective", "HInfObjective", "HINF", "bounded_real_block"]
 

@@ -15,14 +15,14 @@ import os
 
 import numpy as np
 
-from irod_mb.errors import SolverError
-from irod_mb.parallel import default_executor, map_ordered
 from irod_mb.control.sensitivity import Controller, sensitivity_augment
 from irod_mb.control.synthesis.bmi import LFTModel, lyapunov_for
-from irod_mb.control.synthesis.starts import stabilize
 from irod_mb.control.synthesis.bounds import full_order_bound, relaxed_lower_bound
 from irod_mb.control.synthesis.lmi import full_order_lmi, output_feedback_lmi, state_feedback_lmi
 from irod_mb.control.synthesis.local import LocalSettings, local_job, worst_norm
+from irod_mb.control.synthesis.starts import stabilize
+from irod_mb.errors import SolverError
+from irod_mb.parallel import default_executor, map_ordered
 
 __all__ = ["augmented_bounds", "lmi_starts_for", "nominal_phase", "relaxed_bound_for", "run_jobs",
            "stabilized_start"]

@@ -44,6 +44,8 @@ class DimensionError(InputError):
         Expected shape.
     found : tuple
         Shape that was given.
+    hint : str, optional
+        Appended to the message (how to fix it).
     """
 
     def __init__(self, name: str, expected: tuple, found: tuple, hint: str = ""):

@@ -42,14 +42,31 @@ class OutputDirError(InputError):
 
 
 def umask_mode(directory: bool) -> int:
-    """Permission bits a new file (``0o666``) or folder (``0o777``) gets under the current umask."""
+    """Permission bits a new file (``0o666``) or folder (``0o777``) gets under the current umask.
+
+    Parameters
+    ----------
+    directory : bool
+        A folder (else a file).
+
+    Returns
+    -------
+    int
+        The mode bits.
+    """
     mask = os.umask(0)
     os.umask(mask)
     return (0o777 if directory else 0o666) & ~mask
 
 
 def fix_mode(path: str | os.PathLike) -> None:
-    """Give ``path`` (made by :mod:`tempfile`, 0700/0600) the user's umask permissions."""
+    """Give ``path`` (made by :mod:`tempfile`, 0700/0600) the user's umask permissions.
+
+    Parameters
+    ----------
+    path : str or path
+        The file or folder.
+    """
     p = pathlib.Path(path)
     os.chmod(p, umask_mode(p.is_dir()))
 

@@ -24,6 +24,22 @@ class SerialExecutor(cf.Executor):
     """An executor that runs each task at once in the calling process."""
 
     def submit(self, fn, /, *args, **kwargs):
+        """Call ``fn(*args, **kwargs)`` now.
+
+        Parameters
+        ----------
+        fn : callable
+            The function.
+        *args : Any
+            Its positional arguments.
+        **kwargs : Any
+            Its keyword arguments.
+
+        Returns
+        -------
+        concurrent.futures.Future
+            Done future holding the result or the exception.
+        """
         future: cf.Future = cf.Future()
         try:
             future.set_result(fn(*args, **kwargs))
@@ -33,7 +49,18 @@ class SerialExecutor(cf.Executor):
 
 
 def default_executor(max_workers: int | None = None) -> cf.Executor:
-    """A process pool with one worker per core (``IROD_WORKERS`` overrides)."""
+    """A process pool with one worker per core (``IROD_WORKERS`` overrides).
+
+    Parameters
+    ----------
+    max_workers : int, optional
+        Number of workers.
+
+    Returns
+    -------
+    concurrent.futures.Executor
+        The pool.
+    """
     n = max_workers or int(os.environ.get("IROD_WORKERS", "0")) or (os.cpu_count() or 1)
     return cf.ProcessPoolExecutor(max_workers=n)
 
@@ -44,6 +71,21 @@ def map_ordered(fn: Callable[[T], R], items: Iterable[T],
 
     With ``executor=None`` a default process pool is created and shut down
     afterwards; a given executor is left running.
+
+
+    Parameters
+    ----------
+    fn : callable
+        Function of one item (picklable for a process pool).
+    items : iterable
+        The items.
+    executor : concurrent.futures.Executor, optional
+        Where to run.
+
+    Returns
+    -------
+    list
+        ``fn(item)`` for every item, in order.
     """
     items = list(items)
     own = executor is None

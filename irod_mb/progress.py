@@ -22,7 +22,18 @@ _log = logging.getLogger("irod_mb.progress")
 
 
 def bar_enabled(stream=None) -> bool:
-    """Whether a bar is drawn on ``stream`` (default stderr): ``IROD_PROGRESS``, else a terminal."""
+    """Whether a bar is drawn on ``stream`` (default stderr): ``IROD_PROGRESS``, else a terminal.
+
+    Parameters
+    ----------
+    stream : file, optional
+        Stream of the bar.
+
+    Returns
+    -------
+    bool
+        Whether to draw.
+    """
     setting = os.environ.get("IROD_PROGRESS", "")
     if setting in ("0", "1"):
         return setting == "1"
@@ -64,7 +75,15 @@ class Progress:
         self.close()
 
     def update(self, n: int = 1, note: str = "") -> None:
-        """Advance by ``n`` steps and show ``note`` beside the bar."""
+        """Advance by ``n`` steps and show ``note`` beside the bar.
+
+        Parameters
+        ----------
+        n : int
+            Steps done.
+        note : str
+            Text shown beside the bar.
+        """
         self.count += n
         elapsed = time.perf_counter() - self.t0
         of = f"/{self.total}" if self.total else ""

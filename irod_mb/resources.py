@@ -25,7 +25,17 @@ KINDS = ("urdf", "pipelines")
 
 @dataclasses.dataclass(frozen=True)
 class ShippedCase:
-    """A shipped pipeline: its name (the file stem), title and file."""
+    """A shipped pipeline: its name (the file stem), title and file.
+
+    Attributes
+    ----------
+    name : str
+        Case name (file stem).
+    title : str
+        Title of the case.
+    path : pathlib.Path
+        The pipeline file.
+    """
 
     name: str
     title: str
@@ -64,6 +74,18 @@ def shipped_dir(kind: str) -> pathlib.Path:
 def shipped_file(kind: str, name: str) -> pathlib.Path:
     """One shipped file, e.g. ``shipped_file("urdf", "harvester.toml")``.
 
+    Parameters
+    ----------
+    kind : str
+        Folder of shipped files (``"urdf"``, ``"pipelines"``...).
+    name : str
+        File name in that folder.
+
+    Returns
+    -------
+    pathlib.Path
+        The file.
+
     Raises
     ------
     InputError
@@ -90,6 +112,17 @@ def builtin_pipelines() -> list[ShippedCase]:
 
 
 def pipeline_file(name: str) -> pathlib.Path | None:
-    """The shipped pipeline file of a built-in case, or ``None`` if ``name`` is not one."""
+    """The shipped pipeline file of a built-in case, or ``None`` if ``name`` is not one.
+
+    Parameters
+    ----------
+    name : str
+        Case name.
+
+    Returns
+    -------
+    pathlib.Path or None
+        The file.
+    """
     path = shipped_dir("pipelines") / f"{name}.toml"
     return path if path.is_file() else None

@@ -78,6 +78,15 @@ def read_text(path: str | pathlib.Path, what: str, error: type[InputError] = Inp
 def read_toml(path: str | pathlib.Path, what: str, error: type[InputError] = InputError) -> dict:
     """Read and parse a TOML input file (see :func:`read_text` for the refusals).
 
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+    what : str
+        What the file is, for messages.
+    error : type
+        The exception class raised (a subclass of :class:`~irod_mb.errors.InputError`).
+
     Returns
     -------
     dict
@@ -126,11 +135,33 @@ class Table:
         self.doc_keys = frozenset(doc_keys)
 
     def err(self, msg: str) -> InputError:
-        """The error to raise, located at this table."""
+        """The error to raise, located at this table.
+
+        Parameters
+        ----------
+        msg : str
+            What is wrong.
+
+        Returns
+        -------
+        InputError
+            The error (of the table's class).
+        """
         return self.error(f"{self.file}: {self.where}: {msg}")
 
     def has(self, key: str) -> bool:
-        """Whether ``key`` is present (marks it as known)."""
+        """Whether ``key`` is present (marks it as known).
+
+        Parameters
+        ----------
+        key : str
+            The key.
+
+        Returns
+        -------
+        bool
+            Whether present.
+        """
         self.used.add(key)
         return key in self.data
 
@@ -152,6 +183,8 @@ class Table:
             Absent key is an error.
         lo, hi : float, optional
             Range of a number (``lo_open``: ``> lo`` instead of ``>= lo``).
+        lo_open : bool
+            Exclude ``lo`` itself.
         choices : sequence, optional
             Allowed values.
 
@@ -175,7 +208,22 @@ class Table:
         return val
 
     def sub(self, key: str, where: str | None = None, required: bool = False) -> Table:
-        """The sub-table ``key`` (an empty table when absent and not required)."""
+        """The sub-table ``key`` (an empty table when absent and not required).
+
+        Parameters
+        ----------
+        key : str
+            The key.
+        where : str, optional
+            Location in messages (default ``<where>.<key>``).
+        required : bool
+            Absent key is an error.
+
+        Returns
+        -------
+        Table
+            The sub-table.
+        """
         data = self.get(key, "table", default={}, required=required)
         return Table(data, where or f"{self.where}.{key}", self.file, self.error, self.doc_keys)
 

@@ -11,8 +11,7 @@ convention for data records): for dataclasses, numpydoc's PR01 (which asks
 for a ``Parameters`` section) is replaced by a check that every public field
 is named under ``Attributes`` or ``Parameters``.
 
-``CHECKED_PACKAGES`` starts with the modules of the layout session and is
-widened as the other modules' docstrings are brought up to it.
+``CHECKED_PACKAGES`` is the whole library and ``viz``.
 """
 
 from __future__ import annotations
@@ -27,27 +26,7 @@ import pytest
 numpydoc_validate = pytest.importorskip("numpydoc.validate")
 
 #: Packages (every submodule included) and modules whose public API is checked.
-CHECKED_PACKAGES = [
-    "irod_mb.multibody.mechanism",
-    "irod_mb.multibody.kinematics",
-    "irod_mb.multibody.parameters",
-    "irod_mb.multibody.elements",
-    "irod_mb.multibody.sensors",
-    "irod_mb.multibody.dynamics",
-    "irod_mb.multibody.operating",
-    "irod_mb.multibody.linearize",
-    "irod_mb.multibody.derivatives",
-    "irod_mb.multibody.errors",
-    "irod_mb.cases.hydraulic",
-    "irod_mb.cases.simulate",
-    "irod_mb.cases.casestudy",
-    "irod_mb.cases.machine_plant",
-    "irod_mb.cases.scenario",
-    "irod_mb.cases.metrics",
-    "irod_mb.cases.errors",
-    "irod_mb.rfl",
-    "viz",
-]
+CHECKED_PACKAGES = ["irod_mb", "viz"]
 
 #: numpydoc error codes that fail the test.
 CHECKED_CODES = {

@@ -119,7 +119,18 @@ def file_fingerprint(pipeline_path: str | os.PathLike, extra: dict | None = None
 
 
 def point_key(params: dict) -> str:
-    """File-name key of a point: ``NAME=value`` pairs (``repr`` of the float) joined by ``,``."""
+    """File-name key of a point: ``NAME=value`` pairs (``repr`` of the float) joined by ``,``.
+
+    Parameters
+    ----------
+    params : dict
+        ``name -> value`` of the point's parameters.
+
+    Returns
+    -------
+    str
+        The key.
+    """
     return ",".join(f"{k}={float(v)!r}" for k, v in params.items())
 
 
@@ -139,11 +150,34 @@ class PointStore:
         self.fingerprint = fingerprint
 
     def path(self, key: str) -> pathlib.Path:
-        """File of the point ``key``."""
+        """File of the point ``key``.
+
+        Parameters
+        ----------
+        key : str
+            Point key (see :func:`point_key`).
+
+        Returns
+        -------
+        pathlib.Path
+            ``DIR/points/<key>.json``.
+        """
         return self.directory / f"{key}.json"
 
     def load(self, keys: Sequence[str]) -> tuple[dict, list[str]]:
-        """Stored records of ``keys`` with this fingerprint, and the keys found stale."""
+        """Stored records of ``keys`` with this fingerprint, and the keys found stale.
+
+        Parameters
+        ----------
+        keys : sequence of str
+            Point keys to look up.
+
+        Returns
+        -------
+        tuple of (dict, list of str)
+            ``key -> record`` of the points stored with this fingerprint, and the keys stored
+            with another one (or unreadable).
+        """
         found, stale = {}, []
         for key in keys:
             p = self.path(key)
@@ -161,7 +195,20 @@ class PointStore:
         return found, stale
 
     def save(self, key: str, record: dict) -> pathlib.Path:
-        """Store ``record`` (with the fingerprint) atomically."""
+        """Store ``record`` (with the fingerprint) atomically.
+
+        Parameters
+        ----------
+        key : str
+            Point key.
+        record : dict
+            JSON-serializable record of the point.
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
+        """
         return write_json_atomic(self.path(key), dict(record, fingerprint=self.fingerprint, key=key))
 
 
@@ -302,7 +349,20 @@ def finite_or_none(x) -> float | None:
 
 
 def time_split(run: ChainRun, wall: float) -> dict:
-    """Seconds per stage summed over the points computed now (records' ``seconds``), and the wall time."""
+    """Seconds per stage summed over the points computed now (records' ``seconds``), and the wall time.
+
+    Parameters
+    ----------
+    run : ChainRun
+        The finished chains.
+    wall : float
+        Wall time of the run, in s.
+
+    Returns
+    -------
+    dict
+        ``stage -> seconds`` (rounded to ms), with ``wall``.
+    """
     out: dict = {}
     for r in (run.records[k] for k in run.computed):
         for k, v in r.get("seconds", {}).items():
@@ -313,7 +373,17 @@ def time_split(run: ChainRun, wall: float) -> dict:
 
 
 def warn_stale(label: str, run: ChainRun, store: PointStore) -> None:
-    """Say on stderr how many stored points were stale (and so recomputed)."""
+    """Say on stderr how many stored points were stale (and so recomputed).
+
+    Parameters
+    ----------
+    label : str
+        Prefix of the message (the case name).
+    run : ChainRun
+        The finished chains.
+    store : PointStore
+        The run's point store.
+    """
     if run.stale:
         print(f"{label}: {len(run.stale)} stored point(s) in {store.directory} were computed from a "
               "different pipeline/mechanism file or settings (fingerprint changed): recomputed",

@@ -251,7 +251,15 @@ def _warm_from(rec: dict):
 
 @dataclasses.dataclass
 class ParetoResult:
-    """A finished Pareto study (``results`` is what goes to results.json)."""
+    """A finished Pareto study (``results`` is what goes to results.json).
+
+    Attributes
+    ----------
+    spec : PipelineSpec
+        The pipeline of the study.
+    results : dict
+        The results document (results.json).
+    """
 
     spec: PipelineSpec
     results: dict
@@ -347,6 +355,8 @@ def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None,
         ``harvester``, ``excavator`` or a pipeline file.
     axes : list of GridAxis, optional
         Weight grids (names: see the module docstring); default :func:`default_axes`.
+    out_dir : str or path
+        Output directory (results.json and points/).
     quick : bool
         The pipeline's ``[quick]`` scenario, and at most 60 BFGS iterations per design.
     executor : concurrent.futures.Executor, optional

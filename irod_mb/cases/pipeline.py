@@ -65,7 +65,18 @@ BUILTIN_PIPELINES = ("harvester", "excavator")
 
 
 def pipeline_path(case: str) -> pathlib.Path:
-    """The shipped pipeline file of a built-in case, or ``case`` itself if it is a path."""
+    """The shipped pipeline file of a built-in case, or ``case`` itself if it is a path.
+
+    Parameters
+    ----------
+    case : str
+        Built-in case name or pipeline file path.
+
+    Returns
+    -------
+    pathlib.Path
+        The pipeline file.
+    """
     shipped = None if case.endswith(".toml") else pipeline_file(case)   # installed or source tree
     return shipped if shipped is not None else pathlib.Path(case)
 
@@ -77,6 +88,30 @@ class DesignOutcome:
     ``controller`` acts on the scaled controls of the synthesis plant;
     ``controller_si`` produces the actuator inputs in N (what the
     simulation uses).
+
+
+    Attributes
+    ----------
+    label : str
+        Design name (``nominal``, ``irod``...).
+    params : dict
+        ``name -> value`` of the mechanism parameters of the design.
+    controller, controller_si : Controller
+        Controller on the scaled controls, and the one producing actuator inputs in N.
+    objective, gamma_lower_method : str
+        Objective kind (``hinf``...), and how ``gamma_lower`` was obtained.
+    gamma_objective, gamma_augmented, gamma_nominal_loop, gamma_worst_grid : float
+        Certified norms: objective, sensitivity-augmented loop, nominal loop, worst over the check grid.
+    gamma_lower, gamma_lmi_upper : float
+        Lower bound and full-order LMI upper bound of the optimal norm (nan when not computed).
+    spectral_abscissa : float
+        Largest real part of the closed-loop poles, in 1/s.
+    tightness_refused : bool
+        Whether the bounds' tightness check refused the design.
+    seconds : float
+        Time of the design, in s.
+    statuses : dict
+        Solver statuses of the steps.
     """
 
     label: str
@@ -99,7 +134,19 @@ class DesignOutcome:
 
 @dataclasses.dataclass
 class CaseResult:
-    """Everything a design run produced (``results`` is what goes to JSON)."""
+    """Everything a design run produced (``results`` is what goes to JSON).
+
+    Attributes
+    ----------
+    spec : PipelineSpec
+        The pipeline run.
+    results, designs, simulations, models : dict
+        Results document (results.json); ``label ->`` DesignOutcome, closed-loop simulation, CaseModel.
+    history : list
+        Iterations of the IROD search.
+    study : CaseStudy
+        The case study (plants and scenario).
+    """
 
     spec: PipelineSpec
     results: dict

@@ -5,18 +5,25 @@ generalized plant (signals, feeds, measurements, performance outputs), which
 parameter is designed and which is uncertain, the three designs to compare
 and the nonlinear test scenario. :func:`read_pipeline` parses and checks it
 against the mechanism, so a bad file fails before any work is done. The
-format is documented in README.md ("Design runs").
+format is documented in docs/formats.md; the records are in
+:mod:`irod_mb.cases.pipeline_records`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import pathlib
-from typing import Any
 
 import numpy as np
 
-from irod_mb.errors import InputError
+from irod_mb.cases.pipeline_records import (
+    Feed,
+    Measurement,
+    Performance,
+    PipelineError,
+    PipelineSpec,
+    Signal,
+    Weight,
+)
 from irod_mb.multibody.mechanism import Mechanism, load_mechanism
 from irod_mb.tomltable import Table, read_toml
 
@@ -30,119 +37,6 @@ __all__ = [
     "PipelineSpec",
     "read_pipeline",
 ]
-
-
-class PipelineError(InputError):
-    """A pipeline file is malformed or inconsistent with its mechanism."""
-
-
-@dataclasses.dataclass(frozen=True)
-class Weight:
-    """A SISO weight ``num(s)/den(s)`` (coefficients, highest power first)."""
-
-    num: tuple
-    den: tuple
-
-    @property
-    def is_static(self) -> bool:
-        return len(self.den) == 1 and len(self.num) == 1
-
-    @property
-    def gain(self) -> float:
-        return self.num[0] / self.den[0]
-
-
-@dataclasses.dataclass(frozen=True)
-class Signal:
-    """An exogenous design input ``w`` with its weight (``r = W w``)."""
-
-    name: str
-    weight: Weight
-    unit: str = ""
-
-
-@dataclasses.dataclass(frozen=True)
-class Feed:
-    """Mechanism exogenous input ``input`` driven by ``signal`` after ``delay`` s (Pade order ``pade_order``)."""
-
-    input: str
-    signal: str
-    delay: float = 0.0
-    pade_order: int = 1
-
-
-@dataclasses.dataclass(frozen=True)
-class Measurement:
-    """Measured output ``y = sensor - sum(minus signals) + noise * n``.
-
-    ``noise > 0`` adds a design input ``<name>_noise`` (sensor noise, in the
-    sensor's units per unit of ``n``); it keeps ``D21`` of full row rank,
-    which the synthesis needs to be well posed. The simulation has no noise.
-    """
-
-    name: str
-    sensor: str
-    minus: tuple = ()
-    noise: float = 0.0
-
-
-@dataclasses.dataclass(frozen=True)
-class Performance:
-    """Performance output: ``W (sensor - minus)`` or ``W u[control]``."""
-
-    name: str
-    weight: Weight
-    sensor: str | None = None
-    control: str | None = None
-    minus: tuple = ()
-
-
-@dataclasses.dataclass(frozen=True)
-class PipelineSpec:
-    """A parsed, checked pipeline file (see the module docstring)."""
-
-    path: pathlib.Path
-    name: str
-    title: str
-    mechanism_path: pathlib.Path
-    signals: tuple
-    feeds: tuple
-    controls: tuple
-    measurements: tuple
-    performance: tuple
-    rate_filter_tau: float
-    design_parameter: str
-    design_bounds: tuple
-    uncertain_parameter: str
-    uncertain_half_range: float
-    uncertain_relative: bool
-    grid_design: int
-    grid_check: int
-    order: Any
-    sensitivity_weight: float
-    scenario: dict
-    quick: dict
-    raw: dict = dataclasses.field(repr=False, default_factory=dict)
-    design_settings: dict = dataclasses.field(default_factory=dict)
-    objective: dict = dataclasses.field(default_factory=lambda: {"kind": "hinf"})
-
-    def uncertain_range(self, nominal: float) -> tuple[float, float]:
-        """``(lo, hi)`` of the uncertain parameter around ``nominal``."""
-        h = self.uncertain_half_range * (abs(nominal) if self.uncertain_relative else 1.0)
-        return nominal - h, nominal + h
-
-    def settings(self, quick: bool) -> dict:
-        """Grid sizes, scenario durations and design settings, with ``[quick]`` overrides when ``quick``.
-
-        Every value was checked by :func:`read_pipeline` (types, ranges, and
-        ``0 <= steady_after < duration`` with and without the overrides).
-        """
-        s = {"grid_design": self.grid_design, "grid_check": self.grid_check,
-             "duration": float(self.scenario["duration"]), "steady_after": float(self.scenario["steady_after"]),
-             **self.design_settings}
-        if quick:
-            s.update(self.quick)
-        return s
 
 
 #: Top-level tables of a pipeline file (``[thesis]`` is free-form: figures printed beside ours).

@@ -56,7 +56,21 @@ __all__ = ["GridAxis", "SweepResult", "augmented_parts", "parse_grid", "run_swee
 
 @dataclasses.dataclass(frozen=True)
 class GridAxis:
-    """``n`` values of parameter ``name`` from ``lo`` to ``hi`` (``spacing`` "lin" or "log")."""
+    """``n`` values of parameter ``name`` from ``lo`` to ``hi`` (``spacing`` "lin" or "log").
+
+    Attributes
+    ----------
+    name : str
+        Parameter name.
+    lo : float
+        First value.
+    hi : float
+        Last value.
+    n : int
+        Number of values.
+    spacing : str
+        ``"lin"`` or ``"log"``.
+    """
 
     name: str
     lo: float
@@ -72,6 +86,7 @@ class GridAxis:
         return np.linspace(self.lo, self.hi, self.n)
 
     def to_dict(self) -> dict:
+        """The axis as a JSON-ready dict of its fields."""
         return dataclasses.asdict(self)
 
 
@@ -164,8 +179,10 @@ def augmented_parts(plant, dplant, K: Controller, weight: float) -> tuple[float,
 
     Returns
     -------
-    performance, sensitivity : float
-        ``||T_{w->z}||_inf`` and ``||T_{w->W z_b}||_inf`` of the augmented closed loop.
+    performance : float
+        ``||T_{w->z}||_inf`` of the augmented closed loop.
+    sensitivity : float
+        ``||T_{w->W z_b}||_inf`` of the augmented closed loop.
     """
     T = sensitivity_closed_loop(plant, [dplant], K, [weight])
     A, B, C, D = (np.asarray(M, dtype=float) for M in (T.A, T.B, T.C, T.D))
@@ -302,7 +319,17 @@ def grid_chains(axes: list[GridAxis], chain: int) -> list[list[dict]]:
 
 @dataclasses.dataclass
 class SweepResult:
-    """A finished sweep: ``results`` (what goes to results.json) and the per-point records."""
+    """A finished sweep: ``results`` (what goes to results.json) and the per-point records.
+
+    Attributes
+    ----------
+    spec : PipelineSpec
+        The pipeline swept.
+    results : dict
+        The results document.
+    records : list
+        Per-point records.
+    """
 
     spec: PipelineSpec
     results: dict

@@ -156,7 +156,18 @@ def _captured(verbose: bool) -> Iterator[_Collector]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``irod`` and return its exit status."""
+    """Run ``irod`` and return its exit status.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status (0 success, 2 error, 130 interrupted).
+    """
     try:
         args = build_parser().parse_args(argv)
         with _captured(bool(getattr(args, "verbose", False))):

@@ -35,6 +35,13 @@ _MESH = re.compile(r'filename="([^":]+)"')     # relative mesh paths (no package
 
 
 def add_parser(subparsers) -> None:
+    """Add the ``init`` sub-command.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``irod`` sub-command parsers.
+    """
     p = subparsers.add_parser("init", help="copy a template machine and pipeline to start your own")
     p.add_argument("name", help="name of the new machine (letters, digits, _ and -)")
     p.add_argument("--template", default="boom",
@@ -134,6 +141,18 @@ def _check(pipeline: pathlib.Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``irod init``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed command line.
+
+    Returns
+    -------
+    int
+        Exit status (0).
+    """
     written = init_machine(args.name, args.template, args.dir, args.force)
     print(f"{args.name}: wrote " + ", ".join(str(p) for p in written))
     spec = written[1]

@@ -23,6 +23,13 @@ __all__ = ["add_parser", "run", "model_to_dict"]
 
 
 def add_parser(subparsers) -> None:
+    """Add the ``linearize`` sub-command.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``irod`` sub-command parsers.
+    """
     p = subparsers.add_parser("linearize", help="minimal linear model of a mechanism at its operating point")
     p.add_argument("spec", help="mechanism spec, e.g. urdf/harvester.toml")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
@@ -63,7 +70,20 @@ def _mat(X):
 
 
 def model_to_dict(lm, mech) -> dict:
-    """The JSON document of a :class:`~irod_mb.multibody.linearize.LinearModel`."""
+    """The JSON document of a :class:`~irod_mb.multibody.linearize.LinearModel`.
+
+    Parameters
+    ----------
+    lm : LinearModel
+        The linear model.
+    mech : Mechanism
+        The mechanism it was made from.
+
+    Returns
+    -------
+    dict
+        The document.
+    """
     ev = lm.eigenvalues()
     op = lm.op
     return {
@@ -83,6 +103,18 @@ def model_to_dict(lm, mech) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``irod linearize``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed command line.
+
+    Returns
+    -------
+    int
+        Exit status (0).
+    """
     from irod_mb.multibody.derivatives import parameter_derivative
     from irod_mb.multibody.linearize import linearize
     from irod_mb.multibody.mechanism import load_mechanism

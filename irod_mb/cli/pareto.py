@@ -17,6 +17,13 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers) -> None:
+    """Add the ``pareto`` sub-command.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``irod`` sub-command parsers.
+    """
     p = subparsers.add_parser("pareto",
                               help="Pareto front of tracking, sensitivity and control energy over weights")
     p.add_argument("case", help="harvester | excavator | PATH.toml")
@@ -52,6 +59,18 @@ def _at(items) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``irod pareto``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed command line.
+
+    Returns
+    -------
+    int
+        Exit status (0).
+    """
     from irod_mb.cases.executors import open_executor
     from irod_mb.cases.pareto import run_pareto
     from irod_mb.cases.sweep import parse_grid

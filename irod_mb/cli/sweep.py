@@ -18,7 +18,13 @@ __all__ = ["add_executor_arguments", "add_parser", "run"]
 
 
 def add_executor_arguments(p: argparse.ArgumentParser) -> None:
-    """``--workers N`` / ``--scheduler ADDRESS`` / ``--serial`` (shared with ``irod pareto``)."""
+    """``--workers N`` / ``--scheduler ADDRESS`` / ``--serial`` (shared with ``irod pareto``).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        Parser to add the options to.
+    """
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, default=None,
                    help="run the points on a local dask.distributed cluster of N worker processes")
@@ -28,6 +34,13 @@ def add_executor_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def add_parser(subparsers) -> None:
+    """Add the ``sweep`` sub-command.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``irod`` sub-command parsers.
+    """
     p = subparsers.add_parser("sweep", help="sweep the achievable gamma over one or two mechanism parameters")
     p.add_argument("case", help="harvester | excavator | PATH.toml")
     p.add_argument("--grid", action="append", default=None, metavar="NAME=LO:HI:N",
@@ -55,6 +68,18 @@ def read_json_file(path: pathlib.Path | None, what: str) -> dict | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``irod sweep``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed command line.
+
+    Returns
+    -------
+    int
+        Exit status (0).
+    """
     from irod_mb.cases.executors import open_executor
     from irod_mb.cases.sweep import parse_grid, run_sweep
 

@@ -26,6 +26,13 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers) -> None:
+    """Add the ``synthesize`` sub-command.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The ``irod`` sub-command parsers.
+    """
     p = subparsers.add_parser("synthesize", help="certified (sensitivity) H-infinity controller synthesis")
     p.add_argument("plant", type=pathlib.Path, help="PLANT.json (keys A, B1, B, C1, C, D11, D12, D21, D22)")
     p.add_argument("--sensitivity", type=pathlib.Path, action="append", default=[], metavar="DPLANT.json",
@@ -60,7 +67,18 @@ def _count(name: str, text: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the synthesis and print the result."""
+    """Run the synthesis and print the result.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed command line.
+
+    Returns
+    -------
+    int
+        Exit status (0).
+    """
     from irod_mb.control.plant import GeneralizedPlant
     from irod_mb.control.synthesis import synthesize
 

@@ -93,7 +93,25 @@ def _unpack(out):
 
 def evaluate_design(plant_fn: Callable, b, synth_kw: dict | None = None,
                     warm_start=None) -> tuple[DesignPoint, SynthesisResult | None]:
-    """Run one inner design at ``b``; failures become ``gamma = inf`` with the reason."""
+    """Run one inner design at ``b``; failures become ``gamma = inf`` with the reason.
+
+    Parameters
+    ----------
+    plant_fn : callable
+        ``plant_fn(b)`` returns the plant, ``(plant, dplants)`` or ``(plant, dplants, weights)``.
+    b : float or array_like
+        Mechanism parameter value(s), shape (n_b,) (units of the parameters).
+    synth_kw : dict, optional
+        Keyword arguments passed on to :func:`synthesize`.
+    warm_start : optional
+        Controller or parameter vector to start the synthesis from.
+
+    Returns
+    -------
+    tuple of (DesignPoint, SynthesisResult or None)
+        The design point (``gamma = inf`` and the reason on failure) and the
+        synthesis result (``None`` on failure).
+    """
     t0 = time.perf_counter()
     b = tuple(float(v) for v in np.atleast_1d(b))
     try:

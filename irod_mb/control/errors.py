@@ -57,17 +57,49 @@ class LMISolverError(SolverError):
 
 
 class _ModesError(ModelError):
+    """A plant with unstable modes that the controller cannot handle.
+
+    Parameters
+    ----------
+    message : str
+        The error message.
+    plant : str
+        Name of the plant.
+    modes : sequence of complex
+        The offending eigenvalues, 1/s (kept as ``modes``).
+    """
+
     def __init__(self, message: str, plant: str = "", modes: Sequence[complex] = ()):
         self.plant, self.modes = plant, tuple(modes)
         super().__init__(message)
 
 
 class UnstabilizableError(_ModesError):
-    """(A, B2) has an unstable mode the control input cannot reach (fields ``plant``, ``modes``)."""
+    """(A, B2) has an unstable mode the control input cannot reach (fields ``plant``, ``modes``).
+
+    Parameters
+    ----------
+    message : str
+        The error message.
+    plant : str
+        Name of the plant.
+    modes : sequence of complex
+        The unstable eigenvalues concerned, 1/s (kept as ``modes``).
+    """
 
 
 class UndetectableError(_ModesError):
-    """(C2, A) has an unstable mode the measurements cannot see (fields ``plant``, ``modes``)."""
+    """(C2, A) has an unstable mode the measurements cannot see (fields ``plant``, ``modes``).
+
+    Parameters
+    ----------
+    message : str
+        The error message.
+    plant : str
+        Name of the plant.
+    modes : sequence of complex
+        The unstable eigenvalues concerned, 1/s (kept as ``modes``).
+    """
 
 
 class OrderError(InputError):

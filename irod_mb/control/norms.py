@@ -105,7 +105,18 @@ def _abcd(sys):
 
 
 def spectral_abscissa(A: np.ndarray) -> float:
-    """Largest real part of the eigenvalues of ``A`` (``-inf`` for an empty matrix), 1/s."""
+    """Largest real part of the eigenvalues of ``A`` (``-inf`` for an empty matrix), 1/s.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Square state matrix, shape (n, n), 1/s.
+
+    Returns
+    -------
+    float
+        ``max Re(eig(A))``, 1/s.
+    """
     A = np.asarray(A, dtype=float)
     return float(np.max(np.linalg.eigvals(A).real)) if A.size else -np.inf
 
@@ -344,5 +355,22 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool = False, min_deca
 
 
 def hinf_norm(sys, *, rtol: float = 1e-7, fast: bool = False, min_decay: float = 0.0) -> float:
-    """Certified H-infinity norm (see :func:`hinf_norm_certified`); ``inf`` if not stable with the margin."""
+    """Certified H-infinity norm (see :func:`hinf_norm_certified`); ``inf`` if not stable with the margin.
+
+    Parameters
+    ----------
+    sys : control.StateSpace or tuple (A, B, C, D)
+        Continuous-time system.
+    rtol : float
+        Relative accuracy: ``value <= ||G||_inf < value (1 + 4 rtol)``.
+    fast : bool
+        Fewer refinements, for optimizers' inner loops.
+    min_decay : float
+        Stability margin, 1/s: a pole at or right of ``-min_decay`` gives ``inf``.
+
+    Returns
+    -------
+    float
+        The H-infinity norm (``inf`` when not stable with the margin).
+    """
     return hinf_norm_certified(sys, rtol=rtol, fast=fast, min_decay=min_decay).value

@@ -16,7 +16,26 @@ __all__ = ["frequency_grid", "grid_peak", "sigma_max", "sigma_max_grid"]
 
 
 def sigma_max(A, B, C, D, omega: float) -> float:
-    """Largest singular value of ``G(j omega) = C (j omega I - A)^-1 B + D``."""
+    """Largest singular value of ``G(j omega) = C (j omega I - A)^-1 B + D``.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        State matrix, shape (n, n), 1/s.
+    B : numpy.ndarray
+        Input matrix, shape (n, m).
+    C : numpy.ndarray
+        Output matrix, shape (p, n).
+    D : numpy.ndarray
+        Feedthrough matrix, shape (p, m).
+    omega : float
+        Frequency, rad/s (``inf`` gives ``sigma_max(D)``).
+
+    Returns
+    -------
+    float
+        The largest singular value of ``G(j omega)`` (0 for an empty matrix).
+    """
     n = A.shape[0]
     if not np.isfinite(omega):
         G = D.astype(complex)
@@ -30,7 +49,28 @@ def sigma_max(A, B, C, D, omega: float) -> float:
 
 
 def sigma_max_grid(A, B, C, D, omegas, *, chunk: int = 256) -> np.ndarray:
-    """``sigma_max(G(j w))`` for every ``w`` in ``omegas`` by exact (batched) solves, shape (len(omegas),)."""
+    """``sigma_max(G(j w))`` for every ``w`` in ``omegas`` by exact (batched) solves, shape (len(omegas),).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        State matrix, shape (n, n), 1/s.
+    B : numpy.ndarray
+        Input matrix, shape (n, m).
+    C : numpy.ndarray
+        Output matrix, shape (p, n).
+    D : numpy.ndarray
+        Feedthrough matrix, shape (p, m).
+    omegas : array_like
+        Frequencies, rad/s, shape (k,).
+    chunk : int
+        Number of frequencies solved per batch.
+
+    Returns
+    -------
+    numpy.ndarray
+        Largest singular values, shape (k,).
+    """
     omegas = np.asarray(omegas, dtype=float).ravel()
     n = A.shape[0]
     out = np.empty(omegas.size)
@@ -74,6 +114,26 @@ def frequency_grid(A, B=None, C=None, D=None, *, per_decade: int = 12, local: in
     zero ``lambda``, points at ``|lambda|`` and ``|Im lambda|`` spaced by
     the mode's relative damping (so a resonance of damping ``zeta`` gets
     points within ``zeta`` of its peak).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        State matrix, shape (n, n), 1/s.
+    B : numpy.ndarray, optional
+        Input matrix, shape (n, m); with C and D, adds the zeros to the grid.
+    C : numpy.ndarray, optional
+        Output matrix, shape (p, n).
+    D : numpy.ndarray, optional
+        Feedthrough matrix, shape (p, m).
+    per_decade : int
+        Points per decade of the log grid.
+    local : int
+        Points on each side of every pole and zero.
+
+    Returns
+    -------
+    numpy.ndarray
+        Sorted frequencies, rad/s, shape (k,), starting with 0.
     """
     lam = np.linalg.eigvals(A) if A.shape[0] else np.zeros(0)
     if B is not None and C is not None and D is not None:

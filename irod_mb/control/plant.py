@@ -198,7 +198,13 @@ class GeneralizedPlant:
         return {k: getattr(self, k) for k in _KEYS}
 
     def replace(self, **changes) -> GeneralizedPlant:
-        """A copy with some fields changed (checked again)."""
+        """A copy with some fields changed (checked again).
+
+        Parameters
+        ----------
+        **changes
+            Fields to replace (``A``, ``B1``, ..., ``name``, ``w_names`` ...).
+        """
         return dataclasses.replace(self, **changes)
 
     # ----- constructors ------------------------------------------------------
@@ -237,6 +243,13 @@ class GeneralizedPlant:
         """Build from a dict with COMPleib keys ``A, B1, B, C1, C, D11, D12, D21, D22``.
 
         ``B2``/``C2`` are accepted for ``B``/``C``. Missing feedthroughs are zero.
+
+        Parameters
+        ----------
+        data : dict
+            Matrices as nested lists or arrays (optionally ``w_names`` ... ``y_names``).
+        name : str
+            Plant name, used in error messages.
         """
         if not isinstance(data, dict):
             raise InputError(f"{name}: plant data must be a JSON object, got {type(data).__name__}")
@@ -272,6 +285,11 @@ class GeneralizedPlant:
         Every check is made by :func:`irod_mb.control.plant_file.read_plant_file`,
         whose messages name the file and its keys (``B``, not ``B2``); files
         the library marks discrete-time (REA4, DIS5) are refused.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The JSON plant file.
 
         Raises
         ------

@@ -80,21 +80,47 @@ class Controller:
 
     @property
     def nu(self) -> int:
+        """Number of control inputs u (rows of ``Dc``)."""
         return self.Dc.shape[0]
 
     @property
     def ny(self) -> int:
+        """Number of measurements y (columns of ``Dc``)."""
         return self.Dc.shape[1]
 
     @classmethod
     def static(cls, Dc) -> Controller:
-        """Static output feedback ``u = Dc y``."""
+        """Static output feedback ``u = Dc y``.
+
+        Parameters
+        ----------
+        Dc : array_like
+            Gain, shape (nu, ny).
+
+        Returns
+        -------
+        Controller
+            A controller with no states.
+        """
         Dc = as_matrix("controller Dc", Dc)
         return cls(np.zeros((0, 0)), np.zeros((0, Dc.shape[1])), np.zeros((Dc.shape[0], 0)), Dc)
 
     @classmethod
     def from_theta(cls, theta: np.ndarray, nc: int) -> Controller:
-        """From ``Theta = [[Ac, Bc], [Cc, Dc]]`` with ``nc`` controller states."""
+        """From ``Theta = [[Ac, Bc], [Cc, Dc]]`` with ``nc`` controller states.
+
+        Parameters
+        ----------
+        theta : numpy.ndarray
+            Stacked controller matrices, shape (nc + nu, nc + ny).
+        nc : int
+            Number of controller states.
+
+        Returns
+        -------
+        Controller
+            The controller.
+        """
         theta = np.asarray(theta, dtype=float)
         return cls(theta[:nc, :nc], theta[:nc, nc:], theta[nc:, :nc], theta[nc:, nc:])
 
@@ -112,14 +138,36 @@ class Controller:
         return {k: getattr(self, k).tolist() for k in ("Ac", "Bc", "Cc", "Dc")}
 
     def repeated(self, k: int) -> Controller:
-        """``diag(K, ..., K)`` with ``k`` copies (states grouped per copy)."""
+        """``diag(K, ..., K)`` with ``k`` copies (states grouped per copy).
+
+        Parameters
+        ----------
+        k : int
+            Number of copies.
+
+        Returns
+        -------
+        Controller
+            The block-diagonal controller, ``k nc`` states.
+        """
         I = np.eye(k)
         return Controller(np.kron(I, self.Ac), np.kron(I, self.Bc), np.kron(I, self.Cc),
                           np.kron(I, self.Dc))
 
 
 def spectral_abscissa(A: np.ndarray) -> float:
-    """Largest real part of the eigenvalues of ``A`` (``-inf`` for an empty matrix)."""
+    """Largest real part of the eigenvalues of ``A`` (``-inf`` for an empty matrix).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        Square state matrix, shape (n, n), 1/s.
+
+    Returns
+    -------
+    float
+        ``max Re(eig(A))``, 1/s.
+    """
     A = np.asarray(A, dtype=float)
     if A.size == 0:
         return -np.inf
@@ -131,6 +179,18 @@ def closed_loop_matrices(plant: GeneralizedPlant, controller: Controller):
 
     ``D22 != 0`` is handled exactly (well-posedness requires ``I - Dc D22``
     invertible; :class:`~irod_mb.errors.NumericalError` otherwise).
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        The open-loop plant.
+    controller : Controller
+        The controller from y to u.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(Acl, Bcl, Ccl, Dcl)``, shapes (n + nc, n + nc), (n + nc, nw), (nz, n + nc), (nz, nw).
     """
     _check_controller(plant, controller)
     A, B1, B2, C1, C2 = plant.A, plant.B1, plant.B2, plant.C1, plant.C2
@@ -155,7 +215,20 @@ def closed_loop_matrices(plant: GeneralizedPlant, controller: Controller):
 
 
 def closed_loop(plant: GeneralizedPlant, controller: Controller) -> control.StateSpace:
-    """The closed loop from w to z (thesis eq. 3.5), states ``[x; x_c]``."""
+    """The closed loop from w to z (thesis eq. 3.5), states ``[x; x_c]``.
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        The open-loop plant.
+    controller : Controller
+        The controller from y to u.
+
+    Returns
+    -------
+    control.StateSpace
+        The closed loop, named by the plant's w and z channels.
+    """
     Acl, Bcl, Ccl, Dcl = closed_loop_matrices(plant, controller)
     return control.ss(Acl, Bcl, Ccl, Dcl, inputs=list(plant.w_names), outputs=list(plant.z_names))
 
@@ -239,6 +312,22 @@ def sensitivity_closed_loop(plant: GeneralizedPlant, dplants: Sequence[Generaliz
     """The augmented closed loop (eq. 3.6) from w to ``[z; z_b1; ...]``.
 
     States are ordered as in the thesis, ``[x; x_c; x_b1; x_cb1; ...]``.
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        Nominal plant G(b0).
+    dplants : sequence of GeneralizedPlant
+        ``dG/db_i`` at b0, one per uncertain parameter.
+    controller : Controller
+        The controller from y to u.
+    weights : sequence, optional
+        Per parameter, a scalar or a static (k_i, nz) matrix applied to ``z_bi`` (default 1).
+
+    Returns
+    -------
+    control.StateSpace
+        The augmented closed loop from w to ``[z; z_b1; ...]``.
     """
     dplants = list(dplants)
     aug = sensitivity_augment(plant, dplants, weights)

@@ -36,7 +36,15 @@ _PLANES = {"xz": (0, 2), "xy": (0, 1), "yz": (1, 2)}
 
 @dataclass(frozen=True)
 class LoopSpec:
-    """A loop closure: the anchor points on ``frame_a`` and ``frame_b`` coincide."""
+    """A loop closure: the anchor points on ``frame_a`` and ``frame_b`` coincide.
+
+    Attributes
+    ----------
+    name, type, frame_a, frame_b : str
+        Loop name, kind (``"pin"``) and the frames the anchors are fixed in.
+    anchor_a, anchor_b : tuple of float
+        Anchor points in ``frame_a`` / ``frame_b``, shape (3,), m.
+    """
 
     name: str
     frame_a: str
@@ -49,7 +57,13 @@ class LoopSpec:
 @dataclass(frozen=True)
 class ActuatorSpec:
     """An actuator: ``prismatic_force`` / ``joint_torque`` on ``joint``, or
-    ``point_force`` between ``frame_a`` and ``frame_b`` (positive pushes apart)."""
+    ``point_force`` between ``frame_a`` and ``frame_b`` (positive pushes apart).
+
+    Attributes
+    ----------
+    name, type, joint, frame_a, frame_b : str or None
+        Input name, kind, and the driven joint or the two frames of a ``point_force``.
+    """
 
     name: str
     type: str
@@ -60,7 +74,16 @@ class ActuatorSpec:
 
 @dataclass(frozen=True)
 class ForceSpec:
-    """A linear spring-damper (see the format description for the fields)."""
+    """A linear spring-damper (see the format description for the fields).
+
+    Attributes
+    ----------
+    name, type, frame, frame_a, frame_b, joint, driven_by : str or None
+        See ``docs/formats.md``; ``axis``: direction, shape (3,); ``driven_by``: exogenous input at ground.
+    axis : tuple of float or None
+    stiffness, damping, rest_length, preload : float or None
+        k, c, s_ref and the static force (SI: N, m or N m, rad based).
+    """
 
     name: str
     type: str
@@ -78,7 +101,14 @@ class ForceSpec:
 
 @dataclass(frozen=True)
 class SensorSpec:
-    """A measured output: ``position``, ``angle``, ``joint`` or ``distance``."""
+    """A measured output: ``position``, ``angle``, ``joint`` or ``distance``.
+
+    Attributes
+    ----------
+    name, type, frame, axis, joint, frame_a, frame_b, subtract : str or None
+        Name, kind, what is measured, exogenous input subtracted (``y - w``); ``sign`` -1 for ``"-y"`` axes.
+    sign : float
+    """
 
     name: str
     type: str
@@ -93,7 +123,16 @@ class SensorSpec:
 
 @dataclass(frozen=True)
 class EffectSpec:
-    """One effect of a parameter: ``target = scale * value + offset``."""
+    """One effect of a parameter: ``target = scale * value + offset``.
+
+    Attributes
+    ----------
+    kind : str
+        ``loop_anchor``, ``joint_origin``, ``frame_origin``, ``mass``, ``com``, ``inertia`` or ``force``.
+    scale, offset : float
+    loop, side, joint, frame, link, axis, component, force, field : str or None
+        Selectors of the target that ``kind`` uses (side ``a``/``b``, component ``ixx``...).
+    """
 
     kind: str
     scale: float = 1.0
@@ -111,7 +150,16 @@ class EffectSpec:
 
 @dataclass(frozen=True)
 class ParameterSpec:
-    """A named parameter with its admissible range and effects."""
+    """A named parameter with its admissible range and effects.
+
+    Attributes
+    ----------
+    name, unit : str
+    nominal : float
+    bounds : tuple of float
+        Admissible ``(lo, hi)``, in ``unit``.
+    effects : tuple of EffectSpec
+    """
 
     name: str
     nominal: float
@@ -122,7 +170,14 @@ class ParameterSpec:
 
 @dataclass(frozen=True)
 class OperatingPointSpec:
-    """Defaults of :func:`irod_mb.multibody.operating.find_operating_point`."""
+    """Defaults of :func:`irod_mb.multibody.operating.find_operating_point`.
+
+    Attributes
+    ----------
+    targets, guess, inputs, exogenous : dict of str to float
+        Held joint/sensor values (``free_inputs`` solve for them), initial joints, other actuators, ``w``.
+    free_inputs : tuple of str
+    """
 
     targets: dict[str, float] = field(default_factory=dict)
     free_inputs: tuple[str, ...] = ()
@@ -133,7 +188,19 @@ class OperatingPointSpec:
 
 @dataclass(frozen=True)
 class MechanismSpec:
-    """The whole spec, with the URDF path resolved against the TOML's folder."""
+    """The whole spec, with the URDF path resolved against the TOML's folder.
+
+    Attributes
+    ----------
+    path, urdf : pathlib.Path
+    name : str
+    plane_rows, gravity : tuple
+        Rows kept by planar pins (None: spatial); gravity vector, shape (3,), m/s^2.
+    loops, actuators, forces, sensors, parameters, operating_point : tuple or OperatingPointSpec
+        The parsed tables (:class:`LoopSpec` ... :class:`OperatingPointSpec`).
+    exogenous, lock, independent : tuple of str
+        Exogenous inputs ``w``; joints held fixed; independent coordinates (None: pivoted QR).
+    """
 
     path: pathlib.Path
     name: str

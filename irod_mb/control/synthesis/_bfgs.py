@@ -18,6 +18,18 @@ def bfgs(fun, x0, *, maxiter: int = 500, c1: float = 1e-4, c2: float = 0.5, max_
          gtol: float = 1e-10, deadline: float | None = None):
     """Minimize ``fun(x) -> (f, g)`` from ``x0``.
 
+    Parameters
+    ----------
+    fun : callable
+        ``fun(x) -> (f, g)``: value (``inf`` allowed) and gradient (ndarray like ``x``).
+    x0 : array_like
+        Starting point, 1-D.
+    maxiter, c1, c2, max_ls, gtol : int, float, float, int, float
+        Iteration limit; Armijo and weak-Wolfe constants (``0 < c1 < c2 < 1``);
+        line-search trials per iteration; gradient-norm tolerance.
+    deadline : float, optional
+        ``time.perf_counter()`` value after which the iteration stops.
+
     Returns
     -------
     x : ndarray

@@ -30,14 +30,11 @@ import dataclasses
 import time
 from collections.abc import Sequence
 
-import control
 import cvxpy as cp
 import numpy as np
 import scipy.optimize as so
-from scipy.linalg import block_diag
 
-from irod_mb.control.plant import GeneralizedPlant
-from irod_mb.control.sensitivity import sensitivity_augment
+from irod_mb.control.synthesis.lft import LFTModel  # noqa: F401 - re-exported (old import path)
 from irod_mb.control.synthesis.objective import bounded_real_block
 
 __all__ = [
@@ -55,106 +52,6 @@ def __getattr__(name):  # stabilize moved to .starts (it makes starts); the old 
         from irod_mb.control.synthesis.starts import stabilize
         return stabilize
     raise AttributeError(name)
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class LFTModel:
-    """Closed-loop structure of one (augmented) plant for a controller of order nc.
-
-    Build with :meth:`LFTModel.build`. ``k`` is the number of controller
-    copies (1 + number of sensitivity parameters).
-    """
-
-    A0: np.ndarray
-    B0: np.ndarray
-    C0: np.ndarray
-    B0w: np.ndarray
-    D0w: np.ndarray
-    C0z: np.ndarray
-    E0: np.ndarray
-    D11: np.ndarray
-    k: int
-    nc: int
-    nu: int
-    ny: int
-
-    @classmethod
-    def build(cls, plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = (),
-              weights=None, nc: int = 0) -> LFTModel:
-        aug = sensitivity_augment(plant, dplants, weights) if len(dplants) else plant
-        k = 1 + len(dplants)
-        na, m = aug.n, k * nc
-        A0 = block_diag(aug.A, np.zeros((m, m)))
-        B0 = np.block([[np.zeros((na, m)), aug.B2], [np.eye(m), np.zeros((m, aug.nu))]])
-        C0 = np.block([[np.zeros((m, na)), np.eye(m)], [aug.C2, np.zeros((aug.ny, m))]])
-        B0w = np.vstack([aug.B1, np.zeros((m, aug.nw))])
-        D0w = np.vstack([np.zeros((m, aug.nw)), aug.D21])
-        C0z = np.hstack([aug.C1, np.zeros((aug.nz, m))])
-        E0 = np.hstack([np.zeros((aug.nz, m)), aug.D12])
-        return cls(A0, B0, C0, B0w, D0w, C0z, E0, aug.D11, k, nc, plant.nu, plant.ny)
-
-    @property
-    def N(self) -> int:
-        """Closed-loop order."""
-        return self.A0.shape[0]
-
-    @property
-    def n_theta(self) -> int:
-        return (self.nc + self.nu) * (self.nc + self.ny)
-
-    def theta_a(self, theta: np.ndarray) -> np.ndarray:
-        """``[[kron(I,Ac), kron(I,Bc)], [kron(I,Cc), kron(I,Dc)]]``."""
-        nc, k = self.nc, self.k
-        Ac, Bc, Cc, Dc = theta[:nc, :nc], theta[:nc, nc:], theta[nc:, :nc], theta[nc:, nc:]
-        if k == 1:
-            return theta
-        I = np.eye(k)
-        return np.block([[np.kron(I, Ac), np.kron(I, Bc)], [np.kron(I, Cc), np.kron(I, Dc)]])
-
-    def theta_grad(self, G: np.ndarray) -> np.ndarray:
-        """Pull a gradient w.r.t. ``Theta_a`` back to ``Theta`` (sum over copies)."""
-        nc, k, nu, ny = self.nc, self.k, self.nu, self.ny
-        if k == 1:
-            return G
-        out = np.zeros((nc + nu, nc + ny))
-        for i in range(k):
-            r1, c1 = slice(i * nc, (i + 1) * nc), slice(i * nc, (i + 1) * nc)
-            r2 = slice(k * nc + i * nu, k * nc + (i + 1) * nu)
-            c2 = slice(k * nc + i * ny, k * nc + (i + 1) * ny)
-            out[:nc, :nc] += G[r1, c1]
-            out[:nc, nc:] += G[r1, c2]
-            out[nc:, :nc] += G[r2, c1]
-            out[nc:, nc:] += G[r2, c2]
-        return out
-
-    def theta_basis(self) -> np.ndarray:
-        """Basis ``T_b`` with ``Theta_a = sum_b theta_b T_b`` (row-major theta), shape (n_theta, r, c)."""
-        r, c = self.nc + self.nu, self.nc + self.ny
-        out = []
-        for b in range(r * c):
-            e = np.zeros(r * c)
-            e[b] = 1.0
-            out.append(self.theta_a(e.reshape(r, c)))
-        return np.array(out)
-
-    def to_statespace(self, theta: np.ndarray | None = None) -> control.StateSpace:
-        """The closed loop for ``theta`` (w to z) or, without it, the open loop.
-
-        The open loop maps ``[w; v]`` to ``[z; e]`` with the controller closing
-        ``v = Theta_a e``: ``A0``, ``[B0w, B0]``, ``[C0z; C0]``, ``[[D11, E0], [D0w, 0]]``.
-        """
-        if theta is not None:
-            return control.ss(*self.closed_loop(np.asarray(theta, dtype=float)))
-        D = np.block([[self.D11, self.E0], [self.D0w, np.zeros((self.C0.shape[0], self.B0.shape[1]))]])
-        return control.ss(self.A0, np.hstack([self.B0w, self.B0]), np.vstack([self.C0z, self.C0]), D)
-
-    def closed_loop(self, theta: np.ndarray):
-        """``(Acl, Bcl, Ccl, Dcl)`` for ``theta`` (LFT coordinates ``[x_aug; x_c copies]``)."""
-        Ta = self.theta_a(theta)
-        BT = self.B0 @ Ta
-        ET = self.E0 @ Ta
-        return (self.A0 + BT @ self.C0, self.B0w + BT @ self.D0w,
-                self.C0z + ET @ self.C0, self.D11 + ET @ self.D0w)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -201,6 +98,8 @@ def nu_gamma(lft: LFTModel, theta: np.ndarray, P: np.ndarray, gamma: float, *,
     gamma : float
     eps, eps_p : float
         Margins: ``M + eps I`` and ``eps_p I - P`` are penalized.
+    grad : bool
+        Compute the gradients (else they are None).
 
     Returns
     -------
@@ -254,6 +153,22 @@ def lyapunov_for(lft: LFTModel, theta: np.ndarray, gamma: float,
     with ``R = gamma1^2 I - D^T D``; then ``P = X / gamma``, the Schur
     complement of (3.7)); if that fails, from an LMI maximizing the margin.
     Returns None when neither gives a strictly feasible P.
+
+    Parameters
+    ----------
+    lft : LFTModel
+        The model.
+    theta : ndarray
+        Controller ``[[Ac, Bc], [Cc, Dc]]``.
+    gamma : float
+        Level.
+    gamma_now : float, optional
+        Certified norm of the closed loop (enables the Riccati start).
+
+    Returns
+    -------
+    ndarray or None
+        ``P``, shape (N, N).
     """
     import scipy.linalg as sla
     Acl, Bcl, Ccl, Dcl = lft.closed_loop(theta)
@@ -355,6 +270,25 @@ def bmi_feasibility(lfts: Sequence[LFTModel], theta0: np.ndarray, P0s: Sequence[
                     deadline: float | None = None):
     """Minimize ``sum_m nu_gamma`` from ``(theta0, P0s)``; stop at the first strictly feasible point.
 
+    Parameters
+    ----------
+    lfts : sequence of LFTModel
+        One per model.
+    theta0 : ndarray
+        Start controller ``[[Ac, Bc], [Cc, Dc]]``.
+    P0s : sequence of ndarray
+        Start Lyapunov matrices, one per model.
+    gamma : float
+        Level.
+    free_mask : bool ndarray, optional
+        Entries of theta that are optimized (default all).
+    eps_rel : float
+        Margin of M relative to gamma.
+    maxiter : int
+        Maximum number of BFGS iterations.
+    deadline : float, optional
+        ``time.perf_counter()`` value after which the search stops.
+
     Returns
     -------
     feasible : bool
@@ -403,6 +337,23 @@ def bmi_feasibility(lfts: Sequence[LFTModel], theta0: np.ndarray, P0s: Sequence[
     return False, theta, Ps, best["nu"]
 
 
+def _start_lyapunov(lfts, best, hi, certify_one):
+    """Lyapunov matrices of the start ``best`` at ``hi (1 + 1e-3)``, else at ``1.05 hi`` (None entries fail)."""
+    norms = [certify_one(l, best) for l in lfts] if certify_one is not None else [None] * len(lfts)
+    P0s = [lyapunov_for(l, best, hi * (1 + 1e-3), g) for l, g in zip(lfts, norms)]
+    if any(P is None for P in P0s):
+        P0s = [lyapunov_for(l, best, hi * 1.05, g) for l, g in zip(lfts, norms)]
+    return P0s
+
+
+def _restart_lyapunov(lfts, th, gc, hi, rtol, certify_one):
+    """Lyapunov matrices of ``th`` at ``1.05 gc`` if ``gc < hi (1 - rtol / 10)``; else or if one fails, None."""
+    if not gc < hi * (1 - 0.1 * rtol):
+        return None
+    Pr = [lyapunov_for(l, th, gc * 1.05, certify_one(l, th) if certify_one else None) for l in lfts]
+    return Pr if all(P is not None for P in Pr) else None
+
+
 def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
                   certify, *, gamma_lower: float = 0.0, P0s=None, free_mask=None,
                   rtol: float = 2e-3, max_steps: int = 14, maxiter: int = 300,
@@ -420,31 +371,32 @@ def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
         Certified norm of ``theta0`` (worst over models).
     certify : callable
         ``certify(theta) -> float``: certified worst closed-loop norm (inf if unstable).
-    certify_one : callable, optional
-        ``certify_one(lft, theta) -> float``: one model's norm (for the Riccati start of P).
     gamma_lower : float
         A valid lower bound (the bisection never tests below it).
     P0s : sequence of ndarray, optional
         Lyapunov matrices for ``theta0`` at ``gamma0``-ish (computed if missing).
+    free_mask : bool ndarray, optional
+        Entries of theta that are optimized (default all).
     rtol : float
         Stop when ``(hi - lo) <= rtol hi``.
+    max_steps, maxiter : int
+        Most gamma levels; BFGS iterations per level.
     first_step : float
-        Until a level fails, trial levels are ``hi (1 - step)`` with the step
-        doubling after each success (up to 0.5); after a failure, plain
-        bisection between the failed level and ``hi``.
+        Until a level fails, trial levels are ``hi (1 - step)`` with the step doubling after each success
+        (up to 0.5); after a failure, plain bisection between the failed level and ``hi``.
     time_limit : float, optional
         Seconds; the best certified controller so far is returned when it runs out.
+    eps_rel : float
+        Margin of M relative to gamma.
+    certify_one : callable, optional
+        ``certify_one(lft, theta) -> float``: one model's norm (for the Riccati start of P).
     max_fails : int
         Stop after this many levels without a feasible point.
     """
     t0 = time.perf_counter()
     deadline = None if time_limit is None else t0 + time_limit
     hi, best = float(gamma0), np.array(theta0, dtype=float)
-    if P0s is None:
-        norms = [certify_one(l, best) for l in lfts] if certify_one is not None else [None] * len(lfts)
-        P0s = [lyapunov_for(l, best, hi * (1 + 1e-3), g) for l, g in zip(lfts, norms)]
-        if any(P is None for P in P0s):
-            P0s = [lyapunov_for(l, best, hi * 1.05, g) for l, g in zip(lfts, norms)]
+    P0s = _start_lyapunov(lfts, best, hi, certify_one) if P0s is None else P0s
     if any(P is None for P in P0s):
         return BMIResult(best, hi, float(gamma0), (), "no Lyapunov matrix for the start")
     Ps = list(P0s)
@@ -460,10 +412,7 @@ def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
         if deadline is not None and time.perf_counter() > deadline:
             status = "time limit"
             break
-        if lo_fail is None:
-            g = max(hi * (1 - step), 0.5 * (gamma_lower + hi))
-        else:
-            g = 0.5 * (lo_fail + hi)
+        g = max(hi * (1 - step), 0.5 * (gamma_lower + hi)) if lo_fail is None else 0.5 * (lo_fail + hi)
         ts = time.perf_counter()
         ok, th, Pn, nu = bmi_feasibility(lfts, best, Ps, g, free_mask=free_mask, maxiter=maxiter,
                                          deadline=deadline, eps_rel=eps_rel)
@@ -473,13 +422,10 @@ def bmi_bisection(lfts: Sequence[LFTModel], theta0: np.ndarray, gamma0: float,
             hi, best, Ps = float(gc), th, Pn
             step = min(2 * step, 0.5)
         else:
-            if gc < hi * (1 - 0.1 * rtol):
-                # not feasible at g, but the controller improved: keep it, restart P from it
-                Pr = [lyapunov_for(l, th, gc * 1.05, certify_one(l, th) if certify_one else None)
-                      for l in lfts]
-                if all(P is not None for P in Pr):
-                    hi, best, Ps = float(gc), th, Pr
-                    continue
+            # not feasible at g, but the controller improved: keep it, restart P from it
+            if (Pr := _restart_lyapunov(lfts, th, gc, hi, rtol, certify_one)) is not None:
+                hi, best, Ps = float(gc), th, Pr
+                continue
             lo_fail = g
             fails += 1
             if fails >= max_fails:

@@ -58,6 +58,18 @@ def default_min_decay(plants: Sequence[GeneralizedPlant], rel: float = 1e-6) -> 
 
     A closed-loop pole slower than that is "stable in name only" on the
     plant's own time scale (e.g. a mode at -2e-9 that w cannot excite).
+
+    Parameters
+    ----------
+    plants : sequence of GeneralizedPlant
+        The plants whose fastest mode sets the time scale.
+    rel : float
+        Margin relative to the fastest mode's magnitude.
+
+    Returns
+    -------
+    float
+        The margin, 1/s.
     """
     fast = max((float(np.max(np.abs(np.linalg.eigvals(p.A)))) if p.n else 0.0) for p in plants)
     return max(rel * fast, 1e-12)
@@ -75,6 +87,8 @@ def certify_models(models: Sequence[tuple], controller: Controller, *, claimed: 
     claimed : float, optional
         A bound the optimizer claims; refused if the certified norm exceeds
         ``claimed (1 + claimed_rtol)``.
+    claimed_rtol : float
+        Relative tolerance on ``claimed``.
     tight : float
         ``gamma (1 - tight)`` must be refused by the Hamiltonian test.
     min_decay : float, optional
@@ -118,5 +132,24 @@ def certify_models(models: Sequence[tuple], controller: Controller, *, claimed: 
 
 def certify(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant], controller: Controller,
             weights=None, **kw) -> Certificate:
-    """Certify ``controller`` on ``plant`` (and its sensitivity blocks); see :func:`certify_models`."""
+    """Certify ``controller`` on ``plant`` (and its sensitivity blocks); see :func:`certify_models`.
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        The nominal plant.
+    dplants : sequence of GeneralizedPlant
+        Its sensitivity (derivative) plants; empty for the nominal loop only.
+    controller : Controller
+        The controller to certify.
+    weights : optional
+        Weights of the sensitivity channels (see :func:`~irod_mb.control.sensitivity.sensitivity_augment`).
+    **kw
+        Keyword arguments of :func:`certify_models`.
+
+    Returns
+    -------
+    Certificate
+        The certificate (raises :class:`~irod_mb.errors.CertificateError` when refused).
+    """
     return certify_models([(plant, list(dplants), weights)], controller, **kw)

@@ -60,6 +60,18 @@ def hinfsyn_reference(plant: GeneralizedPlant, gamma0: float) -> HinfsynCheck | 
     """Full-order H-infinity by SLICOT SB10AD (gamma iteration from ``gamma0``), or None.
 
     Returns None when the Riccati assumptions fail or the routine refuses.
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        The plant (nominal, full order).
+    gamma0 : float
+        Initial level of the gamma iteration.
+
+    Returns
+    -------
+    HinfsynCheck or None
+        SLICOT's level, the certified norm of its controller, and the controller.
     """
     if _riccati_applies(plant):
         return None

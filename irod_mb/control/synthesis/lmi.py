@@ -36,9 +36,10 @@ from scipy.linalg import block_diag
 
 from irod_mb.control.errors import InfeasibleLMIError, LMISolverError, UndetectableError, UnstabilizableError
 from irod_mb.control.plant import GeneralizedPlant
-from irod_mb.control.sensitivity import Controller, _check_dplants
+from irod_mb.control.sensitivity import Controller
+from irod_mb.control.synthesis.models import as_models, check_detectable, check_stabilizable  # noqa: F401 - re-exported (old import path)
 from irod_mb.control.synthesis.objective import HINF
-from irod_mb.errors import DimensionError, InputError, ModelError, SolverError
+from irod_mb.errors import DimensionError, InputError, SolverError
 
 __all__ = [
     "LMIResult",
@@ -95,79 +96,26 @@ class LMIResult:
 Model = tuple  # (plant, dplants, weights)
 
 
-def as_models(plant_or_models, dplants=(), weights=None) -> list[Model]:
-    """Normalize a plant (+ derivatives) or a list of plants into a list of models."""
-    if isinstance(plant_or_models, GeneralizedPlant):
-        items = [(plant_or_models, list(dplants), weights)]
-    else:
-        items = []
-        for m in plant_or_models:
-            if isinstance(m, GeneralizedPlant):
-                items.append((m, list(dplants), weights))
-            else:
-                m = tuple(m)
-                items.append((m[0], list(m[1]) if len(m) > 1 else [], m[2] if len(m) > 2 else None))
-    if not items:
-        raise InputError("no plant given")
-    p0 = items[0][0]
-    out = []
-    for i, (pl, dps, ws) in enumerate(items):
-        if not isinstance(pl, GeneralizedPlant):
-            raise InputError(f"model {i} is not a GeneralizedPlant")
-        if (pl.nu, pl.ny, pl.nw, pl.nz) != (p0.nu, p0.ny, p0.nw, p0.nz):
-            raise InputError(f"model {i} has channels (nu, ny, nw, nz) = {(pl.nu, pl.ny, pl.nw, pl.nz)}, "
-                             f"expected {(p0.nu, p0.ny, p0.nw, p0.nz)} like model 0")
-        _check_dplants(pl, dps)
-        if np.any(pl.D22) or any(np.any(d.D22) for d in dps):
-            raise ModelError(f"{pl.name}: D22 != 0 is not supported by the synthesis; "
-                             "absorb it by loop shifting or remove the feedthrough from u to y")
-        if ws is None:
-            ws = [np.eye(pl.nz)] * len(dps)
-        ws = [np.asarray(w, dtype=float) * np.eye(pl.nz) if np.ndim(w) == 0 else np.asarray(w, dtype=float)
-              for w in ws]
-        if len(ws) != len(dps):
-            raise InputError(f"model {i}: {len(ws)} sensitivity weights for {len(dps)} parameters")
-        out.append((pl, dps, ws))
-    return out
-
-
-# --------------------------------------------------------------------------- checks
-def _pbh_unstable(A, M, left: bool, tol: float):
-    ev, V = np.linalg.eig(A.T if left else A)
-    bad = []
-    for lam, v in zip(ev, V.T):
-        if lam.real >= -tol:
-            r = (v.conj() @ M) if left else (M @ v)
-            if np.linalg.norm(r) <= 1e-8 * max(1.0, np.linalg.norm(M)) * np.linalg.norm(v):
-                bad.append(lam)
-    return bad
-
-
-def check_stabilizable(plant: GeneralizedPlant, *, tol: float = 1e-9) -> None:
-    """Raise :class:`UnstabilizableError` if (A, B2) is not stabilizable (PBH test)."""
-    bad = _pbh_unstable(plant.A, plant.B2, True, tol)
-    if bad:
-        raise UnstabilizableError(
-            f"{plant.name}: (A, B2) is not stabilizable: mode(s) {np.round(bad, 6).tolist()} with "
-            "Re >= 0 cannot be reached by u; expected every unstable mode controllable, "
-            "found these uncontrollable; add an actuator or change the model", plant.name, bad)
-
-
-def check_detectable(plant: GeneralizedPlant, *, tol: float = 1e-9) -> None:
-    """Raise :class:`UndetectableError` if (C2, A) is not detectable (PBH test)."""
-    bad = _pbh_unstable(plant.A, plant.C2, False, tol)
-    if bad:
-        raise UndetectableError(
-            f"{plant.name}: (C2, A) is not detectable: mode(s) {np.round(bad, 6).tolist()} with "
-            "Re >= 0 are invisible in y; expected every unstable mode observable, "
-            "found these unobservable; add a sensor or change the model", plant.name, bad)
-
-
-# --------------------------------------------------------------------------- solving
 def solve_named(prob: cp.Problem, named: dict, what: str, solver_opts: dict | None, hint: str = "") -> str:
     """Solve with Clarabel; raise :class:`InfeasibleLMIError` naming the culprits or :class:`LMISolverError`.
 
-    Returns the status (``optimal`` or ``optimal_inaccurate``).
+    Parameters
+    ----------
+    prob : cvxpy.Problem
+        The problem.
+    named : dict
+        Named constraints, used to name the culprits of an infeasibility.
+    what : str
+        Name of the problem in messages.
+    solver_opts : dict or None
+        Extra ``prob.solve`` options.
+    hint : str
+        Advice appended to an infeasibility message.
+
+    Returns
+    -------
+    str
+        The status (``optimal`` or ``optimal_inaccurate``).
     """
     opts = {"solver": cp.CLARABEL}
     opts.update(solver_opts or {})
@@ -424,18 +372,25 @@ def full_order_lmi(plant: GeneralizedPlant, *, backoff: float = 1e-3, margin: fl
                    solver_opts: dict | None = None, objective=HINF) -> LMIResult:
     """Full-order H-infinity optimum by LMI (Scherer, Gahinet, Chilali 1997).
 
-    Minimizes gamma subject to the change-of-variables LMI in
-    ``(X, Y, K^, L^, M^, N^)``; then re-solves at ``gamma (1 + backoff)``
-    maximizing ``t`` in ``[[Y, I], [I, X]] >= t I`` (with ``X, Y`` bounded) so
+    Minimizes gamma subject to the change-of-variables LMI in ``(X, Y, K^, L^, M^, N^)``; then re-solves
+    at ``gamma (1 + backoff)`` maximizing ``t`` in ``[[Y, I], [I, X]] >= t I`` (with ``X, Y`` bounded) so
     that ``I - X Y`` is well conditioned, and reconstructs ``(Ac, Bc, Cc, Dc)``.
     No rank condition on D12 or D21 is needed.
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        The plant.
+    backoff, margin : float
+        Relative gamma back-off of the re-solve; strictness margin of the LMIs.
+    solver_opts, objective : dict or None, Objective
+        Extra solver options; the objective (its LMI block).
 
     Returns
     -------
     LMIResult
-        ``gamma`` = the LMI optimum (a lower bound for every controller of
-        any order, up to solver accuracy) and the reconstructed order-n
-        controller (its closed-loop norm is certified by the caller).
+        ``gamma`` = the LMI optimum (a lower bound for every controller of any order, up to solver
+        accuracy) and the reconstructed order-n controller (its closed-loop norm is certified by the caller).
     """
     t0 = time.perf_counter()
     models = as_models(plant)

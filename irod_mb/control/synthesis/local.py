@@ -28,7 +28,35 @@ __all__ = ["LocalSettings", "local_job", "quiet", "worst_norm"]
 
 @dataclasses.dataclass(frozen=True)
 class LocalSettings:
-    """Settings of one local run (see :func:`irod_mb.control.synthesis.synthesize`)."""
+    """Settings of one local run (see :func:`irod_mb.control.synthesis.synthesize`).
+
+    Attributes
+    ----------
+    min_decay : float
+        Stability margin required of every closed-loop pole, 1/s.
+    max_pole : float
+        Bound on the magnitude of the controller poles, 1/s.
+    rtol : float
+        Relative tolerance of the gamma bisection.
+    max_steps : int
+        Maximum number of BMI bisection levels.
+    maxiter : int
+        BFGS iterations per BMI level.
+    polish : bool
+        Run the direct nonsmooth BFGS on the norm before and after the BMI.
+    polish_iter : int
+        Iterations of that direct BFGS.
+    time_limit : float or None
+        Seconds per step (None: no limit).
+    bmi : bool or str
+        Run the BMI (``"auto"``: unless the nominal controller is full order).
+    gamma_lower : float
+        A valid lower bound on gamma (the runs stop near it).
+    full_order_nominal : bool
+        The controller is of the nominal plant's full order.
+    objective : Objective
+        The synthesis objective (H-infinity by default).
+    """
 
     min_decay: float = 0.0
     max_pole: float = np.inf
@@ -46,7 +74,18 @@ class LocalSettings:
 
 @contextlib.contextmanager
 def quiet(statuses: dict):
-    """Capture warnings (solver accuracy notes, numpy RuntimeWarnings) into ``statuses["warnings"]``."""
+    """Capture warnings (solver accuracy notes, numpy RuntimeWarnings) into ``statuses["warnings"]``.
+
+    Parameters
+    ----------
+    statuses : dict
+        Status dictionary; its ``"warnings"`` entry receives the sorted messages.
+
+    Yields
+    ------
+    None
+        Control returns to the ``with`` block with warnings captured.
+    """
     with warnings.catch_warnings(record=True) as caught, np.errstate(all="ignore"):
         warnings.simplefilter("always")
         try:
@@ -64,6 +103,26 @@ def worst_norm(lfts: Sequence[LFTModel], theta: np.ndarray, fast: bool = True, *
     ``inf`` when a loop is not stable with the margin ``min_decay`` (1/s),
     when the controller has a pole of magnitude above ``max_pole`` (1/s),
     or when a norm is refused by its certificate.
+
+    Parameters
+    ----------
+    lfts : sequence of LFTModel
+        The models (one per plant).
+    theta : ndarray
+        Controller ``[[Ac, Bc], [Cc, Dc]]``.
+    fast : bool
+        Cheaper norm evaluation (optimizer use).
+    min_decay : float
+        Stability margin, 1/s.
+    max_pole : float
+        Bound on the controller poles' magnitude, 1/s.
+    objective : Objective
+        The objective whose norm is evaluated.
+
+    Returns
+    -------
+    float
+        The worst norm, or ``inf``.
     """
     nc = lfts[0].nc
     if nc and np.isfinite(max_pole) and np.max(np.abs(np.linalg.eigvals(theta[:nc, :nc]))) > max_pole:
@@ -100,6 +159,16 @@ def local_job(job) -> tuple:
     is first moved by minimizing the spectral abscissa; if that fails the run
     returns ``gamma = inf``. Module-level and fed only picklable data, so it
     runs on any :class:`concurrent.futures.Executor` (process pools, Dask).
+
+    Parameters
+    ----------
+    job : tuple
+        ``(lfts, theta0, settings)``: sequence of LFTModel, start ndarray, LocalSettings.
+
+    Returns
+    -------
+    tuple
+        ``(gamma, theta, history, statuses)``: certified norm, controller, BMI history, status dict.
     """
     lfts, theta, st = job
     statuses: dict = {}

@@ -51,15 +51,54 @@ def bounded_real_block(AP, PB, C, D, gamma):
 
 
 class Objective(Protocol):
-    """What the synthesis needs of an objective."""
+    """What the synthesis needs of an objective.
+
+    Parameters
+    ----------
+    *args, **kwargs
+        Not used (a protocol is not instantiated).
+
+    Attributes
+    ----------
+    name : str
+        Name of the objective.
+    """
 
     name: str
 
     def norm(self, sys, *, fast: bool = True, min_decay: float = 0.0) -> float:
-        """Certified closed-loop value (``inf`` if unstable or refused)."""
+        """Certified closed-loop value (``inf`` if unstable or refused).
+
+        Parameters
+        ----------
+        sys : StateSpace or tuple of ndarray
+            The closed loop (``(A, B, C, D)`` allowed).
+        fast : bool
+            Cheaper evaluation (optimizer use) instead of the full certificate.
+        min_decay : float
+            Required stability margin, 1/s.
+
+        Returns
+        -------
+        float
+            The value, ``inf`` if unstable or refused.
+        """
 
     def lmi_block(self, AP, PB, C, D, gamma):
-        """The matrix inequality block (``< 0``) of the objective at level ``gamma``."""
+        """The matrix inequality block (``< 0``) of the objective at level ``gamma``.
+
+        Parameters
+        ----------
+        AP, PB, C, D : ndarray or cvxpy expression
+            ``P A``, ``P B``, ``C``, ``D`` of the closed loop (see :func:`bounded_real_block`).
+        gamma : float or cvxpy expression
+            Level.
+
+        Returns
+        -------
+        ndarray or cvxpy expression
+            The symmetric block.
+        """
 
 
 class HInfObjective:
@@ -68,14 +107,42 @@ class HInfObjective:
     name = "H-infinity"
 
     def norm(self, sys, *, fast: bool = True, min_decay: float = 0.0) -> float:
-        """Certified H-infinity norm; ``inf`` when unstable with the margin or refused."""
+        """Certified H-infinity norm; ``inf`` when unstable with the margin or refused.
+
+        Parameters
+        ----------
+        sys : StateSpace or tuple of ndarray
+            The closed loop (``(A, B, C, D)`` allowed).
+        fast : bool
+            Cheaper evaluation (optimizer use) instead of the full certificate.
+        min_decay : float
+            Required stability margin, 1/s.
+
+        Returns
+        -------
+        float
+            The norm, ``inf`` if unstable or refused.
+        """
         try:
             return hinf_norm(sys, fast=fast, min_decay=min_decay)
         except CertificateError:
             return np.inf
 
     def lmi_block(self, AP, PB, C, D, gamma):
-        """:func:`bounded_real_block`."""
+        """:func:`bounded_real_block`.
+
+        Parameters
+        ----------
+        AP, PB, C, D : ndarray or cvxpy expression
+            ``P A``, ``P B``, ``C``, ``D`` of the closed loop.
+        gamma : float or cvxpy expression
+            Level.
+
+        Returns
+        -------
+        ndarray or cvxpy expression
+            The symmetric bounded-real block.
+        """
         return bounded_real_block(AP, PB, C, D, gamma)
 
 

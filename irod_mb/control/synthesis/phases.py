@@ -31,6 +31,19 @@ __all__ = ["augmented_bounds", "lmi_starts_for", "nominal_phase", "relaxed_bound
 def nominal_phase(models, lower_bound, solver_opts, statuses, st: LocalSettings):
     """Nominal full-order LMI controller per model and, if asked, the certified nominal bound.
 
+    Parameters
+    ----------
+    models : list of (plant, dplants, weights)
+        The models (see :func:`~irod_mb.control.synthesis.lmi.as_models`).
+    lower_bound : bool
+        Compute the certified nominal full-order bound.
+    solver_opts : dict or None
+        Extra LMI solver options.
+    statuses : dict
+        Status messages, filled in.
+    st : LocalSettings
+        Settings of the local runs.
+
     Returns
     -------
     controllers : list of Controller
@@ -58,6 +71,21 @@ def nominal_phase(models, lower_bound, solver_opts, statuses, st: LocalSettings)
 
 def lmi_starts_for(models, use, nominal_full, solver_opts, statuses, st: LocalSettings):
     """The LMI starts: (3.31) from the (3.25) gain, and the nominal full-order controllers.
+
+    Parameters
+    ----------
+    models : list of (plant, dplants, weights)
+        The models (see :func:`~irod_mb.control.synthesis.lmi.as_models`).
+    use : bool
+        Compute the LMI starts (else none are returned).
+    nominal_full : list of Controller
+        Nominal full-order controllers, added to the starts.
+    solver_opts : dict or None
+        Extra LMI solver options.
+    statuses : dict
+        Status messages, filled in.
+    st : LocalSettings
+        Settings of the local runs.
 
     Returns
     -------
@@ -90,7 +118,31 @@ def lmi_starts_for(models, use, nominal_full, solver_opts, statuses, st: LocalSe
 
 
 def stabilized_start(scored, lfts, nc, st: LocalSettings, statuses):
-    """``scored`` with a stabilizing start first, minimizing the spectral abscissa if none is."""
+    """``scored`` with a stabilizing start first, minimizing the spectral abscissa if none is.
+
+    Parameters
+    ----------
+    scored : list of (float, Controller)
+        Starts with their certified norms, best first.
+    lfts : sequence of LFTModel
+        One per model.
+    nc : int
+        Controller order.
+    st : LocalSettings
+        Settings of the local runs.
+    statuses : dict
+        Status messages, filled in.
+
+    Returns
+    -------
+    list of (float, Controller)
+        ``scored``, with a stabilizing start put first when needed.
+
+    Raises
+    ------
+    SolverError
+        No stabilizing start was found.
+    """
     if scored and np.isfinite(scored[0][0]):
         return scored
 
@@ -115,7 +167,25 @@ def stabilized_start(scored, lfts, nc, st: LocalSettings, statuses):
 
 
 def augmented_bounds(models, K0, g0, nc, lower, solver_opts, statuses):
-    """The certified full-order bound of each augmented plant (free controller), into ``lower``."""
+    """The certified full-order bound of each augmented plant (free controller), into ``lower``.
+
+    Parameters
+    ----------
+    models : list of (plant, dplants, weights)
+        The models (see :func:`~irod_mb.control.synthesis.lmi.as_models`).
+    K0 : Controller
+        Current controller (its augmented norm is the upper bound of the bisection).
+    g0 : float
+        Fallback upper bound.
+    nc : int
+        Controller order.
+    lower : dict
+        Lower bounds by name, updated in place.
+    solver_opts : dict or None
+        Extra LMI solver options.
+    statuses : dict
+        Status messages, filled in.
+    """
     for i, (pl, dps, ws) in enumerate(models):
         if not len(dps):
             continue
@@ -129,6 +199,23 @@ def augmented_bounds(models, K0, g0, nc, lower, solver_opts, statuses):
 
 def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None, statuses):
     """Local runs from every start of ``pool`` (on ``executor`` when there are several); best kept.
+
+    Parameters
+    ----------
+    lfts : sequence of LFTModel
+        One per model.
+    pool : list of Controller
+        The starts (empty: ``K0`` alone).
+    g0 : float
+        Certified norm of ``K0``.
+    K0 : Controller
+        The best controller so far.
+    st : LocalSettings
+        Settings of the local runs.
+    executor : concurrent.futures.Executor or None
+        Where the runs go (None: a default pool).
+    statuses : dict
+        Status messages, filled in.
 
     Returns
     -------
@@ -161,7 +248,25 @@ def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None
 
 
 def relaxed_bound_for(relaxed_bound, lfts, K, gamma, lower, solver_opts, statuses):
-    """The relaxed LMI (3.21) in a box holding the design and a Lyapunov matrix that certifies it."""
+    """The relaxed LMI (3.21) in a box holding the design and a Lyapunov matrix that certifies it.
+
+    Parameters
+    ----------
+    relaxed_bound : bool or str
+        ``True``: always; ``"auto"``: only when the LMI is small.
+    lfts : sequence of LFTModel
+        One per model.
+    K : Controller
+        The design.
+    gamma : float
+        Its certified norm.
+    lower : dict
+        Lower bounds by name, updated in place.
+    solver_opts : dict or None
+        Extra LMI solver options.
+    statuses : dict
+        Status messages, filled in.
+    """
     if not relaxed_bound or len(lfts) != 1:
         return
     l0 = lfts[0]

@@ -40,7 +40,20 @@ __all__ = [
 
 
 def default_max_controller_pole(plants: Sequence[GeneralizedPlant], decades: float = 3.0) -> float:
-    """``10**decades`` times the fastest plant mode's magnitude (1/s; ``||A||_2`` or 1 when all modes are 0)."""
+    """``10**decades`` times the fastest plant mode's magnitude (1/s; ``||A||_2`` or 1 when all modes are 0).
+
+    Parameters
+    ----------
+    plants : sequence of GeneralizedPlant
+        The plants.
+    decades : float
+        Decades above the fastest mode.
+
+    Returns
+    -------
+    float
+        The pole bound, 1/s.
+    """
     fast = 0.0
     for p in plants:
         if p.n:
@@ -50,12 +63,34 @@ def default_max_controller_pole(plants: Sequence[GeneralizedPlant], decades: flo
 
 
 def fastest_pole(K: Controller) -> float:
-    """Largest magnitude of the controller's poles, 1/s (0 for a static controller)."""
+    """Largest magnitude of the controller's poles, 1/s (0 for a static controller).
+
+    Parameters
+    ----------
+    K : Controller
+        The controller.
+
+    Returns
+    -------
+    float
+        The magnitude, 1/s.
+    """
     return float(np.max(np.abs(np.linalg.eigvals(K.Ac)))) if K.nc else 0.0
 
 
 def largest_gain(K: Controller) -> float:
-    """Largest entry (absolute value) of ``Bc``, ``Cc``, ``Dc`` in the balanced realization."""
+    """Largest entry (absolute value) of ``Bc``, ``Cc``, ``Dc`` in the balanced realization.
+
+    Parameters
+    ----------
+    K : Controller
+        The controller.
+
+    Returns
+    -------
+    float
+        The largest gain.
+    """
     Kb = balance_controller(K)
     return float(max((np.max(np.abs(M)) for M in (Kb.Bc, Kb.Cc, Kb.Dc) if M.size), default=0.0))
 
@@ -66,6 +101,16 @@ def balance_controller(K: Controller) -> Controller:
     State ``i`` is scaled so that row ``i`` of ``Bc`` and column ``i`` of
     ``Cc`` have equal norms, then ``Ac`` is balanced (LAPACK gebal): the
     transfer function is unchanged, the entries no longer span decades for no reason.
+
+    Parameters
+    ----------
+    K : Controller
+        The controller.
+
+    Returns
+    -------
+    Controller
+        The rescaled realization.
     """
     if K.nc == 0:
         return K
@@ -84,6 +129,18 @@ def limit_controller_poles(K: Controller, max_pole: float) -> Controller:
     The modes beyond the bound are residualized (singular perturbation: their
     DC contribution is kept in ``Dc``) and replaced by uncoupled states at
     ``-max_pole / 10``; an unchanged controller is returned when nothing is beyond.
+
+    Parameters
+    ----------
+    K : Controller
+        The controller.
+    max_pole : float
+        Bound on the pole magnitudes, 1/s.
+
+    Returns
+    -------
+    Controller
+        The limited controller.
     """
     if K.nc == 0 or fastest_pole(K) <= max_pole:
         return K
@@ -108,7 +165,22 @@ def limit_controller_poles(K: Controller, max_pole: float) -> Controller:
 
 
 def pad_controller(K: Controller, nc: int, pole: float = -1.0) -> Controller:
-    """``K`` with ``nc - K.nc`` uncoupled states at ``pole`` added (same transfer function)."""
+    """``K`` with ``nc - K.nc`` uncoupled states at ``pole`` added (same transfer function).
+
+    Parameters
+    ----------
+    K : Controller
+        The controller.
+    nc : int
+        Target order.
+    pole : float
+        Location of the added poles, 1/s.
+
+    Returns
+    -------
+    Controller
+        The padded controller.
+    """
     pad = nc - K.nc
     if pad <= 0:
         return K
@@ -147,7 +219,20 @@ def _modal(K: Controller, nc: int) -> list[Controller]:
 
 
 def reduce_controller(K: Controller, nc: int) -> list[Controller]:
-    """Order-nc versions of K: balanced truncation (stable K), modal truncation, DC fits; padding if nc > K.nc."""
+    """Order-nc versions of K: balanced truncation (stable K), modal truncation, DC fits; padding if nc > K.nc.
+
+    Parameters
+    ----------
+    K : Controller
+        The controller.
+    nc : int
+        Target order.
+
+    Returns
+    -------
+    list of Controller
+        The reduced (or padded) controllers.
+    """
     if nc == K.nc:
         return [K]
     if nc > K.nc:
@@ -173,7 +258,24 @@ def reduce_controller(K: Controller, nc: int) -> list[Controller]:
 
 def candidate_starts(plant: GeneralizedPlant, nc: int, starts: Sequence[Controller],
                      F: np.ndarray | None) -> list[Controller]:
-    """Order-nc starting controllers from given starts (any order) and a state-feedback gain F (nu, n)."""
+    """Order-nc starting controllers from given starts (any order) and a state-feedback gain F (nu, n).
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        The nominal plant.
+    nc : int
+        Controller order.
+    starts : sequence of Controller
+        Controllers of any order (None entries skipped).
+    F : ndarray or None
+        State-feedback gain, shape (nu, n).
+
+    Returns
+    -------
+    list of Controller
+        The order-nc starts.
+    """
     out = []
     for K in starts:
         if K is not None:
@@ -195,6 +297,22 @@ def random_starts(reference: Controller, count: int, seed: int, *, max_pole: flo
     Poles are drawn stable, with magnitudes log-uniform below ``max_pole``;
     ``Bc``, ``Cc`` and ``Dc`` are the reference's (balanced) entries' RMS
     times standard normal draws. The same seed gives the same starts.
+
+    Parameters
+    ----------
+    reference : Controller
+        Sets the order and the scale of the entries.
+    count : int
+        Number of starts.
+    seed : int
+        Seed of the random generator.
+    max_pole : float
+        Bound on the pole magnitudes, 1/s.
+
+    Returns
+    -------
+    list of Controller
+        The random starts.
     """
     rng = np.random.default_rng(seed)
     Kb = balance_controller(reference)
@@ -222,6 +340,21 @@ def stabilize(lfts: Sequence[LFTModel], theta0: np.ndarray, *, free_mask=None, t
     """Minimize the worst closed-loop spectral abscissa over ``theta`` (BFGS, HIFOO-style).
 
     Stops at the first ``theta`` with abscissa ``< target`` (1/s).
+
+    Parameters
+    ----------
+    lfts : sequence of LFTModel
+        One per model.
+    theta0 : ndarray
+        Start controller ``[[Ac, Bc], [Cc, Dc]]``.
+    free_mask : bool ndarray, optional
+        Entries of theta that are optimized (default all).
+    target : float
+        Abscissa to reach, 1/s.
+    maxiter : int
+        Maximum number of BFGS iterations.
+    deadline : float, optional
+        ``time.perf_counter()`` value after which the search stops.
 
     Returns
     -------

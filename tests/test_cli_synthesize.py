@@ -69,3 +69,16 @@ def test_bad_inputs_exit_2_with_one_line(tmp_path, capsys):
     (tmp_path / "junk.json").write_text("{not json")
     assert main(["synthesize", str(tmp_path / "junk.json")]) == 2
     assert "cannot read" in _err(capsys)
+
+
+def test_plant_beyond_the_lmi_size_guard_is_refused_at_once(tmp_path, capsys):
+    n = 31  # MAX_LMI_STATES = 30 (measured: a 20-state full-order synthesis already takes ~2 min here)
+    A = (-np.eye(n)).tolist()
+    plant = {"A": A, "B1": np.ones((n, 1)).tolist(), "B": np.ones((n, 1)).tolist(),
+             "C1": np.ones((1, n)).tolist(), "C": np.ones((1, n)).tolist(), "D11": [[0.0]], "D12": [[1.0]],
+             "D21": [[1.0]]}
+    path = tmp_path / "big.json"
+    path.write_text(json.dumps(plant))
+    assert main(["synthesize", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:") and "30 states" in err[0]

@@ -64,3 +64,12 @@ def test_two_parameters_powell():
 def test_bad_bounds():
     with pytest.raises(InputError, match="lo < hi"):
         integrated_design(scalar_plant, (1.0, 0.0))
+
+
+def test_x0_is_honoured_for_one_parameter():
+    # the bounded scalar search has no start point of its own: x0 is evaluated first, so the
+    # result is never worse than the design at x0 (it was ignored before)
+    res = integrated_design(scalar_plant, (0.0, 1.0), x0=0.31, executor=SerialExecutor(), xatol=1e-2,
+                            maxiter=3, synth_kw=FAST, progress=False)
+    assert res.history[0].b == (0.31,)
+    assert res.gamma <= res.history[0].gamma

@@ -80,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
         Exit status (0).
     """
     from irod_mb.control.plant import GeneralizedPlant
+    from irod_mb.control.plant_file import check_lmi_size
     from irod_mb.control.synthesis import synthesize
 
     order = _order(args.order)
@@ -89,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
     for path in args.sensitivity:
         d = GeneralizedPlant.from_compleib(path)
         dplants.append(d)
+    check_lmi_size(plant, dplants)  # refused at once, not run for minutes
     res = synthesize(plant, dplants, order=order, starts=starts, seed=seed)
     if args.json:
         print(json.dumps(res.to_json_dict()))

@@ -208,6 +208,7 @@ def integrated_design(plant_fn: Callable, bounds: Sequence, x0=None, *, order="f
             record(pt, res)
     # local search -----------------------------------------------------------
     if refine:
+        given = x0 is not None
         if x0 is None:
             ok = [h for h in history if np.isfinite(h.gamma)]
             x0 = np.array(min(ok, key=lambda h: h.gamma).b) if ok else B.mean(axis=1)
@@ -236,6 +237,8 @@ def integrated_design(plant_fn: Callable, bounds: Sequence, x0=None, *, order="f
                 i = bs.index(float(x0[0])) if float(x0[0]) in bs else None
                 if i is not None:
                     lo, hi = bs[max(i - 1, 0)], bs[min(i + 1, len(bs) - 1)]
+            if given:  # the bounded search cannot start at x0: evaluate it first (never worse than x0)
+                f(x0)
             so.minimize_scalar(lambda v: f([v]), bounds=(lo, hi), method="bounded",
                                options={"xatol": tol, "maxiter": maxiter})
         else:

@@ -44,6 +44,17 @@ class Weight:
         """Ratio of the leading coefficients (the gain of a static weight)."""
         return self.num[0] / self.den[0]
 
+    def to_statespace(self):
+        """The weight as a ``control.StateSpace`` (one input, one output).
+
+        Returns
+        -------
+        control.StateSpace
+        """
+        import control
+
+        return control.tf2ss(control.tf(list(self.num), list(self.den)))
+
 
 @dataclasses.dataclass(frozen=True)
 class Signal:

@@ -128,6 +128,25 @@ def _grid_task(args):
     return pt, res
 
 
+def _scalar_search(f, bounds, x0, given: bool, gridded: bool, history, xatol, maxiter) -> None:
+    """Bounded Brent search of one parameter (bracketed around the best grid point if a grid ran).
+
+    The bounded search cannot start at a point: a given ``x0`` is evaluated first, so the result
+    is never worse than the design at ``x0``.
+    """
+    lo, hi = bounds
+    tol = xatol if xatol is not None else 1e-3 * (hi - lo)
+    if gridded and len(history) >= 3:
+        bs = sorted({h.b[0] for h in history})
+        i = bs.index(float(x0[0])) if float(x0[0]) in bs else None
+        if i is not None:
+            lo, hi = bs[max(i - 1, 0)], bs[min(i + 1, len(bs) - 1)]
+    if given:
+        f(x0)
+    so.minimize_scalar(lambda v: f([v]), bounds=(lo, hi), method="bounded",
+                       options={"xatol": tol, "maxiter": maxiter})
+
+
 def integrated_design(plant_fn: Callable, bounds: Sequence, x0=None, *, order="full",
                       grid: int | Sequence | None = None, executor=None, refine: bool = True,
                       xatol: float | None = None, maxiter: int = 40, synth_kw: dict | None = None,
@@ -229,18 +248,7 @@ def integrated_design(plant_fn: Callable, bounds: Sequence, x0=None, *, order="f
             return pt.gamma if np.isfinite(pt.gamma) else 1e300
 
         if p == 1:
-            lo, hi = B[0]
-            tol = xatol if xatol is not None else 1e-3 * (hi - lo)
-            if grid is not None and len(history) >= 3:
-                # bracket around the best grid point
-                bs = sorted({h.b[0] for h in history})
-                i = bs.index(float(x0[0])) if float(x0[0]) in bs else None
-                if i is not None:
-                    lo, hi = bs[max(i - 1, 0)], bs[min(i + 1, len(bs) - 1)]
-            if given:  # the bounded search cannot start at x0: evaluate it first (never worse than x0)
-                f(x0)
-            so.minimize_scalar(lambda v: f([v]), bounds=(lo, hi), method="bounded",
-                               options={"xatol": tol, "maxiter": maxiter})
+            _scalar_search(f, B[0], x0, given, grid is not None, history, xatol, maxiter)
         else:
             so.minimize(f, x0, method="Powell", bounds=[tuple(r) for r in B],
                         options={"maxiter": maxiter, "xtol": 1e-3})

@@ -19,7 +19,6 @@ MAX_MODULE_LINES = 500
 
 #: ``"path" -> lines`` for modules and ``"path:qualified.name" -> lines`` for functions.
 ALLOWED: dict[str, int] = {
-    "irod_mb/control/design.py:integrated_design": 113,
 }
 
 

@@ -13,6 +13,7 @@ returned.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import time
 from collections.abc import Callable, Sequence
@@ -128,6 +129,56 @@ def _grid_task(args):
     return pt, res
 
 
+def _record(history: list, results: dict, bar, pt: DesignPoint, res) -> None:
+    """Append an evaluated point to the history (and its design to ``results``), update the progress."""
+    history.append(pt)
+    if res is not None:
+        results[pt.b] = res
+    if bar is not None:
+        bar.update(note=f"b={np.round(pt.b, 6).tolist()} gamma={pt.gamma:.6g}")
+
+
+def _best(history: list, results: dict, seconds: float) -> IntegratedDesign:
+    """The best certified point of the history (NumericalError if no inner design succeeded)."""
+    ok = [h for h in history if np.isfinite(h.gamma) and h.b in results]
+    if not ok:
+        errs = "; ".join(sorted({h.error for h in history if h.error}))[:300]
+        raise NumericalError(f"no inner design succeeded ({len(history)} tried): {errs}")
+    best = min(ok, key=lambda h: h.gamma)
+    return IntegratedDesign(np.array(best.b), results[best.b], tuple(history), seconds)
+
+
+def _grid_points(grid, B: np.ndarray) -> list[tuple]:
+    """The grid of :func:`integrated_design`: points per parameter (int) or explicit b values, checked."""
+    if isinstance(grid, (int, np.integer)):
+        axes = [np.linspace(lo, hi, int(grid)) for lo, hi in B]
+        pts = [tuple(c) for c in itertools.product(*axes)]
+    else:
+        pts = [tuple(np.atleast_1d(np.asarray(g, dtype=float))) for g in grid]
+    for b in pts:
+        if len(b) != B.shape[0] or any(not (lo - 1e-12 <= v <= hi + 1e-12) for v, (lo, hi) in zip(b, B)):
+            raise InputError(f"grid point {b} is outside the bounds {B.tolist()}")
+    return pts
+
+
+class _Objective:
+    """gamma_min(b) for the local search: cached, each inner design warm-started from the previous one."""
+
+    def __init__(self, plant_fn, kw: dict, K0, record, cache: dict):
+        self.plant_fn, self.kw, self.K, self.record, self.cache = plant_fn, kw, K0, record, cache
+
+    def __call__(self, b) -> float:
+        key = tuple(float(v) for v in np.atleast_1d(b))
+        if key in self.cache:
+            return self.cache[key]
+        pt, res = evaluate_design(self.plant_fn, key, self.kw, warm_start=self.K)
+        self.record(pt, res)
+        if res is not None:
+            self.K = res.controller
+        self.cache[key] = pt.gamma
+        return pt.gamma if np.isfinite(pt.gamma) else 1e300
+
+
 def _scalar_search(f, bounds, x0, given: bool, gridded: bool, history, xatol, maxiter) -> None:
     """Bounded Brent search of one parameter (bracketed around the best grid point if a grid ran).
 
@@ -204,49 +255,18 @@ def integrated_design(plant_fn: Callable, bounds: Sequence, x0=None, *, order="f
     history: list[DesignPoint] = []
     results: dict[tuple, SynthesisResult] = {}
     bar = Progress("integrated design", total=None) if progress else None
-
-    def record(pt, res):
-        history.append(pt)
-        if res is not None:
-            results[pt.b] = res
-        if bar is not None:
-            bar.update(note=f"b={np.round(pt.b, 6).tolist()} gamma={pt.gamma:.6g}")
-
-    # grid --------------------------------------------------------------------
-    if grid is not None:
-        if isinstance(grid, (int, np.integer)):
-            axes = [np.linspace(lo, hi, int(grid)) for lo, hi in B]
-            pts = [tuple(c) for c in itertools.product(*axes)]
-        else:
-            pts = [tuple(np.atleast_1d(np.asarray(g, dtype=float))) for g in grid]
-        for b in pts:
-            if len(b) != p or any(not (lo - 1e-12 <= v <= hi + 1e-12) for v, (lo, hi) in zip(b, B)):
-                raise InputError(f"grid point {b} is outside the bounds {B.tolist()}")
-        outs = map_ordered(_grid_task, [(plant_fn, b, kw, warm_start) for b in pts], executor)
+    record = functools.partial(_record, history, results, bar)
+    if grid is not None:  # the grid, in parallel on the executor
+        outs = map_ordered(_grid_task, [(plant_fn, b, kw, warm_start) for b in _grid_points(grid, B)], executor)
         for pt, res in outs:
             record(pt, res)
-    # local search -----------------------------------------------------------
-    if refine:
-        given = x0 is not None
-        if x0 is None:
-            ok = [h for h in history if np.isfinite(h.gamma)]
+    if refine:  # the local search, each inner design warm-started from the previous one
+        given, ok = x0 is not None, [h for h in history if np.isfinite(h.gamma)]
+        if not given:
             x0 = np.array(min(ok, key=lambda h: h.gamma).b) if ok else B.mean(axis=1)
         x0 = np.clip(np.atleast_1d(np.asarray(x0, dtype=float)), B[:, 0], B[:, 1])
-        state = {"K": results[min(results, key=lambda k: results[k].gamma)].controller
-                 if results else warm_start}
-        cache: dict[tuple, float] = {h.b: h.gamma for h in history}
-
-        def f(b):
-            key = tuple(float(v) for v in np.atleast_1d(b))
-            if key in cache:
-                return cache[key]
-            pt, res = evaluate_design(plant_fn, key, kw, warm_start=state["K"])
-            record(pt, res)
-            if res is not None:
-                state["K"] = res.controller
-            cache[key] = pt.gamma
-            return pt.gamma if np.isfinite(pt.gamma) else 1e300
-
+        K0 = results[min(results, key=lambda k: results[k].gamma)].controller if results else warm_start
+        f = _Objective(plant_fn, kw, K0, record, {h.b: h.gamma for h in history})
         if p == 1:
             _scalar_search(f, B[0], x0, given, grid is not None, history, xatol, maxiter)
         else:
@@ -254,9 +274,4 @@ def integrated_design(plant_fn: Callable, bounds: Sequence, x0=None, *, order="f
                         options={"maxiter": maxiter, "xtol": 1e-3})
     if bar is not None:
         bar.close()
-    ok = [h for h in history if np.isfinite(h.gamma) and h.b in results]
-    if not ok:
-        errs = "; ".join(sorted({h.error for h in history if h.error}))[:300]
-        raise NumericalError(f"no inner design succeeded ({len(history)} tried): {errs}")
-    best = min(ok, key=lambda h: h.gamma)
-    return IntegratedDesign(np.array(best.b), results[best.b], tuple(history), time.perf_counter() - t0)
+    return _best(history, results, time.perf_counter() - t0)

@@ -82,3 +82,27 @@ def test_plant_beyond_the_lmi_size_guard_is_refused_at_once(tmp_path, capsys):
     assert main(["synthesize", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error:") and "30 states" in err[0]
+
+
+def test_h2_objective_matches_h2syn(compleib_dir, capsys):
+    import control
+
+    from irod_mb.control.h2norm import h2_norm_certified
+    from irod_mb.control.sensitivity import closed_loop_matrices
+
+    assert main(["synthesize", str(compleib_dir / "NN14.json"), "--objective", "h2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    P = GeneralizedPlant.from_compleib(compleib_dir / "NN14.json")
+    K = Controller(**{k: np.array(v) for k, v in out["controller"].items()})
+    ours = h2_norm_certified(closed_loop_matrices(P, K)).value  # recomputed from the printed controller
+    assert ours == pytest.approx(out["h2"], rel=1e-9)
+    Kr = control.h2syn(P.to_statespace(), P.ny, P.nu)
+    riccati = h2_norm_certified(closed_loop_matrices(P, Controller(Kr.A, Kr.B, Kr.C, Kr.D))).value
+    assert riccati * (1 - 1e-8) <= ours <= riccati * (1 + 1e-3)
+
+
+def test_h2_objective_refuses_a_feedthrough_plant(compleib_dir, capsys):
+    # AC4 has D11 != 0: every controller's loop has an infinite H2 norm
+    assert main(["synthesize", str(compleib_dir / "AC4.json"), "--objective", "h2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "D11" in err[0]

@@ -11,7 +11,12 @@ output is one JSON object with the keys ``gamma`` (certified),
 ``controller_largest_gain``, ``starts`` and ``seconds``. ``--starts N``
 adds N seeded random starts to the structured ones (run in parallel);
 the same ``--seed`` gives the same controller. An order above the plant's
-is refused at once (exit status 2).
+is refused at once (exit status 2). ``--objective h2`` designs for the H2
+norm of the (sensitivity-augmented) loop instead
+(:func:`irod_mb.control.synthesis.h2_local.h2_fixed_order`, orders 1..n,
+strictly proper controller); its JSON keys are ``objective``, ``h2``
+(certified), ``controller``, ``spectral_abscissa``, ``min_decay``,
+``start_values`` and ``seconds``.
 """
 
 from __future__ import annotations
@@ -40,6 +45,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--order", default="full", help="controller order: an integer >= 0 or 'full' (default)")
     p.add_argument("--starts", default="0", help="seeded random starts in addition to the structured ones (default 0)")
     p.add_argument("--seed", default="0", help="seed of the random starts (default 0)")
+    p.add_argument("--objective", choices=("hinf", "h2"), default="hinf",
+                   help="hinf (default): H-infinity norm of the loop; h2: its H2 norm (docs/objectives.md)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.set_defaults(func=run)
 
@@ -91,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
         d = GeneralizedPlant.from_compleib(path)
         dplants.append(d)
     check_lmi_size(plant, dplants)  # refused at once, not run for minutes
+    if args.objective == "h2":
+        return _run_h2(plant, dplants, plant.n if order == "full" else order, starts, seed, args.json)
     res = synthesize(plant, dplants, order=order, starts=starts, seed=seed)
     if args.json:
         print(json.dumps(res.to_json_dict()))
@@ -103,4 +112,26 @@ def run(args: argparse.Namespace) -> int:
         print(f"controller poles    fastest {res.controller_fastest_pole:.6g} 1/s "
               f"(bound {res.max_controller_pole:.3g}); largest gain {res.controller_largest_gain:.6g}")
         print(f"seconds             {res.seconds:.2f}")
+    return 0
+
+
+def _run_h2(plant, dplants, order: int, starts: int, seed: int, as_json: bool) -> int:
+    """``--objective h2``: the fixed-order H2 design, certified, printed like the H-infinity one."""
+    import time
+
+    from irod_mb.control.synthesis.h2_local import h2_fixed_order
+
+    t0 = time.perf_counter()
+    r = h2_fixed_order(plant, order, dplants=dplants, n_random=starts, seed=seed)
+    out = {"objective": "h2", "h2": r.norm.value, "order": r.controller.nc,
+           "controller": {k: getattr(r.controller, k).tolist() for k in ("Ac", "Bc", "Cc", "Dc")},
+           "spectral_abscissa": r.norm.spectral_abscissa, "min_decay": r.min_decay,
+           "start_values": list(r.start_values), "seconds": time.perf_counter() - t0}
+    if as_json:
+        print(json.dumps(out))
+    else:
+        print(f"plant {plant.name}: n={plant.n}, order={r.controller.nc}, {len(dplants)} sensitivity block(s)")
+        print(f"H2 norm (certified) {r.norm.value:.6g}")
+        print(f"spectral abscissa   {r.norm.spectral_abscissa:.6g} 1/s (margin {r.min_decay:.3g})")
+        print(f"seconds             {out['seconds']:.2f}")
     return 0

@@ -34,7 +34,7 @@ from irod_mb.control.sensitivity import Controller, closed_loop_matrices, sensit
 from irod_mb.errors import InputError, SolverError
 from irod_mb.parallel import map_ordered
 
-__all__ = ["AffineLoop", "H2FixedOrder", "affine_loop", "h2_cost", "h2_fixed_order", "pad_controller"]
+__all__ = ["AffineLoop", "H2FixedOrder", "affine_loop", "descend", "h2_cost", "h2_fixed_order", "pad_controller"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -214,9 +214,29 @@ def h2_cost(loop: AffineLoop, theta: np.ndarray, min_decay: float) -> tuple[floa
     return J, grad
 
 
-def _bfgs(loop: AffineLoop, theta: np.ndarray, min_decay: float, maxiter: int, gtol: float):
-    """BFGS with Armijo backtracking; infeasible trial points are simply too long a step."""
-    f, g = h2_cost(loop, theta, min_decay)
+def descend(cost, theta: np.ndarray, maxiter: int, *, gtol: float = 0.0, ftol: float = 1e-12):
+    """BFGS with Armijo backtracking on ``cost(theta) -> (f, grad)``; ``grad None`` marks infeasible.
+
+    An infeasible trial point is simply too long a step (the step halves). Stops when the
+    gradient is below ``gtol max(1, f)`` or ``f`` falls by less than ``ftol max(1, |f|)``.
+
+    Parameters
+    ----------
+    cost : callable
+        ``theta -> (f, grad)``, ``(inf, None)`` where infeasible.
+    theta : ndarray, shape (ntheta,)
+        A feasible start (else it is returned unchanged with ``f = inf``).
+    maxiter : int
+        Iteration limit.
+    gtol, ftol : float
+        Relative gradient and decrease tolerances.
+
+    Returns
+    -------
+    tuple of (ndarray, float, int)
+        The last iterate, its cost and the iterations used.
+    """
+    f, g = cost(theta)
     if g is None:
         return theta, f, 0
     H = np.eye(theta.size) / max(np.linalg.norm(g), 1e-12)
@@ -228,7 +248,7 @@ def _bfgs(loop: AffineLoop, theta: np.ndarray, min_decay: float, maxiter: int, g
             d = -H @ g
         t = 1.0
         while t > 1e-14:
-            f1, g1 = h2_cost(loop, theta + t * d, min_decay)
+            f1, g1 = cost(theta + t * d)
             if g1 is not None and f1 <= f + 1e-4 * t * (g @ d):
                 break
             t *= 0.5
@@ -240,7 +260,7 @@ def _bfgs(loop: AffineLoop, theta: np.ndarray, min_decay: float, maxiter: int, g
             r = 1.0 / (s @ y)
             V = np.eye(theta.size) - r * np.outer(s, y)
             H = V @ H @ V.T + r * np.outer(s, s)
-        if np.linalg.norm(g) <= gtol * max(1.0, f) or f_old - f <= 1e-12 * max(1.0, f):
+        if np.linalg.norm(g) <= gtol * max(1.0, f) or f_old - f <= ftol * max(1.0, abs(f)):
             break
     return theta, f, it
 
@@ -348,7 +368,7 @@ def _perturbations(loop: AffineLoop, best: np.ndarray, count: int, rng: np.rando
 
 def _run_start(args) -> tuple[np.ndarray, float, int]:
     loop, theta, min_decay, maxiter, gtol = args
-    return _bfgs(loop, theta, min_decay, maxiter, gtol)
+    return descend(lambda th: h2_cost(loop, th, min_decay), theta, maxiter, gtol=gtol)
 
 
 def default_min_decay(plant: GeneralizedPlant) -> float:

@@ -36,7 +36,7 @@ from irod_mb.control.h2norm import H2NormResult, h2_norm_certified
 from irod_mb.control.norms import NormResult, hinf_norm_certified
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller
-from irod_mb.control.synthesis.h2_local import AffineLoop, affine_loop, default_min_decay, h2_cost
+from irod_mb.control.synthesis.h2_local import AffineLoop, affine_loop, default_min_decay, descend, h2_cost
 from irod_mb.errors import CertificateError, InputError, SolverError
 from irod_mb.parallel import map_ordered
 
@@ -145,31 +145,7 @@ class _Problem:
 
 
 def _bfgs(prob: _Problem, theta: np.ndarray, mu: float, maxiter: int):
-    f, g = prob.cost(theta, mu)
-    if g is None:
-        return theta, math.inf
-    H = np.eye(theta.size) / max(np.linalg.norm(g), 1e-12)
-    for _ in range(maxiter):
-        d = -H @ g
-        if g @ d >= 0:
-            H = np.eye(theta.size) / max(np.linalg.norm(g), 1e-12)
-            d = -H @ g
-        t = 1.0
-        while t > 1e-14:
-            f1, g1 = prob.cost(theta + t * d, mu)
-            if g1 is not None and f1 <= f + 1e-4 * t * (g @ d):
-                break
-            t *= 0.5
-        else:
-            break
-        s, y = t * d, g1 - g
-        theta, f_old, f, g = theta + s, f, f1, g1
-        if s @ y > 1e-12 * np.linalg.norm(s) * np.linalg.norm(y):
-            r = 1.0 / (s @ y)
-            V = np.eye(theta.size) - r * np.outer(s, y)
-            H = V @ H @ V.T + r * np.outer(s, s)
-        if f_old - f <= 1e-10 * max(1.0, abs(f)):
-            break
+    theta, f, _ = descend(lambda th: prob.cost(th, mu), theta, maxiter, ftol=1e-10)
     return theta, f
 
 

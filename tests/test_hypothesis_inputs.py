@@ -18,6 +18,7 @@ import math
 import pathlib
 import shutil
 import tempfile
+import tomllib
 
 import numpy as np
 import pytest
@@ -91,6 +92,12 @@ def toml_mutation(draw, text: str):
     return "".join(lines).encode()
 
 
+def _machine(pipeline: str) -> str:
+    """The machine (urdf/<name>.toml) a shipped pipeline names in ``[pipeline] mechanism``."""
+    doc = tomllib.loads((ROOT / "pipelines" / f"{pipeline}.toml").read_text())
+    return pathlib.Path(doc["pipeline"]["mechanism"]).stem
+
+
 def _copy(tmp: pathlib.Path, name: str) -> None:
     (tmp / "urdf").mkdir(exist_ok=True)
     for ext in (".toml", ".urdf"):
@@ -122,7 +129,7 @@ def test_mutated_pipelines_pass_the_checks_or_give_one_error_line(data, name, ca
     raw = data.draw(toml_mutation(text))
     with tempfile.TemporaryDirectory() as d:
         tmp = pathlib.Path(d)
-        _copy(tmp, name)
+        _copy(tmp, _machine(name))
         (tmp / "pipelines").mkdir()
         p = tmp / "pipelines" / f"{name}.toml"
         p.write_bytes(raw)

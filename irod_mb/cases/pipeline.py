@@ -58,11 +58,8 @@ from irod_mb.parallel import SerialExecutor, default_executor
 from irod_mb.progress import Progress
 from irod_mb.resources import pipeline_file
 
-__all__ = ["BUILTIN_PIPELINES", "CaseResult", "DesignOutcome", "ScenarioError", "pipeline_path",
+__all__ = ["CaseResult", "DesignOutcome", "ScenarioError", "pipeline_path",
            "preflight", "run_case"]
-
-BUILTIN_PIPELINES = ("harvester", "excavator")
-
 
 def pipeline_path(case: str) -> pathlib.Path:
     """The shipped pipeline file of a built-in case, or ``case`` itself if it is a path.
@@ -282,7 +279,7 @@ def _linear_response(cm: CaseModel, spec: PipelineSpec, K: Controller, t: np.nda
 
 # ---------------------------------------------------------------------------------------------
 def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executor | None = None,
-             progress: bool = True) -> CaseResult:
+             progress: bool = True, checked: PipelineSpec | None = None) -> CaseResult:
     """Run a design case end to end (see the module docstring).
 
     Parameters
@@ -295,6 +292,9 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
         Where the nonlinear simulations run (default: a process pool).
     progress : bool
         Show progress on stderr.
+    checked : PipelineSpec, optional
+        The spec :func:`~irod_mb.cases.preflight.preflight` already returned for this file
+        and ``quick`` (the CLI checks before any work): the pre-flight is not run twice.
 
     Returns
     -------
@@ -307,7 +307,7 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
         before any design), failed synthesis or simulation.
     """
     t_start = time.perf_counter()
-    spec = preflight(pipeline_path(str(case)), quick=quick)
+    spec = checked if checked is not None else preflight(pipeline_path(str(case)), quick=quick)
     settings = spec.settings(quick)
     study = CaseStudy(spec)
     timing: dict[str, float] = {"pre-flight checks": time.perf_counter() - t_start}

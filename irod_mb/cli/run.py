@@ -58,7 +58,7 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def run_pipeline(case: str, out: pathlib.Path, quick: bool) -> int:
+def run_pipeline(case: str, out: pathlib.Path, quick: bool, checked=None) -> int:
     """Run a pipeline case and write its outputs (results.json, report.html, animation.html).
 
     The pictures come from :mod:`viz`, imported here in the command layer
@@ -72,6 +72,8 @@ def run_pipeline(case: str, out: pathlib.Path, quick: bool) -> int:
         Result folder (already checked).
     quick : bool
         The ``[quick]`` settings.
+    checked : PipelineSpec, optional
+        The spec the pre-flight check returned (not checked twice).
 
     Returns
     -------
@@ -80,7 +82,7 @@ def run_pipeline(case: str, out: pathlib.Path, quick: bool) -> int:
     """
     from irod_mb.cases.pipeline import run_case
 
-    result = run_case(case, quick=quick)
+    result = run_case(case, quick=quick, checked=checked)
     result.results["warnings"] = captured_warnings()       # also in DIR/log.txt (see write_run_log)
     writer = importlib.import_module("viz.case_report")
     path = writer.write_case_outputs(result, out)
@@ -171,7 +173,7 @@ def run(args: argparse.Namespace) -> int:
         if args.check:
             print(f"{spec.name}: inputs and --out {out} checked; nothing computed (--check)")
             return 0
-        status = run_pipeline(str(path), out, args.quick)
+        status = run_pipeline(str(path), out, args.quick, spec)
     else:
         check_out_dir(out, force=args.force)
         if args.check:

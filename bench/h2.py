@@ -51,7 +51,8 @@ def full_order_rows() -> list[str]:
 
 def excavator_rows(level_factor: float = 1.05) -> list[str]:
     from irod_mb.cases.machine_plant import unscale_controller
-    from irod_mb.cases.pipeline import _job, _simulate_job, run_case
+    from irod_mb.cases.nonlinear_runs import simulate_job, simulation_job
+    from irod_mb.cases.pipeline import run_case
     from irod_mb.cases.simulate import control_energy, rms
     from irod_mb.control.synthesis.mixed import Channels, mixed_design
     from irod_mb.parallel import SerialExecutor
@@ -71,7 +72,7 @@ def excavator_rows(level_factor: float = 1.05) -> list[str]:
     rows = ["| design | augmented H-inf | RMS bucket error [rad] | control energy [J] |", "|---|---|---|---|"]
     out = {}
     for name, K, gam in (("IROD", irod.controller, irod.gamma_augmented), ("mixed", mixed.controller, mixed.hinf.value)):
-        sim = _simulate_job(_job(spec, irod.params, unscale_controller(spec, K), spec.scenario["duration"]))
+        sim = simulate_job(simulation_job(spec, irod.params, unscale_controller(spec, K), spec.scenario["duration"]))
         ts = spec.scenario["steady_after"]
         out[name] = (rms(sim["tracked"], sim["t"], ts), control_energy(sim["u"], sim["av"], sim["t"], ts))
         rows.append(f"| {name} | {gam:.5g} | {out[name][0]:.4g} | {out[name][1]:.4g} |")

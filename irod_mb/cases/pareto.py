@@ -44,7 +44,8 @@ from irod_mb.cases.chains import (
     write_json_atomic,
 )
 from irod_mb.cases.machine_plant import control_scales, unscale_controller
-from irod_mb.cases.pipeline import _job, _simulate_job, pipeline_path
+from irod_mb.cases.nonlinear_runs import simulate_job, simulation_job
+from irod_mb.cases.pipeline import pipeline_path
 from irod_mb.cases.pipeline_spec import PipelineSpec, Weight, read_pipeline
 from irod_mb.cases.simulate import control_energy, rms
 from irod_mb.cases.sweep import GridAxis, augmented_parts
@@ -215,7 +216,7 @@ def pareto_point(job: dict) -> dict:
         sims = {}
         for tag, dp in (("0", 0.0), ("+", h), ("-", -h)):
             params = {**job["params"], p_unc: base[p_unc] + dp}
-            sims[tag] = _simulate_job(_job(spec, params, K_si, st["duration"]))
+            sims[tag] = simulate_job(simulation_job(spec, params, K_si, st["duration"]))
         rec["seconds"]["nonlinear runs"] = time.perf_counter() - t1
     except IrodError as exc:             # failed design, unassemblable mechanism, scenario out of range
         rec["error"] = " ".join(str(exc).split())[:300]
@@ -235,13 +236,13 @@ def pareto_point(job: dict) -> dict:
 
 
 def _irod(study: CaseStudy, st: dict, warm: Controller):
-    """IROD at these weights: the outer search of ``irod run`` (``irod_mb.cases.pipeline._irod_search``)."""
-    from irod_mb.cases.pipeline import _irod_search
+    """IROD at these weights: the outer search of ``irod run`` (``irod_mb.cases.pipeline.irod_search``)."""
+    from irod_mb.cases.pipeline import irod_search
 
     settings = {"outer_iterations": st["outer_iterations"], "outer_xatol": st["outer_xatol"],
                 "irod_bmi": "none", "lower_bound": False}
     synth_kw = {"order": study.spec.order, "polish_iter": st["polish_iter"], "max_steps": 6}
-    b_star, res, _ = _irod_search(study, settings, synth_kw, warm)
+    b_star, res, _ = irod_search(study, settings, synth_kw, warm)
     return b_star, res
 
 

@@ -30,36 +30,33 @@ import dataclasses
 import math
 import pathlib
 import time
-from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
-from irod_mb.cases.casestudy import CaseModel, CaseStudy, with_parameters
+from irod_mb.cases.casestudy import CaseModel, CaseStudy
 from irod_mb.cases.machine_plant import unscale_controller
-from irod_mb.cases.objectives import check_objective, objective_design
-from irod_mb.cases.pipeline_spec import PipelineSpec, read_pipeline
-from irod_mb.cases.preflight import ScenarioError, preflight
-from irod_mb.cases.scenario import scenario_inputs
-from irod_mb.cases.simulate import (
-    SimulationError,
-    control_energy,
-    rms,
-    simulate_closed_loop,
+from irod_mb.cases.nonlinear_runs import (
+    design_metrics,
+    linear_response,
+    simulate_designs,
+    simulate_job,
+    simulation_job,
 )
+from irod_mb.cases.objectives import check_objective, objective_design
+from irod_mb.cases.pipeline_spec import PipelineSpec
+from irod_mb.cases.preflight import ScenarioError, preflight
+from irod_mb.cases.results_file import results_dict
 from irod_mb.control.design import integrated_design
 from irod_mb.control.sensitivity import Controller
 from irod_mb.control.synthesis import certify, certify_models, synthesize
 from irod_mb.control.synthesis.comparators import nominal_hinf, robust_hinf
-from irod_mb.errors import InputError, NumericalError
-from irod_mb.multibody.mechanism import load_mechanism
-from irod_mb.multibody.operating import find_operating_point
-from irod_mb.parallel import SerialExecutor, default_executor
+from irod_mb.parallel import SerialExecutor
 from irod_mb.progress import Progress
 from irod_mb.resources import pipeline_file
 
-__all__ = ["CaseResult", "DesignOutcome", "ScenarioError", "pipeline_path",
+__all__ = ["CaseResult", "DesignOutcome", "ScenarioError", "irod_search", "pipeline_path",
            "preflight", "run_case"]
+
 
 def pipeline_path(case: str) -> pathlib.Path:
     """The shipped pipeline file of a built-in case, or ``case`` itself if it is a path.
@@ -177,13 +174,33 @@ def _outcome(study, label, params, res, objective, cm, grid_models) -> DesignOut
                          seconds=float(res.seconds), statuses=dict(res.statuses))
 
 
-def _irod_search(study: CaseStudy, settings: dict, synth_kw: dict, warm_start: Controller):
+def irod_search(study: CaseStudy, settings: dict, synth_kw: dict, warm_start: Controller):
     """IROD (eq. 3.35): minimize the certified gamma of the sensitivity-augmented loop over the
     design parameter, then re-solve at the optimum with the lower bound (and BMI where asked).
 
     The outer search is bounded (Brent) and starts with the nominal parameter
     value; each inner design starts from the full-order LMI design at that
     value and from the previous controller.
+
+    Parameters
+    ----------
+    study : CaseStudy
+        The case (plants at any parameter value, sensitivity weight).
+    settings : dict
+        The run's settings (``outer_iterations``, ``outer_xatol``, ``irod_bmi``, ``lower_bound``).
+    synth_kw : dict
+        Keyword arguments of :func:`~irod_mb.control.synthesis.synthesize` (order, budgets).
+    warm_start : Controller
+        First start of the inner designs.
+
+    Returns
+    -------
+    b_star : float
+        The design parameter's optimum, in its units.
+    result : SynthesisResult
+        The certified design at ``b_star`` (with the lower bound where asked).
+    history : list
+        The outer search's points.
     """
     spec = study.spec
     p = spec.design_parameter
@@ -208,73 +225,6 @@ def _irod_search(study: CaseStudy, settings: dict, synth_kw: dict, warm_start: C
                                     gamma_lower_method=final.gamma_lower_method)
     return b_star, final, outer.history
 
-
-# ---------------------------------------------------------------------------------------------
-def _job(spec: PipelineSpec, params: dict, K: Controller, duration: float) -> dict:
-    """A picklable simulation task (see :func:`_simulate_job`)."""
-    return {"pipeline": str(spec.path), "params": dict(params),
-            "controller": {k: getattr(K, k) for k in ("Ac", "Bc", "Cc", "Dc")},
-            "duration": float(duration), "n_out": int(duration * 50) + 1}
-
-
-def _simulate_job(job: dict) -> dict:
-    """Worker: one nonlinear closed-loop run (picklable arguments, compact result)."""
-    spec = read_pipeline(job["pipeline"])
-    mech = with_parameters(load_mechanism(spec.mechanism_path), job["params"])
-    op = find_operating_point(mech)
-    exo, ref, _ = scenario_inputs(spec, mech.exogenous, job.get("amplitude_scale", 1.0))
-    measured = [m.sensor for m in spec.measurements]
-    K = Controller(**job["controller"])
-    try:
-        res = simulate_closed_loop(mech, op, K, measured, list(spec.controls), exo, job["duration"],
-                                   reference=ref, n_out=job["n_out"])
-    except (SimulationError, NumericalError) as exc:
-        raise ScenarioError(f"{spec.path}: the scenario cannot be simulated ({exc}); the mechanism "
-                            "probably leaves its assembly range: reduce [scenario] amplitude") from None
-    limits = spec.scenario.get("limits", {})
-    for joint, (lo, hi) in limits.items():
-        qj = res.q[:, mech.joint_index(joint)]
-        if qj.min() < lo or qj.max() > hi:
-            raise ScenarioError(f"{spec.path}: the scenario drives joint {joint!r} to "
-                                f"[{qj.min():.4g}, {qj.max():.4g}], outside its range [{lo}, {hi}]; "
-                                "reduce [scenario] amplitude")
-    tracked = [m.name for m in spec.measurements].index(spec.scenario["tracked"])
-    return {"t": res.t, "dy": res.dy, "q": res.q, "u": res.u, "av": res.actuator_velocity,
-            "tracked": res.dy[:, tracked], "drift": res.drift, "seconds": res.seconds, "nfev": res.nfev}
-
-
-def _linear_response(cm: CaseModel, spec: PipelineSpec, K: Controller, t: np.ndarray, scale: float) -> np.ndarray:
-    """Tracked-output response of the linear model (not the weighted plant) in closed loop."""
-    lm = cm.lm
-    exo, ref, _ = scenario_inputs(spec, cm.mech.exogenous, scale)
-    names = list(lm.input_names)
-    iu = [names.index(c) for c in spec.controls]
-    iy = [list(lm.output_names).index(m.sensor) for m in spec.measurements]
-    exo_cols = [(names.index(n), k, False) for k, n in enumerate(cm.mech.exogenous) if n in names]
-    exo_cols += [(names.index(f"{n}_rate"), k, True) for k, n in enumerate(cm.mech.exogenous)
-                 if f"{n}_rate" in names]
-    tracked = [m.name for m in spec.measurements].index(spec.scenario["tracked"])
-    n, nc = lm.order, K.nc
-    if np.any(lm.D[np.ix_(iy, iu)]):
-        raise InputError(f"{spec.name}: a measured sensor feeds through from a control input "
-                         "(D22 != 0), which the synthesis does not support")
-
-    def inputs(tt, x, xc):
-        w, wd = exo(tt)
-        uin = np.zeros(len(names))
-        for col, k, is_rate in exo_cols:
-            uin[col] = wd[k] if is_rate else w[k]
-        dy = lm.C[iy] @ x + lm.D[iy] @ uin - ref(tt)     # no control feedthrough (checked above)
-        uin[iu] = K.Cc @ xc + K.Dc @ dy
-        return uin, dy
-
-    def rhs(tt, s):
-        x, xc = s[:n], s[n:]
-        uin, dy = inputs(tt, x, xc)
-        return np.concatenate([lm.A @ x + lm.B @ uin, K.Ac @ xc + K.Bc @ dy])
-
-    sol = solve_ivp(rhs, (t[0], t[-1]), np.zeros(n + nc), t_eval=t, method="LSODA", rtol=1e-9, atol=1e-13)
-    return np.array([inputs(tt, sol.y[:n, k], sol.y[n:, k])[1][tracked] for k, tt in enumerate(t)])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -314,17 +264,17 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
     designs, models, irod_history = _designs(study, settings, timing)
     h = float(spec.scenario.get("sensitivity_step", 1e-3 * abs(study.nominal[spec.uncertain_parameter])))
     t0 = time.perf_counter()
-    sims = _simulations(spec, study, designs, settings, h, executor)
+    sims = simulate_designs(spec, study, designs, settings, h, executor)
     timing["nonlinear simulations"] = time.perf_counter() - t0
-    metrics = _metrics(designs, sims, settings["steady_after"], h)
+    metrics = design_metrics(designs, sims, settings["steady_after"], h)
     t = sims["irod_small"]["t"]
-    y_lin = _linear_response(models["irod"], spec, designs["irod"].controller_si, t, 1e-3)
+    y_lin = linear_response(models["irod"], spec, designs["irod"].controller_si, t, 1e-3)
     y_nl = sims["irod_small"]["tracked"]
     lin_err = float(np.max(np.abs(y_nl - y_lin)) / max(np.max(np.abs(y_lin)), 1e-300))
 
     timing["total"] = time.perf_counter() - t_start
     timing["linearizations"] = study.timing["linearize"]
-    results = _results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h)
+    results = results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h)
     return CaseResult(spec=spec, results=results, designs=designs, simulations=sims,
                       models=models, history=list(irod_history), study=study)
 
@@ -352,7 +302,7 @@ def _designs(study: CaseStudy, settings: dict, timing: dict):
         # dynamic pre-flight: the scenario under the first design must stay in the mechanism's
         # range (the quasi-static check ran before any design)
         t1 = time.perf_counter()
-        _simulate_job(_job(spec, {}, unscale_controller(spec, res_nom0.controller), settings["duration"]))
+        simulate_job(simulation_job(spec, {}, unscale_controller(spec, res_nom0.controller), settings["duration"]))
         preflight_s = time.perf_counter() - t1
         res_rob = robust_hinf([g.plant for g in grid_design], order=order, warm_start=res_nom0.controller,
                               polish_iter=settings["polish_iter"], max_steps=settings["bmi_steps"],
@@ -370,7 +320,7 @@ def _designs(study: CaseStudy, settings: dict, timing: dict):
         timing["pre-flight simulation"] = preflight_s
         t0 = time.perf_counter()
         best_aug = min((nom, rob), key=lambda d: d.gamma_augmented)
-        b_star, irod_synth, irod_history = _irod_search(study, settings, synth_kw | {"order": settings["irod_order"]},
+        b_star, irod_synth, irod_history = irod_search(study, settings, synth_kw | {"order": settings["irod_order"]},
                                                         best_aug.controller)
         cm_star = study.model_at({p_des: b_star})
         center = {p_des: b_star}
@@ -401,97 +351,3 @@ def _objective_outcome(study: CaseStudy, irod: DesignOutcome, cm: CaseModel, gri
                          gamma_lmi_upper=math.nan, spectral_abscissa=cert.spectral_abscissa,
                          tightness_refused=bool(cert.refused_below), seconds=r.seconds,
                          statuses={"objective": r.objective})
-
-
-def _simulations(spec: PipelineSpec, study: CaseStudy, designs: dict, settings: dict, h: float,
-                 executor: cf.Executor | None) -> dict:
-    """Nonlinear runs of each design at the uncertain parameter and +- h, plus the small-input run."""
-    p_unc = spec.uncertain_parameter
-    nominal = study.nominal
-    jobs = {}
-    for key, d in designs.items():
-        base = dict(d.params)
-        for tag, dp in (("", 0.0), ("+", h), ("-", -h)):
-            params = dict(base)
-            params[p_unc] = base.get(p_unc, nominal[p_unc]) + dp
-            jobs[key + tag] = _job(spec, params, d.controller_si, settings["duration"])
-    small = dict(jobs["irod"])
-    small["amplitude_scale"] = 1e-3
-    jobs["irod_small"] = small
-    own = executor is None
-    ex = (default_executor() if own else executor)
-    sims: dict[str, dict] = {}
-    try:
-        with Progress(f"{spec.name}: nonlinear runs", total=len(jobs)) as bar:
-            futures = {ex.submit(_simulate_job, job): key for key, job in jobs.items()}
-            for fut in cf.as_completed(futures):
-                key = futures[fut]
-                sims[key] = fut.result()
-                bar.update(note=key)
-    finally:
-        if own:
-            ex.shutdown(cancel_futures=True)
-    return sims
-
-
-def _metrics(designs: dict, sims: dict, ts: float, h: float) -> dict:
-    """Steady-state metrics of each design (RMS error, max |sensitivity|, energy, drift)."""
-    metrics = {}
-    for key in designs:
-        s0, sp, sm = sims[key], sims[key + "+"], sims[key + "-"]
-        t = s0["t"]
-        sens = (sp["tracked"] - sm["tracked"]) / (2 * h)
-        sel = t >= ts
-        metrics[key] = {
-            "rms_tracking_error": rms(s0["tracked"], t, ts),
-            "max_abs_sensitivity": float(np.max(np.abs(sens[sel]))),
-            "control_energy": control_energy(s0["u"], s0["av"], t, ts),
-            "constraint_drift": max(s0["drift"], sp["drift"], sm["drift"]),
-        }
-    return metrics
-
-
-def _num(x):
-    return None if x is None or not math.isfinite(float(x)) else float(x)
-
-
-def _results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h) -> dict:
-    p_des, p_unc = spec.design_parameter, spec.uncertain_parameter
-    out: dict[str, Any] = {
-        "case": spec.name, "title": spec.title, "quick": bool(quick), "settings": settings,
-        "design_parameter": {"name": p_des, "nominal": study.nominal[p_des], "bounds": list(spec.design_bounds)},
-        "uncertain_parameter": {"name": p_unc, "nominal": study.nominal[p_unc],
-                                "range": list(spec.uncertain_range(study.nominal[p_unc])),
-                                "sensitivity_step": h},
-        "designs": {},
-    }
-    for key, d in designs.items():
-        out["designs"][key] = {
-            "parameters": d.params,
-            "objective": d.objective,
-            "gamma": _num(d.gamma_objective),
-            "gamma_augmented": _num(d.gamma_augmented),
-            "gamma_nominal_loop": _num(d.gamma_nominal_loop),
-            "gamma_worst_grid": _num(d.gamma_worst_grid),
-            "gamma_lower": _num(d.gamma_lower),
-            "gamma_lower_method": d.gamma_lower_method,
-            "gamma_lmi_upper": _num(d.gamma_lmi_upper),
-            "spectral_abscissa": _num(d.spectral_abscissa),
-            "controller_order": d.controller.nc,
-            "controller": d.controller.to_dict(),
-            "controller_si": d.controller_si.to_dict(),
-            "synthesis_seconds": d.seconds,
-            # from the certificate: stable, and gamma (1 - 1e-3) refused by the Hamiltonian test
-            "certified": bool(d.spectral_abscissa < 0 and d.tightness_refused),
-            "metrics": {k: _num(v) for k, v in metrics[key].items()},
-        }
-    out["irod_history"] = [
-        {"parameter": _num(pt.b[0]), "gamma": _num(pt.gamma),
-         # the outer loop computes no bounds (lower_bound=False): none is reported, not a 0
-         "gamma_lower": _num(pt.gamma_lower) if pt.gamma_lower > 0 else None,
-         "seconds": round(pt.seconds, 3), "error": pt.error}
-        for pt in irod_history]
-    out["linear_check"] = {"amplitude_scale": 1e-3, "max_relative_error": lin_err}
-    out["thesis"] = spec.raw.get("thesis", {})
-    out["timing_seconds"] = {k: round(v, 3) for k, v in timing.items()}
-    return out

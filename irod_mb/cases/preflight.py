@@ -11,7 +11,7 @@ the mechanism cannot follow even so (the loops do not close, no
 equilibrium, a joint leaves the ``[scenario] limits`` or its URDF limits)
 cannot be followed by any controller, and is refused before the designs.
 The dynamic check with the first design
-(:func:`irod_mb.cases.pipeline._simulate_job`) follows later.
+(:func:`irod_mb.cases.nonlinear_runs.simulate_job`) follows later.
 """
 
 from __future__ import annotations

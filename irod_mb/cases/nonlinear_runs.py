@@ -1,0 +1,244 @@
+"""Nonlinear closed-loop checks of the designs of a run: picklable jobs, the runs, their metrics.
+
+* :func:`simulation_job` / :func:`simulate_job` -- one nonlinear closed-loop run of the
+  Pinocchio model as a picklable task, so any :class:`concurrent.futures.Executor` can run it;
+* :func:`simulate_designs` -- each design at the uncertain parameter and +- a step, plus the
+  small-input run (scenario scaled by 1e-3);
+* :func:`design_metrics` -- steady-state RMS tracking error, max |sensitivity|, control energy;
+* :func:`linear_response` -- the linear model's tracked-output response, for the small-input check.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from irod_mb.cases.casestudy import CaseModel, CaseStudy, with_parameters
+from irod_mb.cases.pipeline_spec import PipelineSpec, read_pipeline
+from irod_mb.cases.preflight import ScenarioError
+from irod_mb.cases.scenario import scenario_inputs
+from irod_mb.cases.simulate import SimulationError, control_energy, rms, simulate_closed_loop
+from irod_mb.control.sensitivity import Controller
+from irod_mb.errors import InputError, NumericalError
+from irod_mb.multibody.mechanism import load_mechanism
+from irod_mb.multibody.operating import find_operating_point
+from irod_mb.parallel import default_executor
+from irod_mb.progress import Progress
+
+__all__ = ["design_metrics", "linear_response", "simulate_designs", "simulate_job", "simulation_job"]
+
+
+def simulation_job(spec: PipelineSpec, params: dict, K: Controller, duration: float) -> dict:
+    """A picklable simulation task for :func:`simulate_job`.
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+        The run's pipeline (the worker re-reads it from ``spec.path``).
+    params : dict
+        Mechanism parameter values (SI units) that differ from the file's.
+    K : Controller
+        Controller in SI units (``controller_si`` of a design).
+    duration : float
+        Simulated time, s.
+
+    Returns
+    -------
+    dict
+        Plain data (paths, floats, arrays) that pickles to any executor.
+    """
+    return {"pipeline": str(spec.path), "params": dict(params),
+            "controller": {k: getattr(K, k) for k in ("Ac", "Bc", "Cc", "Dc")},
+            "duration": float(duration), "n_out": int(duration * 50) + 1}
+
+
+def simulate_job(job: dict) -> dict:
+    """Worker: one nonlinear closed-loop run of a :func:`simulation_job` task.
+
+    Parameters
+    ----------
+    job : dict
+        From :func:`simulation_job`; optional ``amplitude_scale`` scales the scenario.
+
+    Returns
+    -------
+    dict
+        ``t`` (s, shape (n_out,)), ``dy`` (measured minus reference), ``q`` (joint
+        coordinates), ``u`` (controls), ``av`` (actuator velocities), ``tracked`` (the
+        tracked output's error), ``drift`` (constraint drift), ``seconds``, ``nfev``.
+
+    Raises
+    ------
+    ScenarioError
+        The run fails or drives a joint outside the scenario's ``limits``.
+    """
+    spec = read_pipeline(job["pipeline"])
+    mech = with_parameters(load_mechanism(spec.mechanism_path), job["params"])
+    op = find_operating_point(mech)
+    exo, ref, _ = scenario_inputs(spec, mech.exogenous, job.get("amplitude_scale", 1.0))
+    measured = [m.sensor for m in spec.measurements]
+    K = Controller(**job["controller"])
+    try:
+        res = simulate_closed_loop(mech, op, K, measured, list(spec.controls), exo, job["duration"],
+                                   reference=ref, n_out=job["n_out"])
+    except (SimulationError, NumericalError) as exc:
+        raise ScenarioError(f"{spec.path}: the scenario cannot be simulated ({exc}); the mechanism "
+                            "probably leaves its assembly range: reduce [scenario] amplitude") from None
+    limits = spec.scenario.get("limits", {})
+    for joint, (lo, hi) in limits.items():
+        qj = res.q[:, mech.joint_index(joint)]
+        if qj.min() < lo or qj.max() > hi:
+            raise ScenarioError(f"{spec.path}: the scenario drives joint {joint!r} to "
+                                f"[{qj.min():.4g}, {qj.max():.4g}], outside its range [{lo}, {hi}]; "
+                                "reduce [scenario] amplitude")
+    tracked = [m.name for m in spec.measurements].index(spec.scenario["tracked"])
+    return {"t": res.t, "dy": res.dy, "q": res.q, "u": res.u, "av": res.actuator_velocity,
+            "tracked": res.dy[:, tracked], "drift": res.drift, "seconds": res.seconds, "nfev": res.nfev}
+
+
+def linear_response(cm: CaseModel, spec: PipelineSpec, K: Controller, t: np.ndarray, scale: float) -> np.ndarray:
+    """Tracked-output response of the linear model (not the weighted plant) in closed loop.
+
+    Parameters
+    ----------
+    cm : CaseModel
+        The linear model at the design's parameters.
+    spec : PipelineSpec
+        The run's pipeline (scenario, controls, measurements).
+    K : Controller
+        Controller in SI units.
+    t : ndarray, shape (n_t,)
+        Output times, s.
+    scale : float
+        Scenario amplitude scale.
+
+    Returns
+    -------
+    ndarray, shape (n_t,)
+        Tracking error of the tracked output, in its units.
+
+    Raises
+    ------
+    InputError
+        A measured sensor feeds through from a control input (D22 != 0).
+    """
+    lm = cm.lm
+    exo, ref, _ = scenario_inputs(spec, cm.mech.exogenous, scale)
+    names = list(lm.input_names)
+    iu = [names.index(c) for c in spec.controls]
+    iy = [list(lm.output_names).index(m.sensor) for m in spec.measurements]
+    exo_cols = [(names.index(n), k, False) for k, n in enumerate(cm.mech.exogenous) if n in names]
+    exo_cols += [(names.index(f"{n}_rate"), k, True) for k, n in enumerate(cm.mech.exogenous)
+                 if f"{n}_rate" in names]
+    tracked = [m.name for m in spec.measurements].index(spec.scenario["tracked"])
+    n, nc = lm.order, K.nc
+    if np.any(lm.D[np.ix_(iy, iu)]):
+        raise InputError(f"{spec.name}: a measured sensor feeds through from a control input "
+                         "(D22 != 0), which the synthesis does not support")
+
+    def inputs(tt, x, xc):
+        w, wd = exo(tt)
+        uin = np.zeros(len(names))
+        for col, k, is_rate in exo_cols:
+            uin[col] = wd[k] if is_rate else w[k]
+        dy = lm.C[iy] @ x + lm.D[iy] @ uin - ref(tt)     # no control feedthrough (checked above)
+        uin[iu] = K.Cc @ xc + K.Dc @ dy
+        return uin, dy
+
+    def rhs(tt, s):
+        x, xc = s[:n], s[n:]
+        uin, dy = inputs(tt, x, xc)
+        return np.concatenate([lm.A @ x + lm.B @ uin, K.Ac @ xc + K.Bc @ dy])
+
+    sol = solve_ivp(rhs, (t[0], t[-1]), np.zeros(n + nc), t_eval=t, method="LSODA", rtol=1e-9, atol=1e-13)
+    return np.array([inputs(tt, sol.y[:n, k], sol.y[n:, k])[1][tracked] for k, tt in enumerate(t)])
+
+
+
+def simulate_designs(spec: PipelineSpec, study: CaseStudy, designs: dict, settings: dict, h: float,
+                 executor: cf.Executor | None) -> dict:
+    """Nonlinear runs of each design at the uncertain parameter and +- h, plus the small-input run.
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+        The run's pipeline.
+    study : CaseStudy
+        Nominal parameter values.
+    designs : dict
+        ``DesignOutcome`` per design key.
+    settings : dict
+        The run's settings (``duration``).
+    h : float
+        Step of the uncertain parameter for the sensitivity, in its units.
+    executor : concurrent.futures.Executor or None
+        Where the runs go (None: a process pool, shut down afterwards).
+
+    Returns
+    -------
+    dict
+        :func:`simulate_job` results keyed ``KEY``, ``KEY+``, ``KEY-`` and ``irod_small``.
+    """
+    p_unc = spec.uncertain_parameter
+    nominal = study.nominal
+    jobs = {}
+    for key, d in designs.items():
+        base = dict(d.params)
+        for tag, dp in (("", 0.0), ("+", h), ("-", -h)):
+            params = dict(base)
+            params[p_unc] = base.get(p_unc, nominal[p_unc]) + dp
+            jobs[key + tag] = simulation_job(spec, params, d.controller_si, settings["duration"])
+    small = dict(jobs["irod"])
+    small["amplitude_scale"] = 1e-3
+    jobs["irod_small"] = small
+    own = executor is None
+    ex = (default_executor() if own else executor)
+    sims: dict[str, dict] = {}
+    try:
+        with Progress(f"{spec.name}: nonlinear runs", total=len(jobs)) as bar:
+            futures = {ex.submit(simulate_job, job): key for key, job in jobs.items()}
+            for fut in cf.as_completed(futures):
+                key = futures[fut]
+                sims[key] = fut.result()
+                bar.update(note=key)
+    finally:
+        if own:
+            ex.shutdown(cancel_futures=True)
+    return sims
+
+
+def design_metrics(designs: dict, sims: dict, ts: float, h: float) -> dict:
+    """Steady-state metrics of each design (RMS error, max |sensitivity|, energy, drift).
+
+    Parameters
+    ----------
+    designs : dict
+        Design keys (values unused).
+    sims : dict
+        From :func:`simulate_designs`.
+    ts : float
+        Start of the metric window, s.
+    h : float
+        The sensitivity step used for the ``+``/``-`` runs.
+
+    Returns
+    -------
+    dict
+        Per design: ``rms_tracking_error``, ``max_abs_sensitivity`` (output units per
+        parameter unit), ``control_energy`` (J), ``constraint_drift``.
+    """
+    metrics = {}
+    for key in designs:
+        s0, sp, sm = sims[key], sims[key + "+"], sims[key + "-"]
+        t = s0["t"]
+        sens = (sp["tracked"] - sm["tracked"]) / (2 * h)
+        sel = t >= ts
+        metrics[key] = {
+            "rms_tracking_error": rms(s0["tracked"], t, ts),
+            "max_abs_sensitivity": float(np.max(np.abs(sens[sel]))),
+            "control_energy": control_energy(s0["u"], s0["av"], t, ts),
+            "constraint_drift": max(s0["drift"], sp["drift"], sm["drift"]),
+        }
+    return metrics

@@ -1,0 +1,83 @@
+"""The ``results.json`` dictionary of a design run (keys documented in docs/)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+__all__ = ["results_dict"]
+
+
+def _num(x):
+    return None if x is None or not math.isfinite(float(x)) else float(x)
+
+
+def results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h) -> dict:
+    """The ``results.json`` dictionary of a run (JSON-safe: non-finite numbers become ``null``).
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+        The run's pipeline.
+    quick : bool
+        A ``--quick`` run.
+    settings : dict
+        The run's settings.
+    designs : dict
+        ``DesignOutcome`` per design key.
+    metrics : dict
+        From :func:`~irod_mb.cases.nonlinear_runs.design_metrics`.
+    irod_history : list
+        The outer search's points.
+    lin_err : float
+        Small-input check: max relative error of the nonlinear against the linear response.
+    timing : dict
+        Seconds per phase.
+    study : CaseStudy
+        Nominal parameter values.
+    h : float
+        Sensitivity step.
+
+    Returns
+    -------
+    dict
+    """
+    p_des, p_unc = spec.design_parameter, spec.uncertain_parameter
+    out: dict[str, Any] = {
+        "case": spec.name, "title": spec.title, "quick": bool(quick), "settings": settings,
+        "design_parameter": {"name": p_des, "nominal": study.nominal[p_des], "bounds": list(spec.design_bounds)},
+        "uncertain_parameter": {"name": p_unc, "nominal": study.nominal[p_unc],
+                                "range": list(spec.uncertain_range(study.nominal[p_unc])),
+                                "sensitivity_step": h},
+        "designs": {},
+    }
+    for key, d in designs.items():
+        out["designs"][key] = {
+            "parameters": d.params,
+            "objective": d.objective,
+            "gamma": _num(d.gamma_objective),
+            "gamma_augmented": _num(d.gamma_augmented),
+            "gamma_nominal_loop": _num(d.gamma_nominal_loop),
+            "gamma_worst_grid": _num(d.gamma_worst_grid),
+            "gamma_lower": _num(d.gamma_lower),
+            "gamma_lower_method": d.gamma_lower_method,
+            "gamma_lmi_upper": _num(d.gamma_lmi_upper),
+            "spectral_abscissa": _num(d.spectral_abscissa),
+            "controller_order": d.controller.nc,
+            "controller": d.controller.to_dict(),
+            "controller_si": d.controller_si.to_dict(),
+            "synthesis_seconds": d.seconds,
+            # from the certificate: stable, and gamma (1 - 1e-3) refused by the Hamiltonian test
+            "certified": bool(d.spectral_abscissa < 0 and d.tightness_refused),
+            "metrics": {k: _num(v) for k, v in metrics[key].items()},
+        }
+    out["irod_history"] = [
+        {"parameter": _num(pt.b[0]), "gamma": _num(pt.gamma),
+         # the outer loop computes no bounds (lower_bound=False): none is reported, not a 0
+         "gamma_lower": _num(pt.gamma_lower) if pt.gamma_lower > 0 else None,
+         "seconds": round(pt.seconds, 3), "error": pt.error}
+        for pt in irod_history]
+    out["linear_check"] = {"amplitude_scale": 1e-3, "max_relative_error": lin_err}
+    out["thesis"] = spec.raw.get("thesis", {})
+    out["timing_seconds"] = {k: round(v, 3) for k, v in timing.items()}
+    return out

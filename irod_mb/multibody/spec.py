@@ -10,13 +10,26 @@ from __future__ import annotations
 
 import math
 import pathlib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from irod_mb.multibody.errors import SpecError
-from irod_mb.tomltable import DOC_KEYS, Table, read_toml
+from irod_mb.multibody.spec_inputs import (
+    AXES,
+    ActuatorSpec,
+    ExogenousSpec,
+    ForceSpec,
+    SensorSpec,
+    _read_actuator,
+    _read_exogenous,
+    _read_force,
+    _read_sensor,
+    _table,
+)
+from irod_mb.tomltable import Table, read_toml
 
 __all__ = [
     "LoopSpec",
+    "ExogenousSpec",
     "ActuatorSpec",
     "ForceSpec",
     "SensorSpec",
@@ -28,9 +41,6 @@ __all__ = [
     "AXES",
 ]
 
-#: Axis letters accepted wherever the spec says ``axis``.
-AXES = {"x": 0, "y": 1, "z": 2}
-_DOC_KEYS = DOC_KEYS
 _PLANES = {"xz": (0, 2), "xy": (0, 1), "yz": (1, 2)}
 
 
@@ -52,73 +62,6 @@ class LoopSpec:
     type: str = "pin"
     anchor_a: tuple[float, float, float] = (0.0, 0.0, 0.0)
     anchor_b: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-
-@dataclass(frozen=True)
-class ActuatorSpec:
-    """An actuator: ``prismatic_force`` / ``joint_torque`` on ``joint``, or
-    ``point_force`` between ``frame_a`` and ``frame_b`` (positive pushes apart).
-
-    Attributes
-    ----------
-    name, type, joint, frame_a, frame_b : str or None
-        Input name, kind, and the driven joint or the two frames of a ``point_force``.
-    """
-
-    name: str
-    type: str
-    joint: str | None = None
-    frame_a: str | None = None
-    frame_b: str | None = None
-
-
-@dataclass(frozen=True)
-class ForceSpec:
-    """A linear spring-damper (see the format description for the fields).
-
-    Attributes
-    ----------
-    name, type, frame, frame_a, frame_b, joint, driven_by : str or None
-        See ``docs/formats.md``; ``axis``: direction, shape (3,); ``driven_by``: exogenous input at ground.
-    axis : tuple of float or None
-    stiffness, damping, rest_length, preload : float or None
-        k, c, s_ref and the static force (SI: N, m or N m, rad based).
-    """
-
-    name: str
-    type: str
-    frame: str | None = None
-    frame_a: str | None = None
-    frame_b: str | None = None
-    joint: str | None = None
-    axis: tuple[float, float, float] | None = None
-    stiffness: float = 0.0
-    damping: float = 0.0
-    rest_length: float | None = None
-    preload: float | None = None
-    driven_by: str | None = None
-
-
-@dataclass(frozen=True)
-class SensorSpec:
-    """A measured output: ``position``, ``angle``, ``joint`` or ``distance``.
-
-    Attributes
-    ----------
-    name, type, frame, axis, joint, frame_a, frame_b, subtract : str or None
-        Name, kind, what is measured, exogenous input subtracted (``y - w``); ``sign`` -1 for ``"-y"`` axes.
-    sign : float
-    """
-
-    name: str
-    type: str
-    frame: str | None = None
-    axis: str | None = None
-    joint: str | None = None
-    frame_a: str | None = None
-    frame_b: str | None = None
-    sign: float = 1.0
-    subtract: str | None = None
 
 
 @dataclass(frozen=True)
@@ -199,7 +142,9 @@ class MechanismSpec:
     loops, actuators, forces, sensors, parameters, operating_point : tuple or OperatingPointSpec
         The parsed tables (:class:`LoopSpec` ... :class:`OperatingPointSpec`).
     exogenous, lock, independent : tuple of str
-        Exogenous inputs ``w``; joints held fixed; independent coordinates (None: pivoted QR).
+        Exogenous input names ``w``; joints held fixed; independent coordinates (None: pivoted QR).
+    exogenous_inputs : tuple of ExogenousSpec
+        The ``[[exogenous]]`` entries (type, and the frame and axis of a load), in ``exogenous`` order.
     """
 
     path: pathlib.Path
@@ -216,6 +161,7 @@ class MechanismSpec:
     operating_point: OperatingPointSpec
     lock: tuple[str, ...] = ()
     independent: tuple[str, ...] | None = None
+    exogenous_inputs: tuple[ExogenousSpec, ...] = ()
 
 
 _KINDS = {
@@ -229,32 +175,6 @@ _KINDS = {
 }
 _INERTIA_COMPONENTS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 _FORCE_FIELDS = ("stiffness", "damping", "preload", "rest_length")
-
-
-def _table(data, where: str, file: str) -> Table:
-    return Table(data, where, file, SpecError, _DOC_KEYS)
-
-
-def _axis_vector(t: Table, key: str):
-    raw = t.data.get(key)
-    t.used.add(key)
-    if raw is None:
-        return None
-    if isinstance(raw, str):
-        if raw.lstrip("-") not in AXES:
-            raise t.err(f"'{key}' must be x, y, z (optionally with '-') or 3 numbers, found {raw!r}")
-        v = [0.0, 0.0, 0.0]
-        v[AXES[raw.lstrip('-')]] = -1.0 if raw.startswith("-") else 1.0
-        return tuple(v)
-    v = t.get(key, "vec3")
-    n = math.sqrt(sum(c * c for c in v))
-    if n == 0.0 or not math.isfinite(n):
-        raise t.err(f"'{key}' must be a nonzero finite vector, found {list(v)}")
-    return tuple(c / n for c in v)
-
-
-def _axis_letter(t: Table, key: str, required=True):
-    return t.get(key, str, required=required, choices=tuple(AXES))
 
 
 def _unique(items, what, file):
@@ -302,12 +222,10 @@ def read_spec(path: str | pathlib.Path, check_urdf: bool = True) -> MechanismSpe
     name, urdf, planar, gravity = _read_mechanism(raw["mechanism"], path)
     tables = _ArrayReader(raw, file)
     loops = [_read_loop(t) for t in tables("loop")]
-    exo = []
-    for t in tables("exogenous"):
-        exo.append(t.get("name", str, required=True))
-        t.finish()
-    if len(set(exo)) != len(exo):
-        raise SpecError(f"{file}: exogenous input names must be unique, found {exo}")
+    exo = [_read_exogenous(t) for t in tables("exogenous")]
+    names = [e.name for e in exo]
+    if len(set(names)) != len(names):
+        raise SpecError(f"{file}: exogenous input names must be unique, found {names}")
     acts = [_read_actuator(t) for t in tables("actuator")]
     forces = [_read_force(t, exo) for t in tables("force")]
     sensors = [_read_sensor(t, exo) for t in tables("sensor")]
@@ -328,9 +246,9 @@ def read_spec(path: str | pathlib.Path, check_urdf: bool = True) -> MechanismSpe
         from irod_mb.multibody.urdf_check import check_urdf as _check
 
         _check(urdf, named_by=f"{file}: [mechanism] urdf")
-    return MechanismSpec(path, name, urdf, _PLANES[planar] if planar else None, gravity, tuple(loops), tuple(exo),
+    return MechanismSpec(path, name, urdf, _PLANES[planar] if planar else None, gravity, tuple(loops), tuple(names),
                          tuple(acts), tuple(forces), tuple(sensors), tuple(params), op, tuple(lock),
-                         tuple(independent) if independent is not None else None)
+                         tuple(independent) if independent is not None else None, tuple(exo))
 
 
 class _ArrayReader:
@@ -370,74 +288,6 @@ def _read_loop(t: Table) -> LoopSpec:
                     t.get("anchor_b", "vec3", default=(0.0, 0.0, 0.0)))
     t.finish()
     return loop
-
-
-def _read_actuator(t: Table) -> ActuatorSpec:
-    typ = t.get("type", str, required=True)
-    if typ in ("prismatic_force", "joint_torque"):
-        a = ActuatorSpec(t.get("name", str, required=True), typ, joint=t.get("joint", str, required=True))
-    elif typ == "point_force":
-        a = ActuatorSpec(t.get("name", str, required=True), typ, frame_a=t.get("frame_a", str, required=True),
-                         frame_b=t.get("frame_b", str, required=True))
-    else:
-        raise t.err(f"'type' must be prismatic_force, joint_torque or point_force, found {typ!r}")
-    t.finish()
-    return a
-
-
-def _read_force(t: Table, exo: list[str]) -> ForceSpec:
-    typ = t.get("type", str, required=True)
-    nm = t.get("name", str, required=True)
-    common = dict(stiffness=t.get("stiffness", float, default=0.0), damping=t.get("damping", float, default=0.0),
-                  rest_length=t.get("rest_length", float), preload=t.get("preload", float),
-                  driven_by=t.get("driven_by", str))
-    if typ == "spring_damper":
-        frame = t.get("frame", str)
-        fa, fb = t.get("frame_a", str), t.get("frame_b", str)
-        if frame is None and (fa is None or fb is None):
-            raise t.err("a spring_damper needs 'frame' (to ground) or both 'frame_a' and 'frame_b'")
-        if frame is not None and (fa is not None or fb is not None):
-            raise t.err("give either 'frame' or 'frame_a'/'frame_b', not both")
-        axis = _axis_vector(t, "axis")
-        if frame is not None and axis is None:
-            raise t.err("a spring_damper to ground needs 'axis' (world direction)")
-        f = ForceSpec(nm, typ, frame=frame, frame_a=fa, frame_b=fb, axis=axis, **common)
-    elif typ == "joint_spring_damper":
-        f = ForceSpec(nm, typ, joint=t.get("joint", str, required=True), **common)
-    else:
-        raise t.err(f"'type' must be spring_damper or joint_spring_damper, found {typ!r}")
-    if f.driven_by is not None and f.driven_by not in exo:
-        raise t.err(f"'driven_by' names '{f.driven_by}', which is not an [[exogenous]] input {exo}")
-    t.finish()
-    return f
-
-
-def _read_sensor(t: Table, exo: list[str]) -> SensorSpec:
-    typ = t.get("type", str, required=True)
-    nm = t.get("name", str, required=True)
-    raw_axis = t.data.get("axis")
-    sign = 1.0
-    if isinstance(raw_axis, str) and raw_axis.startswith("-"):
-        sign = -1.0
-        t.data = {**t.data, "axis": raw_axis[1:]}
-    if typ == "position":
-        s = SensorSpec(nm, typ, frame=t.get("frame", str, required=True), axis=_axis_letter(t, "axis"))
-    elif typ == "angle":
-        s = SensorSpec(nm, typ, frame=t.get("frame", str, required=True), axis=_axis_letter(t, "axis", False) or "y")
-    elif typ == "joint":
-        s = SensorSpec(nm, typ, joint=t.get("joint", str, required=True))
-    elif typ == "distance":
-        s = SensorSpec(nm, typ, frame_a=t.get("frame_a", str, required=True),
-                       frame_b=t.get("frame_b", str, required=True))
-    else:
-        raise t.err(f"'type' must be position, angle, joint or distance, found {typ!r}")
-    if sign < 0 and typ not in ("position", "angle"):
-        raise t.err("a negative axis ('-x', '-y', '-z') applies to position and angle sensors only")
-    subtract = t.get("subtract", str)
-    if subtract is not None and subtract not in exo:
-        raise t.err(f"'subtract' names '{subtract}', which is not an [[exogenous]] input {exo}")
-    t.finish()
-    return replace(s, sign=sign, subtract=subtract)
 
 
 def _read_bounds(t: Table, nominal: float) -> tuple[float, float]:

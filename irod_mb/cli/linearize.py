@@ -4,7 +4,10 @@ Loads the mechanism, applies the ``--set`` parameter values, solves the
 spec's operating point, linearizes, and prints the minimal model (text or
 JSON). With ``--derivative NAME`` it adds ``d(A, B, C, D)/dNAME`` and the
 step study's error estimate. JSON keys: ``order, A, B, C, D, state_names,
-input_names, output_names, eigenvalues`` ([re, im] pairs), ``operating_point``
+input_names, output_names, eigenvalues`` ([re, im] pairs), ``open_loop``
+(``stable``, ``unstable_eigenvalues`` and ``marginal_eigenvalues`` as [re, im]
+pairs, ``tolerance``, ``note``: see
+:func:`irod_mb.multibody.linearize.open_loop_stability`), ``operating_point``
 (``q`` by joint name, ``u``, ``w``, ``residuals``), ``parameters`` and, with
 ``--derivative``, ``derivative: {NAME: {A, B, C, D, error_estimate}}``.
 """
@@ -69,6 +72,10 @@ def _mat(X):
     return np.asarray(X, dtype=float).tolist()
 
 
+def _pairs(values) -> list:
+    return [[float(e.real), float(e.imag)] for e in values]
+
+
 def model_to_dict(lm, mech) -> dict:
     """The JSON document of a :class:`~irod_mb.multibody.linearize.LinearModel`.
 
@@ -84,8 +91,11 @@ def model_to_dict(lm, mech) -> dict:
     dict
         The document.
     """
+    from irod_mb.multibody.linearize import open_loop_stability
+
     ev = lm.eigenvalues()
     op = lm.op
+    ol = open_loop_stability(lm)
     return {
         "mechanism": mech.name,
         "order": lm.order,
@@ -93,7 +103,10 @@ def model_to_dict(lm, mech) -> dict:
         "state_names": list(lm.state_names),
         "input_names": list(lm.input_names),
         "output_names": list(lm.output_names),
-        "eigenvalues": [[float(e.real), float(e.imag)] for e in ev],
+        "eigenvalues": _pairs(ev),
+        "open_loop": {"stable": ol.stable, "unstable_eigenvalues": _pairs(ol.unstable_eigenvalues),
+                      "marginal_eigenvalues": _pairs(ol.marginal_eigenvalues), "tolerance": ol.tolerance,
+                      "note": ol.note},
         "operating_point": {"q": dict(op.joint_values), "u": dict(op.u), "w": dict(op.w),
                             "y": dict(zip(lm.output_names, np.asarray(lm.y0).tolist())),
                             "residuals": dict(op.residuals)},
@@ -167,6 +180,7 @@ def _print_text(doc):
         wn = float(np.hypot(re, im))
         zeta = -re / wn if wn > 0 else float("nan")
         print(f"  {re:+.6g} {im:+.6g}j   {wn / (2 * np.pi):.4g} Hz   {zeta:.4g}", file=out)
+    print(("note: " if not doc["open_loop"]["stable"] else "") + doc["open_loop"]["note"], file=out)
     for name, d in doc.get("derivative", {}).items():
         print(f"d/d{name} (h = {d['h']:.3g}, {d['scheme']}; error estimates "
               + ", ".join(f"{k} {v:.2g}" for k, v in d["error_estimate"].items()) + "):", file=out)

@@ -122,6 +122,10 @@ class DynamicsMixin:
             if el["w"] is not None:
                 Bw[:, el["w"]] += el["k"] * g
                 Bwd[:, el["w"]] += el["c"] * g
+        for i, g, Kl in self._load_terms():
+            F += w[i] * g
+            K += w[i] * Kl
+            Bw[:, i] += g
         J = self.get_constraint_jacobian()
         return StaticTerms(q, M, J, F, K, Dv, Bu, Bw, Bwd, self.get_constraint_stiffness, gq)
 

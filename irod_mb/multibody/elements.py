@@ -5,6 +5,8 @@ points, or a separation along a world axis, minus its exogenous drive ``w``),
 its gradient ``g = ds/dq`` and Hessian; the element force is
 ``f = preload - k (s - s_ref) - c sdot`` and its generalized force ``f g``.
 Actuators are joint forces or torques, or point-to-point forces ``u g``.
+Exogenous loads (``[[exogenous]] type = "force"`` or ``"torque"``) add ``w g``
+with ``g`` from :mod:`irod_mb.multibody.loads`.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import numpy as np
 
 from irod_mb.errors import NumericalError
 from irod_mb.multibody.errors import SpecError
+from irod_mb.multibody.loads import load_direction, load_stiffness, load_vector
 
 __all__ = ["ElementsMixin"]
 
@@ -63,6 +66,34 @@ class ElementsMixin:
                     el.update(kind="dist", fa=fa, fb=fb)
             self._forces.append(el)
         self.rate_inputs = sorted({el["w"] for el in self._forces if el["w"] is not None and el["c"] != 0.0})
+        self._init_loads()
+
+    def _init_loads(self):
+        """Exogenous force and torque inputs: ``(w index, kind, frame id, axis, turns with the frame)``."""
+        self._loads = []
+        for i, e in enumerate(self.spec.exogenous_inputs):
+            if e.type == "displacement":
+                continue
+            where = f"[[exogenous]] '{e.name}'"
+            fid = self._frame(e.frame, f"{where} frame")
+            if self.model.frames[fid].parentJoint == 0:
+                raise SpecError(f"{self.spec.path}: {where}: frame '{e.frame}' does not move (it is on the "
+                                f"ground), so a {e.type} there does nothing; name a frame of a moving link",
+                                path=self.spec.path, key=e.name)
+            self._loads.append((i, e.type, fid, np.array(e.axis, dtype=float), e.coordinates == "frame"))
+
+    def _load_terms(self, need_stiffness=True):
+        """``(w index, g, dg/dq)`` of every exogenous load at the current kinematics (``dg/dq`` None if not needed)."""
+        out = []
+        J6 = self._J6()
+        for i, kind, fid, axis, local in self._loads:
+            M = self.data.oMf[fid]
+            e = load_direction(axis, M.rotation, local)
+            cols = self._support[fid]
+            g = load_vector(J6, M.translation, cols, self.nv, e, kind)
+            K = load_stiffness(J6, M.translation, cols, self.nv, e, kind, local) if need_stiffness else None
+            out.append((i, g, K))
+        return out
 
     def _element_length(self, el, q, w, need_hess=True, v=None):
         """Length ``s``, gradient ``g = ds/dq`` and Hessian of a force element."""
@@ -123,6 +154,8 @@ class ElementsMixin:
             s, g, _ = self._element_length(el, q, w, need_hess=False)
             sdot = g @ v - (wdot[el["w"]] if el["w"] is not None else 0.0)
             tau += self._element_force(i, s, sdot) * g
+        for i, g, _ in self._load_terms(need_stiffness=False):
+            tau += w[i] * g
         return tau
 
 

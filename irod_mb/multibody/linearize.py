@@ -40,7 +40,8 @@ from irod_mb.multibody.errors import (
 from irod_mb.multibody.mechanism import Mechanism
 from irod_mb.multibody.operating import OperatingPoint
 
-__all__ = ["Partition", "LinearModel", "linearize", "choose_partition", "constraint_rows"]
+__all__ = ["Partition", "LinearModel", "OpenLoopStability", "linearize", "open_loop_stability", "choose_partition",
+           "constraint_rows"]
 
 
 @dataclass(frozen=True)
@@ -117,6 +118,71 @@ class LinearModel:
 
         return control.ss(self.A, self.B, self.C, self.D, states=list(self.state_names),
                           inputs=list(self.input_names), outputs=list(self.output_names))
+
+
+@dataclass(frozen=True)
+class OpenLoopStability:
+    """Stability of a linear model with the inputs held at their operating values.
+
+    Attributes
+    ----------
+    stable : bool
+        No eigenvalue of ``A`` has a real part above ``tolerance``.
+    unstable_eigenvalues : tuple of complex
+        The eigenvalues with real part above ``tolerance`` (1/s), largest real part first.
+    marginal_eigenvalues : tuple of complex
+        Those with ``|Re| <= tolerance`` (1/s): undamped or neutral modes.
+    tolerance : float
+        The real-part threshold (1/s).
+    note : str
+        One sentence for a user: what is unstable and what it means for the design.
+    """
+
+    stable: bool
+    unstable_eigenvalues: tuple
+    marginal_eigenvalues: tuple
+    tolerance: float
+    note: str
+
+
+def open_loop_stability(lm: LinearModel, rtol: float = 1e-7) -> OpenLoopStability:
+    """Classify the eigenvalues of ``lm.A``: is the operating point open-loop stable?
+
+    An eigenvalue counts as unstable when its real part exceeds ``tol = max(rtol
+    * max(1, max |lambda|), 10 sqrt(eps ||A||))`` (1/s); the second term covers the
+    rounding of repeated eigenvalues at 0 (a free, undamped coordinate), which
+    splits them by about ``sqrt(eps ||A||)``.
+
+    Parameters
+    ----------
+    lm : LinearModel
+        From :func:`linearize`.
+    rtol : float
+        Relative threshold on the real part.
+
+    Returns
+    -------
+    OpenLoopStability
+    """
+    ev = lm.eigenvalues()
+    if ev.size == 0:
+        return OpenLoopStability(True, (), (), 0.0, "the model has no states")
+    norm_a = float(np.linalg.norm(lm.A, 1))
+    tol = max(rtol * max(1.0, float(np.max(np.abs(ev)))), 10.0 * math.sqrt(np.finfo(float).eps * norm_a))
+    unstable = sorted((complex(e) for e in ev if e.real > tol), key=lambda e: (-e.real, e.imag))
+    marginal = tuple(complex(e) for e in ev if abs(e.real) <= tol)
+    if unstable:
+        worst = unstable[0]
+        note = (f"the operating point is open-loop unstable: {len(unstable)} eigenvalue(s) of A in the right "
+                f"half-plane (largest real part {worst.real:.4g} 1/s, doubling time {math.log(2) / worst.real:.3g} "
+                "s); the controller must stabilize it, and a pose past a dead centre (a target beyond the "
+                "intended range) is a common cause")
+    elif marginal:
+        note = (f"the operating point is open-loop marginally stable: {len(marginal)} eigenvalue(s) on the "
+                "imaginary axis (an undamped or unsupported coordinate)")
+    else:
+        note = "the operating point is open-loop stable"
+    return OpenLoopStability(not unstable, tuple(unstable), marginal, tol, note)
 
 
 def constraint_rows(mech: Mechanism, J: np.ndarray, lock: Sequence[str]) -> np.ndarray:

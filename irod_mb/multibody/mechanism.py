@@ -111,6 +111,7 @@ class Mechanism(KinematicsMixin, ParametersMixin, ElementsMixin, SensorsMixin, D
         self.visual_model = visual_model
         self.model.gravity = pin.Motion(np.array(spec.gravity), np.zeros(3))
         self._init_joints()
+        self._check_operating_limits()
         self._init_links()
         self._init_relative_frames()
         self._init_loops()
@@ -140,6 +141,36 @@ class Mechanism(KinematicsMixin, ParametersMixin, ElementsMixin, SensorsMixin, D
         self.nq, self.nv = model.nq, model.nv
         self._rows = spec.plane_rows if spec.plane_rows is not None else (0, 1, 2)
         self._plane_axis = ({0, 1, 2} - set(spec.plane_rows)).pop() if spec.plane_rows else None
+
+    @property
+    def joint_limits(self) -> dict[str, tuple[float, float]]:
+        """URDF position limits ``joint name -> (lower, upper)`` (m or rad).
+
+        Only joints with a usable ``<limit>`` are listed: finite bounds with
+        ``lower < upper`` (a URDF that omits ``lower``/``upper`` gives 0, 0: no limit).
+        """
+        out = {}
+        lo_all, hi_all = self.model.lowerPositionLimit, self.model.upperPositionLimit
+        for name in self.joint_names:
+            iq = self._joint[name][1]
+            lo, hi = float(lo_all[iq]), float(hi_all[iq])
+            if np.isfinite(lo) and np.isfinite(hi) and lo < hi:
+                out[name] = (lo, hi)
+        return out
+
+    def _check_operating_limits(self):
+        """``[operating_point]`` joint targets and guesses inside the URDF limits, or a SpecError."""
+        limits = self.joint_limits
+        op = self.spec.operating_point
+        for what, values in (("targets", op.targets), ("guess", op.guess)):
+            for name, value in values.items():
+                lo, hi = limits.get(name, (-np.inf, np.inf))
+                if not lo <= value <= hi:
+                    raise SpecError(
+                        f"{self.spec.path}: [operating_point] {what}: joint '{name}' = {value:.6g} is outside "
+                        f"its URDF limits [{lo:.6g}, {hi:.6g}] ({self.spec.urdf.name}); give a value inside "
+                        "the limits, or widen the joint's <limit> in the URDF if the machine can reach it",
+                        path=self.spec.path, key=name)
 
     def _init_relative_frames(self):
         """Frame bookkeeping for in-place parameter edits: placements relative to the parent frame."""

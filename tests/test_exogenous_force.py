@@ -17,14 +17,14 @@ import types
 import numpy as np
 import pinocchio as pin
 import pytest
+from mech_helpers import URDF_DIR
+from pendulum_specs import I_HINGE, G, L, M, write_pendulum
 
 from irod_mb.multibody.errors import SpecError, UnknownFrameError
 from irod_mb.multibody.linearize import linearize
 from irod_mb.multibody.mechanism import load_mechanism
 from irod_mb.multibody.operating import assemble, find_operating_point
 from irod_mb.multibody.spec import read_spec
-from tests.mech_helpers import URDF_DIR
-from tests.pendulum_specs import I_HINGE, G, L, M, write_pendulum
 
 
 def _pendulum(tmp_path, **loads):

@@ -247,7 +247,8 @@ def test_bad_load_tables(tmp_path, old, new, match):
 
 def test_displacement_with_frame_refused(tmp_path):
     path = write_pendulum(tmp_path, extra='\n[[exogenous]]\nname = "lift"\nframe = "tip"\n')
-    with pytest.raises(SpecError, match=r"unknown key\(s\) \['frame'\]"):
+    with pytest.raises(SpecError, match=r"a displacement input takes no \['frame'\]; for a load at a frame give "
+                                        'type = "force" or "torque"'):
         read_spec(path, check_urdf=False)
 
 

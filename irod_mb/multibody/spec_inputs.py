@@ -210,6 +210,10 @@ def _read_exogenous(t: Table) -> ExogenousSpec:
     if typ not in EXOGENOUS_TYPES:
         raise t.err(f"'type' must be displacement, force or torque, found {typ!r}")
     if typ == "displacement":
+        extra = sorted({"frame", "axis", "coordinates"} & set(t.data))
+        if extra:
+            raise t.err(f"a displacement input takes no {extra}; for a load at a frame give "
+                        "type = \"force\" or \"torque\"")
         t.finish()
         return ExogenousSpec(nm)
     frame = t.get("frame", str)

@@ -193,6 +193,8 @@ def _foreign_with_fake_marker_dir(tmp):
 
 # ---------------------------------------------------------------- linearize (mechanism spec, URDF, flags)
 PLANAR = 'planar = "xz"'
+#: A force input on the four-bar's coupler (the exogenous-load cases edit it).
+EXO_PUSH = '[[exogenous]]\nname = "push"\ntype = "force"\nframe = "coupler_mid"\naxis = "x"\n\n'
 LINEARIZE = [
     ("spec-missing", lambda tmp: ["linearize", str(tmp / "nope.toml")]),
     ("spec-directory", lambda tmp: ["linearize", str(tmp)]),
@@ -268,6 +270,20 @@ LINEARIZE = [
     ("spec-op-guess-inf", spec("guess = { coupler = 1.0, rocker = 2.0 }", "guess = { coupler = inf, rocker = 2.0 }")),
     ("spec-op-unknown-key", spec("targets = { crank = -1.2 }", "targets = { crank = -1.2 }\ntarget = 1")),
     ("spec-op-not-table", spec_bytes(b'operating_point = 3\n[mechanism]\nurdf = "x.urdf"\n')),
+    ("spec-op-target-over-limit", spec("targets = { crank = -1.2 }", "targets = { crank = -6.5 }")),
+    ("spec-op-guess-over-limit", spec("guess = { coupler = 1.0, rocker = 2.0 }", "guess = { coupler = 1.0, rocker = 7.0 }")),
+    ("spec-exo-type", spec("[[actuator]]", EXO_PUSH.replace('"force"', '"pressure"') + "[[actuator]]")),
+    ("spec-exo-axis-zero", spec("[[actuator]]", EXO_PUSH.replace('"x"', "[0.0, 0.0, 0.0]") + "[[actuator]]")),
+    ("spec-exo-axis-nan", spec("[[actuator]]", EXO_PUSH.replace('"x"', "[nan, 0.0, 1.0]") + "[[actuator]]")),
+    ("spec-exo-no-axis", spec("[[actuator]]", EXO_PUSH.replace('axis = "x"\n', "") + "[[actuator]]")),
+    ("spec-exo-no-frame", spec("[[actuator]]", EXO_PUSH.replace('frame = "coupler_mid"\n', "") + "[[actuator]]")),
+    ("spec-exo-frame-unknown", spec("[[actuator]]", EXO_PUSH.replace("coupler_mid", "coupler_middle") + "[[actuator]]")),
+    ("spec-exo-frame-ground", spec("[[actuator]]", EXO_PUSH.replace("coupler_mid", "world") + "[[actuator]]")),
+    ("spec-exo-coordinates", spec("[[actuator]]", EXO_PUSH + 'coordinates = "body"\n[[actuator]]')),
+    ("spec-exo-displacement-frame", spec("[[actuator]]", '[[exogenous]]\nname = "lift"\nframe = "crank"\n\n'
+                                                         "[[actuator]]")),
+    ("spec-exo-drives-spring", spec(r"\[\[actuator\]\](.*?)damping = 0.5 ",
+                                    EXO_PUSH + r'[[actuator]]\1damping = 0.5\ndriven_by = "push" ', regex=True)),
     ("urdf-mass-nan", urdf('<mass value="2.0"/>', '<mass value="nan"/>')),
     ("urdf-mass-word", urdf('<mass value="2.0"/>', '<mass value="heavy"/>')),
     ("urdf-mass-negative", urdf('<mass value="2.0"/>', '<mass value="-2.0"/>')),

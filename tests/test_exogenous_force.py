@@ -5,7 +5,8 @@ entries by hand), the generalized force against virtual work by finite
 differences of frame placements, the load stiffness ``d(J^T e)/dq`` of all
 four kinds (force/torque, world/frame axis) against finite differences on a
 spatial chain, and the linear model's ``B`` column and stiffness against
-finite differences of the constrained (KKT) dynamics of a closed four-bar.
+finite differences of the constrained (KKT) dynamics of a closed four-bar, and a
+2R arm's ``B`` column and load stiffness against a sympy virtual-work derivation.
 """
 
 from __future__ import annotations
@@ -272,3 +273,49 @@ def test_loads_cannot_drive_elements_or_sensors(tmp_path, key):
     path.write_text(text.replace(anchor, new, 1))
     with pytest.raises(SpecError, match=f"'{key}' names 'push', a force input; '{key}' needs a displacement"):
         read_spec(path, check_urdf=False)
+
+
+# ------------------------------------------------------------------ sympy: a 2R arm, by virtual work
+_ARM_URDF = """<?xml version="1.0"?>
+<robot name="arm2">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0.35 0 0"/><mass value="1.0"/>
+    <inertia ixx="0.01" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0.25 0 0"/><mass value="1.0"/>
+    <inertia ixx="0.01" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="tip"/>
+  <joint name="q1" type="revolute"><parent link="base"/><child link="l1"/>
+    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="100" velocity="10"/></joint>
+  <joint name="q2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.7 0 0"/>
+    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="100" velocity="10"/></joint>
+  <joint name="tf" type="fixed"><parent link="l2"/><child link="tip"/><origin xyz="0.5 0 0.1" rpy="0 0.3 0"/></joint>
+</robot>
+"""
+
+
+@pytest.mark.parametrize("coords", ["world", "frame"])
+def test_two_link_arm_against_sympy(tmp_path, coords):
+    """tau_i = e . dp/dq_i with p(q) and R(q) written from the geometry; B = tau, K = w0 dtau/dq (no gravity)."""
+    sp = pytest.importorskip("sympy")
+    (tmp_path / "arm2.urdf").write_text(_ARM_URDF)
+    (tmp_path / "arm2.toml").write_text(
+        '[mechanism]\nurdf = "arm2.urdf"\nplanar = "xz"\ngravity = [0.0, 0.0, 0.0]\n\n[[exogenous]]\nname = "f"\n'
+        f'type = "force"\nframe = "tip"\naxis = [0.6, 0.0, -0.8]\ncoordinates = "{coords}"\n')
+    mech = load_mechanism(tmp_path / "arm2.toml")
+    q1, q2 = sp.symbols("q1 q2")
+
+    def Ry(t):
+        return sp.Matrix([[sp.cos(t), 0, sp.sin(t)], [0, 1, 0], [-sp.sin(t), 0, sp.cos(t)]])
+
+    p = Ry(q1) * sp.Matrix([0.7, 0, 0]) + Ry(q1 + q2) * sp.Matrix([0.5, 0, 0.1])
+    e = sp.Matrix([sp.Rational(3, 5), 0, -sp.Rational(4, 5)])
+    if coords == "frame":
+        e = Ry(q1 + q2 + sp.Rational(3, 10)) * e
+    tau = sp.Matrix([e.dot(p.diff(qi)) for qi in (q1, q2)])
+    K = tau.jacobian([q1, q2])
+    q, w0 = np.array([0.5, -1.1]), 1.7
+    at = {q1: q[0], q2: q[1]}
+    st = mech.static_terms(q, None, [w0])
+    np.testing.assert_allclose(st.Bw[:, 0], np.array(tau.subs(at), dtype=float).ravel(), rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(st.K, w0 * np.array(K.subs(at), dtype=float), rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(st.F, w0 * st.Bw[:, 0], rtol=1e-13, atol=1e-14)

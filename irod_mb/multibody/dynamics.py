@@ -82,7 +82,7 @@ class DynamicsMixin:
         u : dict or ndarray, optional
             Actuator values (N, N m); default 0.
         w : dict or ndarray, optional
-            Exogenous displacements (m, rad); default 0.
+            Exogenous inputs (m, rad; N, N m for loads); default 0.
 
         Returns
         -------
@@ -149,7 +149,7 @@ class DynamicsMixin:
         q, v : ndarray, shape (nv,)
             Configuration (m, rad) and velocity (m/s, rad/s).
         u, w, wdot : dict or ndarray, optional
-            Actuator inputs (N, N m), exogenous displacements (m) and their rates (m/s); default 0.
+            Actuator inputs (N, N m), exogenous inputs (m, rad; N, N m for loads) and their rates; default 0.
         """
         q = self._check_q(q)
         v = np.asarray(v, dtype=float).reshape(-1)
@@ -174,7 +174,7 @@ class DynamicsMixin:
         u : dict or ndarray, optional
             Actuator inputs in :attr:`actuators` order (N, N m); default 0.
         w, wdot : dict or ndarray, optional
-            Exogenous displacements (m) and rates (m/s); default 0.
+            Exogenous inputs (m, rad; N, N m for loads) and their rates; default 0.
         baumgarte : (alpha, beta), optional
             Constraint stabilization rates (1/s); ``None`` = none (exact
             acceleration-level constraint).

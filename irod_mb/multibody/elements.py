@@ -83,7 +83,9 @@ class ElementsMixin:
             self._loads.append((i, e.type, fid, np.array(e.axis, dtype=float), e.coordinates == "frame"))
 
     def _load_terms(self, need_stiffness=True):
-        """``(w index, g, dg/dq)`` of every exogenous load at the current kinematics (``dg/dq`` None if not needed)."""
+        """``(w index, g, dg/dq)`` of every exogenous load at the current kinematics (``dg/dq`` optional)."""
+        if not self._loads:
+            return []
         out = []
         J6 = self._J6()
         for i, kind, fid, axis, local in self._loads:

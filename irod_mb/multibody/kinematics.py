@@ -333,7 +333,8 @@ class KinematicsMixin:
         Parameters
         ----------
         w : dict, array_like or None
-            ``name -> value`` (missing ones 0), a full vector, or ``None`` (all 0); m or rad.
+            ``name -> value`` (missing ones 0), a full vector, or ``None`` (all 0); m or rad
+            (N or N m for loads).
 
         Returns
         -------

@@ -40,8 +40,15 @@ from irod_mb.multibody.errors import (
 from irod_mb.multibody.mechanism import Mechanism
 from irod_mb.multibody.operating import OperatingPoint
 
-__all__ = ["Partition", "LinearModel", "OpenLoopStability", "linearize", "open_loop_stability", "choose_partition",
-           "constraint_rows"]
+__all__ = [
+    "Partition",
+    "LinearModel",
+    "OpenLoopStability",
+    "linearize",
+    "open_loop_stability",
+    "choose_partition",
+    "constraint_rows",
+]
 
 
 @dataclass(frozen=True)
@@ -70,7 +77,7 @@ class LinearModel:
 
     ``dx/dt = A dx + B du``, ``dy = C dx + D du`` in deviations from
     ``x0``, ``u0``, ``y0``. States are the independent coordinates then their
-    rates; inputs are the actuators, then the exogenous displacements, then
+    rates; inputs are the actuators, then the exogenous inputs (displacements and loads), then
     the rates of those exogenous inputs that drive dampers (``<name>_rate``);
     outputs are the sensors.
 
@@ -173,10 +180,11 @@ def open_loop_stability(lm: LinearModel, rtol: float = 1e-7) -> OpenLoopStabilit
     marginal = tuple(complex(e) for e in ev if abs(e.real) <= tol)
     if unstable:
         worst = unstable[0]
+        doubling = math.log(2) / worst.real
         note = (f"the operating point is open-loop unstable: {len(unstable)} eigenvalue(s) of A in the right "
-                f"half-plane (largest real part {worst.real:.4g} 1/s, doubling time {math.log(2) / worst.real:.3g} "
-                "s); the controller must stabilize it, and a pose past a dead centre (a target beyond the "
-                "intended range) is a common cause")
+                f"half-plane (largest real part {worst.real:.4g} 1/s, doubling time {doubling:.3g} s); the "
+                "controller must stabilize it, and a pose past a dead centre (a target beyond the intended "
+                "range) is a common cause")
     elif marginal:
         note = (f"the operating point is open-loop marginally stable: {len(marginal)} eigenvalue(s) on the "
                 "imaginary axis (an undamped or unsupported coordinate)")

@@ -8,7 +8,8 @@
 * loop closures ``Phi(q) = p_a(q) - p_b(q) = 0`` (2 in-plane rows per pin for a
   planar spec, 3 otherwise),
 * actuators (inputs ``u``), force elements (springs and dampers, optionally
-  driven by exogenous displacements ``w`` and their rates ``wdot``),
+  driven by exogenous displacements ``w`` and their rates ``wdot``), exogenous
+  loads (forces and torques ``w`` at frames, :mod:`~irod_mb.multibody.loads`),
 * sensors ``y(q)``, and named parameters edited in place (no re-parse).
 
 The equations of motion are

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 from mech_helpers import ALL_SPECS, ROOT, spec_ids
 from pendulum_specs import write_pendulum
@@ -71,3 +73,16 @@ def test_cli_one_error_line(tmp_path, capsys):
     assert main(["linearize", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and "outside its URDF limits [-1, 1]" in err[0]
+
+
+def test_cli_notes_a_solved_joint_outside_its_limits(tmp_path, capsys):
+    """A sensor target is not checked at load; the solved pose outside the limits is reported by irod linearize."""
+    path = write_pendulum(tmp_path, limits=(-1.0, 1.0), damping=0.5, op="targets = { angle = 1.2 }\n" + _HOLD)
+    assert main(["linearize", str(path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)["operating_point"]["outside_limits"]
+    assert out == {"hinge": [pytest.approx(1.2, abs=1e-12), -1.0, 1.0]}
+    assert main(["linearize", str(path)]) == 0
+    assert "note: joint hinge = 1.2 at the operating point is outside its URDF limits [-1, 1]" in capsys.readouterr().out
+    assert main(["linearize", str(write_pendulum(tmp_path, damping=0.5, op="targets = { angle = 1.2 }\n" + _HOLD)),
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["operating_point"]["outside_limits"] == {}

@@ -8,7 +8,8 @@ input_names, output_names, eigenvalues`` ([re, im] pairs), ``open_loop``
 (``stable``, ``unstable_eigenvalues`` and ``marginal_eigenvalues`` as [re, im]
 pairs, ``tolerance``, ``note``: see
 :func:`irod_mb.multibody.linearize.open_loop_stability`), ``operating_point``
-(``q`` by joint name, ``u``, ``w``, ``residuals``), ``parameters`` and, with
+(``q`` by joint name, ``u``, ``w``, ``residuals``, ``outside_limits``: solved joints outside
+their URDF limits as ``[value, lower, upper]``), ``parameters`` and, with
 ``--derivative``, ``derivative: {NAME: {A, B, C, D, error_estimate}}``.
 """
 
@@ -72,6 +73,16 @@ def _mat(X):
     return np.asarray(X, dtype=float).tolist()
 
 
+def _outside_limits(mech, op) -> dict:
+    """``joint -> [value, lower, upper]`` of solved joints outside their URDF limits (via sensor targets)."""
+    out = {}
+    for name, (lo, hi) in mech.joint_limits.items():
+        value = op.joint_values[name]
+        if not lo <= value <= hi:
+            out[name] = [value, lo, hi]
+    return out
+
+
 def _pairs(values) -> list:
     return [[float(e.real), float(e.imag)] for e in values]
 
@@ -109,7 +120,7 @@ def model_to_dict(lm, mech) -> dict:
                       "note": ol.note},
         "operating_point": {"q": dict(op.joint_values), "u": dict(op.u), "w": dict(op.w),
                             "y": dict(zip(lm.output_names, np.asarray(lm.y0).tolist())),
-                            "residuals": dict(op.residuals)},
+                            "residuals": dict(op.residuals), "outside_limits": _outside_limits(mech, op)},
         "parameters": mech.parameters,
         "lock": list(lm.partition.lock),
     }
@@ -181,6 +192,9 @@ def _print_text(doc):
         zeta = -re / wn if wn > 0 else float("nan")
         print(f"  {re:+.6g} {im:+.6g}j   {wn / (2 * np.pi):.4g} Hz   {zeta:.4g}", file=out)
     print(("note: " if not doc["open_loop"]["stable"] else "") + doc["open_loop"]["note"], file=out)
+    for name, (value, lo, hi) in op["outside_limits"].items():
+        print(f"note: joint {name} = {value:.6g} at the operating point is outside its URDF limits "
+              f"[{lo:.6g}, {hi:.6g}]", file=out)
     for name, d in doc.get("derivative", {}).items():
         print(f"d/d{name} (h = {d['h']:.3g}, {d['scheme']}; error estimates "
               + ", ".join(f"{k} {v:.2g}" for k, v in d["error_estimate"].items()) + "):", file=out)

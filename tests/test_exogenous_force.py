@@ -6,7 +6,8 @@ differences of frame placements, the load stiffness ``d(J^T e)/dq`` of all
 four kinds (force/torque, world/frame axis) against finite differences on a
 spatial chain, and the linear model's ``B`` column and stiffness against
 finite differences of the constrained (KKT) dynamics of a closed four-bar, and a
-2R arm's ``B`` column and load stiffness against a sympy virtual-work derivation.
+2R arm's ``B`` column and load stiffness against a sympy virtual-work derivation; a
+``[[feed]]`` into a force input through the harvester's design plant.
 """
 
 from __future__ import annotations
@@ -319,3 +320,56 @@ def test_two_link_arm_against_sympy(tmp_path, coords):
     np.testing.assert_allclose(st.Bw[:, 0], np.array(tau.subs(at), dtype=float).ravel(), rtol=1e-13, atol=1e-14)
     np.testing.assert_allclose(st.K, w0 * np.array(K.subs(at), dtype=float), rtol=1e-12, atol=1e-13)
     np.testing.assert_allclose(st.F, w0 * st.Bw[:, 0], rtol=1e-13, atol=1e-14)
+
+
+# ------------------------------------------------------------------ a design plant with a force feed
+@pytest.mark.slow
+def test_force_input_fed_in_a_design_plant(tmp_path):
+    """A [[feed]] into a force input: the assembled plant's terrain -> y response is G (feeds) - W_T."""
+    import control
+
+    from irod_mb.cases.casestudy import CaseStudy
+    from irod_mb.cases.pipeline_spec import read_pipeline
+
+    (tmp_path / "urdf").mkdir()
+    (tmp_path / "pipelines").mkdir()
+    shutil.copy(URDF_DIR / "harvester.urdf", tmp_path / "urdf" / "harvester.urdf")
+    (tmp_path / "urdf" / "harvester.toml").write_text(
+        (URDF_DIR / "harvester.toml").read_text() +
+        '\n[[exogenous]]\nname = "header_push"\ntype = "force"\nframe = "header_tip"\naxis = "z"\n')
+    text = (URDF_DIR.parent / "pipelines" / "harvester.toml").read_text()
+    anchor = "[channels]"
+    assert anchor in text
+    path = tmp_path / "pipelines" / "harvester.toml"
+    path.write_text(text.replace(anchor, '[[feed]]\ninput = "header_push"\nsignal = "terrain"\ndelay = 0.2\n\n'
+                                 + anchor, 1))
+    spec = read_pipeline(path)
+    cm = CaseStudy(spec).model_at({})
+    (tmp_path / "pipelines" / "unfed.toml").write_text(text)
+    cm0 = CaseStudy(read_pipeline(tmp_path / "pipelines" / "unfed.toml")).model_at({})
+    lm, names = cm.lm, list(cm.lm.input_names)
+    k = names.index("header_push")
+    assert np.abs(lm.B[:, k]).max() > 0 and "header_push_rate" not in names
+
+    def y_of_terrain(P, jw):
+        M = P.matrices()
+        return (M["C2"] @ np.linalg.solve(jw * np.eye(len(M["A"])) - M["A"], M["B1"]) + M["D21"])[0, 0]
+
+    G = lm.to_statespace()
+    sig = spec.signals[0]
+    iy = list(lm.output_names).index("header_tip_z")
+    for w in (0.3, 3.0, 30.0):
+        jw = 1j * w
+        wt = np.polyval(sig.weight.num, jw) / np.polyval(sig.weight.den, jw)
+        col = np.zeros(len(names), dtype=complex)
+        for f in spec.feeds:
+            num, den = control.pade(f.delay, f.pade_order)
+            col[names.index(f.input)] = np.polyval(num, jw) / np.polyval(den, jw) * wt
+            if f"{f.input}_rate" in names:
+                col[names.index(f"{f.input}_rate")] = jw / (spec.rate_filter_tau * jw + 1) * col[names.index(f.input)]
+        Gjw = np.asarray(control.evalfr(G, jw))
+        got = y_of_terrain(cm.plant, jw)
+        assert got == pytest.approx((Gjw @ col)[iy] - wt, rel=1e-8)
+        push = Gjw[iy, k] * col[k]          # the force feed's own part (m per m of terrain, 1 N per m)
+        assert abs(push) > 0
+        assert got - y_of_terrain(cm0.plant, jw) == pytest.approx(push, rel=1e-4)

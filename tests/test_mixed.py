@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,7 @@ from irod_mb.control.norms import hinf_norm
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import closed_loop
 from irod_mb.control.synthesis.h2_local import affine_loop, h2_fixed_order
-from irod_mb.control.synthesis.mixed import Channels, hinf_cost, mixed_design
+from irod_mb.control.synthesis.mixed import Channels, hinf_cost, mixed_design, mixed_multistart
 from irod_mb.errors import InputError, SolverError
 from irod_mb.parallel import SerialExecutor
 
@@ -64,3 +66,44 @@ def test_infeasible_starts_and_bad_arguments(nn14):
         mixed_design(P, P.n, [h2d.controller], mode="h3", executor=EX)
     with pytest.raises(InputError, match="out of range"):
         mixed_design(P, P.n, [h2d.controller], mode="weighted", weight=1.0, h2_channels=Channels(z=(7,)))
+
+
+def test_multistart_includes_the_single_start_run_and_is_never_worse(nn14):
+    P, h2d = nn14
+    kw = dict(mode="weighted", weight=10.0, maxiter=40, executor=EX)
+    single = mixed_design(P, P.n, [h2d.controller], **kw)
+    multi = mixed_multistart(P, P.n, [h2d.controller], n_random=3, seed=1, **kw)
+    assert multi.start_labels == ("given 0", "h2 lmi", "random 0", "random 1", "random 2")
+    assert multi.start_values[0] == single.start_values[0]          # the same deterministic run
+    assert min(multi.start_values) <= min(single.start_values)
+    assert multi.start_values[multi.best_start] == min(multi.start_values)
+    J = multi.h2.value ** 2 + 10.0 * multi.hinf.value ** 2             # the certified objective
+    assert J == pytest.approx(min(multi.start_values), rel=1e-5)
+    assert J <= single.h2.value ** 2 + 10.0 * single.hinf.value ** 2 + 1e-6 * J
+
+
+def test_multistart_same_seed_same_result(nn14):
+    P, h2d = nn14
+    kw = dict(mode="weighted", weight=10.0, n_random=2, h2_start=False, maxiter=30)
+    a = mixed_multistart(P, P.n, [h2d.controller], seed=3, executor=EX, **kw)
+    b = mixed_multistart(P, P.n, [h2d.controller], seed=3, executor=ThreadPoolExecutor(2), **kw)
+    c = mixed_multistart(P, P.n, [h2d.controller], seed=4, executor=EX, **kw)
+    for m in ("Ac", "Bc", "Cc", "Dc"):
+        np.testing.assert_array_equal(getattr(a.controller, m), getattr(b.controller, m))
+    assert a.start_values == b.start_values
+    assert a.start_values[1:] != c.start_values[1:]                     # other random starts
+
+
+@pytest.mark.slow
+def test_multistart_constrained_random_starts_meet_the_level(nn14):
+    P, h2d = nn14
+    strong = mixed_design(P, P.n, [h2d.controller], mode="weighted", weight=10.0, executor=EX)
+    level = 0.5 * (hinf_norm(closed_loop(P, h2d.controller)) + strong.hinf.value)
+    r = mixed_multistart(P, P.n, [strong.controller], n_random=2, seed=0, mode="constrained", level=level,
+                         maxiter=40, executor=EX)
+    # the H2 LMI start misses the level (its H-infinity norm is 14.87 > level): infinite, not kept
+    assert r.start_labels[:2] == ("given 0", "h2 lmi") and r.start_values[1] == float("inf")
+    assert len(r.start_values) == 4 and all(np.isfinite(r.start_values[i]) for i in (0, 2, 3))
+    assert r.hinf.value <= level and hinf_norm(closed_loop(P, r.controller)) <= level * (1 + 1e-6)
+    with pytest.raises(InputError, match="n_random"):
+        mixed_multistart(P, P.n, [strong.controller], n_random=-1, mode="constrained", level=level)

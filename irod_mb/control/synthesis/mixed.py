@@ -22,6 +22,16 @@ dC R B + C R dB``, ``R = (j w* I - A)^-1`` (HIFOO's approach: BFGS still
 makes progress on such functions). The returned design's H2 norm and
 H-infinity norm are both certified, and the level is checked on the
 certified value.
+
+:func:`mixed_multistart` is the multistart of the H-infinity path for these
+objectives: the caller's structured starts (e.g. the IROD controller), the
+full-order H2 LMI design (balanced truncation below full order), and seeded
+random perturbations of the best feasible structured start (each kept
+feasible: stable with the margin and, in constrained mode, strictly inside
+the level), all run on one executor; the best feasible result is kept and
+certified. It includes every single-start run, so it is never worse than
+:func:`mixed_design` from the same starts, and the same seed gives the same
+controller.
 """
 
 from __future__ import annotations
@@ -40,7 +50,7 @@ from irod_mb.control.synthesis.h2_local import AffineLoop, affine_loop, default_
 from irod_mb.errors import CertificateError, InputError, SolverError
 from irod_mb.parallel import map_ordered
 
-__all__ = ["Channels", "MixedDesign", "mixed_design"]
+__all__ = ["Channels", "MixedDesign", "hinf_cost", "mixed_design", "mixed_multistart"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -181,6 +191,10 @@ class MixedDesign:
         The H-infinity level (constrained mode; ``nan`` otherwise).
     start_values : tuple of float
         Objective reached from each start (``inf``: infeasible start).
+    start_labels : tuple of str
+        What each start was (``"given 0"``, ``"h2 lmi"``, ``"random 0"``, ...).
+    best_start : int
+        Index of the start whose result was kept.
     """
 
     controller: Controller
@@ -189,6 +203,8 @@ class MixedDesign:
     mode: str
     level: float
     start_values: tuple[float, ...]
+    start_labels: tuple[str, ...] = ()
+    best_start: int = 0
 
 
 def _check_mode(mode: str, level: float | None, weight: float | None) -> tuple[float, float]:
@@ -253,9 +269,20 @@ def mixed_design(plant: GeneralizedPlant, order: int, starts: Sequence[Controlle
     SolverError
         No start is feasible, or the certified result misses the level.
     """
-    level_, weight_ = _check_mode(mode, level, weight)
+    prob, loop = _prepare(plant, order, dplants, weights, h2_channels, hinf_channels, mode, level, weight,
+                          proper, min_decay)
     if not starts:
         raise InputError("a mixed design needs at least one strictly proper start of the requested order")
+    thetas = [loop.theta(K) for K in starts]
+    return _solve(plant, prob, loop, thetas, [f"given {i}" for i in range(len(thetas))], maxiter, executor)
+
+
+def _prepare(plant, order, dplants, weights, h2_channels, hinf_channels, mode, level, weight, proper,
+             min_decay) -> tuple[_Problem, AffineLoop]:
+    """The problem of a mixed design (checked arguments, the affine loop and its channel subsets)."""
+    level_, weight_ = _check_mode(mode, level, weight)
+    if not isinstance(order, int | np.integer) or order < 1:
+        raise InputError(f"{plant.name}: mixed controller order must be an integer >= 1, got {order!r}")
     min_decay = default_min_decay(plant) if min_decay is None else float(min_decay)
     loop = affine_loop(plant, int(order), dplants, weights, proper=proper)
     h2_loop = _subloop(loop, h2_channels)
@@ -263,14 +290,21 @@ def mixed_design(plant: GeneralizedPlant, order: int, starts: Sequence[Controlle
         raise InputError(f"{plant.name}: the H2 channels have a direct term from w to z (D11, or D12 Dc D21 "
                          "with a proper controller): their H2 norm is infinite; choose other channels or "
                          "proper=False")
-    prob = _Problem(h2_loop, _subloop(loop, hinf_channels), mode, level_, weight_, min_decay)
-    results = map_ordered(_run_start, [(prob, loop.theta(K), maxiter) for K in starts], executor)
+    return _Problem(h2_loop, _subloop(loop, hinf_channels), mode, level_, weight_, min_decay), loop
+
+
+def _solve(plant, prob: _Problem, loop: AffineLoop, thetas: list, labels: list, maxiter: int,
+           executor) -> MixedDesign:
+    """Run every start on the executor, keep the best feasible one and certify it."""
+    results = map_ordered(_run_start, [(prob, th, maxiter) for th in thetas], executor)
     fs = [r[1] for r in results]
     k = int(np.argmin(fs))
     if not math.isfinite(fs[k]):
-        raise SolverError(f"{plant.name}: no start meets the H-infinity level {level_:g} with margin "
-                          f"{min_decay:g} 1/s; start from an H-infinity design whose gamma is below the level")
-    return _certify(prob, loop.controller(results[k][0]), results[k][0], tuple(fs))
+        raise SolverError(f"{plant.name}: no start meets the H-infinity level {prob.level:g} with margin "
+                          f"{prob.min_decay:g} 1/s; start from an H-infinity design whose gamma is below the "
+                          "level")
+    d = _certify(prob, loop.controller(results[k][0]), results[k][0], tuple(fs))
+    return dataclasses.replace(d, start_labels=tuple(labels), best_start=k)
 
 
 def _certify(prob: _Problem, K: Controller, theta: np.ndarray, fs: tuple[float, ...]) -> MixedDesign:
@@ -282,3 +316,92 @@ def _certify(prob: _Problem, K: Controller, theta: np.ndarray, fs: tuple[float, 
         raise SolverError(f"mixed design: certified H-infinity norm {hinf.value:.6g} is above the level "
                           f"{prob.level:.6g}")
     return MixedDesign(K, h2, hinf, prob.mode, prob.level, fs)
+
+
+def _feasible_perturbations(prob: _Problem, best: np.ndarray, count: int,
+                            rng: np.random.Generator) -> list[np.ndarray]:
+    """Seeded random starts around ``best``, each feasible (the step halves until one is).
+
+    The noise is additive, scaled by each entry's size plus a tenth of the mean size (so zero
+    entries move too), 30 % at first; a draw that loses the margin or, in constrained mode,
+    leaves the level is retried with half the size (twenty times at most, down to 1e-7 relative,
+    then it is dropped: ill-conditioned realizations such as NN14's H2 design need ~1e-5).
+    """
+    scale = np.abs(best) + 0.1 * float(np.mean(np.abs(best)) or 1.0)
+    out = []
+    for _ in range(count):
+        sigma = 0.3
+        for _try in range(20):
+            cand = best + sigma * scale * rng.standard_normal(best.size)
+            if math.isfinite(prob.cost(cand, 0.0)[0]):
+                out.append(cand)
+                break
+            sigma *= 0.5
+    return out
+
+
+def mixed_multistart(plant: GeneralizedPlant, order: int, starts: Sequence[Controller] = (), *,
+                     n_random: int = 4, seed: int = 0, h2_start: bool = True,
+                     dplants: Sequence[GeneralizedPlant] = (), weights: Sequence | None = None,
+                     h2_channels: Channels = Channels(), hinf_channels: Channels = Channels(),
+                     mode: str = "constrained", level: float | None = None, weight: float | None = None,
+                     proper: bool = False, min_decay: float | None = None, maxiter: int = 200,
+                     executor=None) -> MixedDesign:
+    """Mixed design by multistart: structured starts, the H2 LMI design and seeded random ones.
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        As :func:`mixed_design`.
+    order : int
+        Controller order (``1 <= order``).
+    starts : sequence of Controller
+        Structured starts of this order (e.g. the IROD or H-infinity controller).
+    n_random : int
+        Seeded random perturbations of the best feasible structured start (``0``: none).
+    seed : int
+        Seed of the random starts: the same seed gives the same controller.
+    h2_start : bool
+        Add the full-order H2 LMI controller of ``plant`` (all its channels, nominal), padded or
+        reduced to ``order`` (skipped when the LMI has no solution, e.g. ``D11 != 0``).
+    dplants, weights, h2_channels, hinf_channels, mode, level, weight, proper, min_decay, maxiter
+        As :func:`mixed_design`.
+    executor : concurrent.futures.Executor, optional
+        Runs all starts (default: a process pool).
+
+    Returns
+    -------
+    MixedDesign
+        The best feasible result over all starts, certified; ``start_labels`` says what each start
+        was and ``best_start`` which one won.
+
+    Raises
+    ------
+    InputError
+        Bad mode, level, weight, channels, order or ``n_random < 0``.
+    SolverError
+        No start is feasible (in constrained mode: none meets the level), or the certified result
+        misses the level.
+    """
+    from irod_mb.control.synthesis.h2_local import _structured_starts
+
+    if not isinstance(n_random, int | np.integer) or n_random < 0:
+        raise InputError(f"n_random must be an integer >= 0, got {n_random!r}")
+    prob, loop = _prepare(plant, order, dplants, weights, h2_channels, hinf_channels, mode, level, weight,
+                          proper, min_decay)
+    thetas = [loop.theta(K) for K in starts]
+    labels = [f"given {i}" for i in range(len(thetas))]
+    if h2_start:
+        lmi = _structured_starts(plant, int(order))
+        thetas += [loop.theta(K) for K in lmi]
+        labels += ["h2 lmi"] * len(lmi)
+    if not thetas:
+        raise InputError(f"{plant.name}: a mixed multistart needs a structured start (pass starts, or "
+                         "h2_start=True on a plant whose H2 LMI is feasible)")
+    values = [prob.cost(th, 0.0)[0] for th in thetas]
+    k = int(np.argmin(values))
+    if n_random and math.isfinite(values[k]):
+        extra = _feasible_perturbations(prob, thetas[k], int(n_random), np.random.default_rng(seed))
+        thetas += extra
+        labels += [f"random {i}" for i in range(len(extra))]
+    return _solve(plant, prob, loop, thetas, labels, maxiter, executor)

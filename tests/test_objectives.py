@@ -32,6 +32,7 @@ def test_the_shipped_mixed_pipeline_reads():
         "h2_outputs": ["bucket_error", "tipping_force", "bucket_force"],
         "mixed_level": 1.05,
         "iterations": 60,
+        "random_starts": 0,
     }
     assert read_pipeline(ROOT / "pipelines" / "excavator.toml").objective["kind"] == "hinf"
 

@@ -12,15 +12,20 @@
   augmented H-infinity norm stays within ``mixed_level`` times IROD's
   (the trade the thesis's single H-infinity objective cannot make).
 
-Both start from the IROD controller (order and ``Dc`` kept free), so the
+Both start from the IROD controller (order and ``Dc`` kept free) and the
+full-order H2 LMI design, plus ``objective_starts`` seeded random starts
+(:func:`~irod_mb.control.synthesis.mixed.mixed_multistart`), so the
 H2 channels must have no direct term through ``D12 Dc D21``: a chosen
 signal may not reach a measurement directly. :func:`check_objective`
-refuses such a choice before any design.
+refuses such a choice before any design. :func:`objective_summary` writes
+the report's paragraph on the fourth design from a run's results.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
+import re
 import time
 
 import numpy as np
@@ -28,10 +33,11 @@ import numpy as np
 from irod_mb.cases.pipeline_spec import PipelineError, PipelineSpec
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller
-from irod_mb.control.synthesis.mixed import Channels, MixedDesign, mixed_design
+from irod_mb.control.synthesis.mixed import Channels, MixedDesign, mixed_multistart
 from irod_mb.parallel import SerialExecutor
 
-__all__ = ["OBJECTIVES", "ObjectiveDesign", "check_objective", "h2_channels", "objective_design", "read_objective"]
+__all__ = ["OBJECTIVES", "ObjectiveDesign", "check_objective", "h2_channels", "objective_design",
+           "objective_summary", "read_objective"]
 
 
 #: ``[designs] objective``: "hinf" (the thesis's designs only), or a fourth design at the IROD
@@ -56,19 +62,20 @@ def read_objective(t, signals: list[str], outputs: list[str]) -> dict:
     Returns
     -------
     dict
-        ``kind``, ``h2_signals``, ``h2_outputs``, ``mixed_level``, ``iterations``.
+        ``kind``, ``h2_signals``, ``h2_outputs``, ``mixed_level``, ``iterations``, ``random_starts``.
     """
     kind = t.get("objective", str, default="hinf", choices=OBJECTIVES)
     sig = t.get("h2_signals", "strlist", default=list(signals))
     out = t.get("h2_outputs", "strlist", default=list(outputs))
     level = t.get("mixed_level", float, default=1.05, lo=1.0, hi=100.0)
     iters = t.get("objective_iterations", int, default=60, lo=1, hi=10_000)
+    n_random = t.get("objective_starts", int, default=0, lo=0, hi=100)
     for name, given, known in (("h2_signals", sig, signals), ("h2_outputs", out, outputs)):
         bad = [g for g in given if g not in known]
         if bad or not given:
             raise t.err(f"'{name}' must name at least one of {known}, found {given!r}")
     return {"kind": kind, "h2_signals": list(sig), "h2_outputs": list(out), "mixed_level": float(level),
-            "iterations": int(iters)}
+            "iterations": int(iters), "random_starts": int(n_random)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,6 +94,10 @@ class ObjectiveDesign:
         What was minimized, in words.
     seconds : float
         Wall time of the design, s.
+    level : float
+        The absolute H-infinity level (mixed; ``nan`` for h2).
+    best_start : str
+        The start whose result was kept (``"given 0"``: the IROD controller, ``"h2 lmi"``, ``"random i"``).
     """
 
     controller: Controller
@@ -94,6 +105,8 @@ class ObjectiveDesign:
     hinf: float
     objective: str
     seconds: float
+    level: float = math.nan
+    best_start: str = ""
 
 
 def h2_channels(spec: PipelineSpec, plant: GeneralizedPlant, augmented: bool) -> Channels:
@@ -149,7 +162,9 @@ def check_objective(spec: PipelineSpec, plant: GeneralizedPlant) -> None:
 
 
 def objective_design(spec: PipelineSpec, plant: GeneralizedPlant, dplant: GeneralizedPlant,
-                     irod_controller: Controller, irod_gamma: float) -> ObjectiveDesign:
+                     irod_controller: Controller, irod_gamma: float, *, level_factor: float | None = None,
+                     iterations: int | None = None, random_starts: int | None = None,
+                     executor=None) -> ObjectiveDesign:
     """The H2 or mixed design of ``spec.objective`` at the IROD mechanism, from the IROD controller.
 
     Parameters
@@ -159,9 +174,18 @@ def objective_design(spec: PipelineSpec, plant: GeneralizedPlant, dplant: Genera
     plant, dplant : GeneralizedPlant
         The synthesis plant and ``dG/db`` at the IROD mechanism.
     irod_controller : Controller
-        The IROD design (the start; its order is kept).
+        The IROD design (the first start; its order is kept).
     irod_gamma : float
         IROD's certified augmented gamma (the mixed level's reference).
+    level_factor : float, optional
+        The mixed level as a factor on ``irod_gamma`` (default ``mixed_level`` of the file; > 1).
+    iterations : int, optional
+        BFGS iterations per barrier stage (default ``objective_iterations``).
+    random_starts : int, optional
+        Seeded random starts besides the IROD controller and the H2 LMI design (default
+        ``objective_starts``; seed 0).
+    executor : concurrent.futures.Executor, optional
+        Runs the starts (default :class:`~irod_mb.parallel.SerialExecutor`).
 
     Returns
     -------
@@ -169,17 +193,87 @@ def objective_design(spec: PipelineSpec, plant: GeneralizedPlant, dplant: Genera
     """
     obj = spec.objective
     t0 = time.perf_counter()
-    common = dict(dplants=[dplant], weights=[spec.sensitivity_weight], proper=True, maxiter=obj["iterations"],
-                  executor=SerialExecutor())
+    common = dict(dplants=[dplant], weights=[spec.sensitivity_weight], proper=True,
+                  maxiter=int(obj["iterations"] if iterations is None else iterations),
+                  n_random=int(obj.get("random_starts", 0) if random_starts is None else random_starts),
+                  seed=0, executor=executor or SerialExecutor())
     sig, out = ", ".join(obj["h2_signals"]), ", ".join(obj["h2_outputs"])
     if obj["kind"] == "h2":
-        r: MixedDesign = mixed_design(plant, irod_controller.nc, [irod_controller], mode="h2",
-                                      h2_channels=h2_channels(spec, plant, augmented=True), **common)
+        r: MixedDesign = mixed_multistart(plant, irod_controller.nc, [irod_controller], mode="h2",
+                                          h2_channels=h2_channels(spec, plant, augmented=True), **common)
         text = f"H2 of the sensitivity-augmented loop from {sig} to {out}"
     else:
-        level = obj["mixed_level"] * irod_gamma
-        r = mixed_design(plant, irod_controller.nc, [irod_controller], mode="constrained", level=level,
-                         h2_channels=h2_channels(spec, plant, augmented=False), **common)
-        text = (f"H2 from {sig} to {out}, augmented H-infinity norm <= {obj['mixed_level']:g} x IROD's "
-                f"({level:.4g})")
-    return ObjectiveDesign(r.controller, float(r.h2.value), float(r.hinf.value), text, time.perf_counter() - t0)
+        factor = float(obj["mixed_level"] if level_factor is None else level_factor)
+        level = factor * irod_gamma
+        r = mixed_multistart(plant, irod_controller.nc, [irod_controller], mode="constrained", level=level,
+                             h2_channels=h2_channels(spec, plant, augmented=False), **common)
+        text = _mixed_text(sig, out, factor, level)
+    return ObjectiveDesign(r.controller, float(r.h2.value), float(r.hinf.value), text, time.perf_counter() - t0,
+                           r.level, r.start_labels[r.best_start])
+
+
+def _mixed_text(sig: str, out: str, factor: float, level: float) -> str:
+    """What a mixed design minimized, in words (:func:`objective_summary` reads the level back)."""
+    return f"H2 from {sig} to {out}, augmented H-infinity norm <= {factor:g} x IROD's ({level:.4g})"
+
+
+_LEVEL = re.compile(r"<= ([-+0-9.eE]+) x IROD's \(([-+0-9.eE]+)\)")
+
+
+def _change(new: float | None, ref: float | None) -> str:
+    if new is None or ref is None or not ref:
+        return "n/a"
+    return f"{100 * (new / ref - 1):+.1f} %"
+
+
+def _metric_sentence(d: dict, irod: dict) -> str:
+    m, mi = d.get("metrics", {}), irod.get("metrics", {})
+    E, Ei = m.get("control_energy"), mi.get("control_energy")
+    if E is None or Ei is None:
+        return "Its nonlinear check did not produce a control energy, so no energy change is reported."
+    verb = "cuts" if E < Ei else "raises"
+    text = (f"On the nonlinear model it {verb} the control energy to {E:.4g} J from IROD's {Ei:.4g} J "
+            f"({_change(E, Ei)})")
+    parts = []
+    for key, label in (("rms_tracking_error", "RMS tracking error"), ("max_abs_sensitivity", "max |sensitivity|")):
+        if m.get(key) is not None and mi.get(key) is not None:
+            parts.append(f"{label} {m[key]:.4g} against {mi[key]:.4g} ({_change(m[key], mi[key])})")
+    return text + (", with " + " and ".join(parts) if parts else "") + "."
+
+
+def objective_summary(results: dict) -> str:
+    """The report's paragraph on the fourth design (h2 or mixed) of an ``irod run``, from its results.
+
+    Says what was minimized, the H-infinity level (mixed) and the augmented norm reached, and the
+    change of control energy (and RMS tracking error, max |sensitivity|) against IROD on the
+    nonlinear model, in %.
+
+    Parameters
+    ----------
+    results : dict
+        A run's ``results.json`` content (``designs`` with ``irod`` and ``h2`` or ``mixed``).
+
+    Returns
+    -------
+    str
+        The paragraph; empty when the run has no fourth design (``objective = "hinf"``).
+    """
+    designs = results.get("designs", {})
+    kind = next((k for k in ("mixed", "h2") if k in designs), None)
+    if kind is None or "irod" not in designs:
+        return ""
+    d, irod = designs[kind], designs["irod"]
+    where = ", ".join(f"{k} = {v:.4g}" for k, v in d.get("parameters", {}).items()) or "the IROD mechanism"
+    name = "mixed H2/H-infinity" if kind == "mixed" else "H2"
+    h2 = f" (certified H2 norm {d['gamma']:.4g})" if d.get("gamma") is not None else ""
+    text = (f"The fourth design ({name}, at the IROD mechanism {where}, started from the IROD controller) "
+            f"minimized {d.get('objective', 'its H2 objective')}{h2}.")
+    g, gi = d.get("gamma_augmented"), irod.get("gamma_augmented")
+    level = _LEVEL.search(d.get("objective", "")) if kind == "mixed" else None
+    if level is not None:
+        text += (f" The level allowed the augmented H-infinity norm {float(level.group(1)):g} x IROD's "
+                 f"({float(level.group(2)):.4g})")
+        text += f"; the design reached {g:.4g} ({_change(g, gi)} against IROD's {gi:.4g})." if g and gi else "."
+    elif g is not None and gi is not None:
+        text += f" Its augmented H-infinity norm is {g:.4g} ({_change(g, gi)} against IROD's {gi:.4g})."
+    return text + " " + _metric_sentence(d, irod)

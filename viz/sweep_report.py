@@ -443,6 +443,18 @@ def _scatter_points(res: dict) -> list[dict]:
     return [{"xyz": [float(v) for v in X[i]], "label": r[3], "kind": r[4]} for i, r in enumerate(rows)]
 
 
+def _weight_rows(res: dict) -> list[dict]:
+    rows = []
+    for p in res["points"]:
+        row = {**p["weights"], "mechanism": _wtext(p["params"]) if p.get("params") else "nominal",
+               "design": "IROD" if p.get("irod") else "fixed mechanism"}
+        row.update({METRIC_LABELS[m]: p.get(m) for m in METRICS})
+        row.update({"gamma augmented": p.get("gamma_augmented"), "error": p.get("error", ""),
+                    "front": "" if p.get("error") else ("yes" if p.get("pareto") else "no")})
+        rows.append(row)
+    return rows
+
+
 def write_pareto_report(res: dict, path: str | os.PathLike) -> Path:
     """Write the Pareto report (3-D view, 2-D projections, explanation, table).
 
@@ -457,22 +469,23 @@ def write_pareto_report(res: dict, path: str | os.PathLike) -> Path:
     -------
     Path
     """
-    why = explain_pareto(res)
-    rows = []
-    for p in res["points"]:
-        row = {**p["weights"], "mechanism": _wtext(p["params"]) if p.get("params") else "nominal",
-               "design": "IROD" if p.get("irod") else "fixed mechanism"}
-        row.update({METRIC_LABELS[m]: p.get(m) for m in METRICS})
-        row.update({"gamma augmented": p.get("gamma_augmented"), "error": p.get("error", ""),
-                    "front": "" if p.get("error") else ("yes" if p.get("pareto") else "no")})
-        rows.append(row)
-    intro = (f"{res['title']}. Designs at a fixed mechanism ({res['mechanism']}), one per weight "
-             "combination, each run on the nonlinear model; axes of the 3-D view are log10 of the metrics, "
-             "scaled to the box.")
+    if res.get("variable") == "mixed_level":    # irod pareto --levels: over the mixed design's level
+        from viz.pareto_levels import explain_levels, level_figures, level_rows
+
+        why, rows, figs = explain_levels(res), level_rows(res), level_figures(res)
+        intro = (f"{res['title']}. Mixed H2/H-infinity designs at the reference design's mechanism "
+                 f"({res['mechanism']}), one per H-infinity level, each run on the nonlinear model; axes of the "
+                 "3-D view are log10 of the metrics, scaled to the box.")
+    else:
+        why, rows, figs = explain_pareto(res), _weight_rows(res), []
+        intro = (f"{res['title']}. Designs at a fixed mechanism ({res['mechanism']}), one per weight "
+                 "combination, each run on the nonlinear model; axes of the 3-D view are log10 of the metrics, "
+                 "scaled to the box.")
     secs = [
         R.Section("Trade-off", [intro, *why]),
+        *([R.Section("Against the level", figs)] if figs else []),
         R.Section("2-D projections", _pareto_figures(res)),
-        R.Section("Designs", [R.Table(rows, caption="every weight combination")]),
+        R.Section("Designs", [R.Table(rows, caption="every design of the study")]),
         R.Section("Run", [R.Table({**res["cache"], **res["timing_seconds"]},
                                   caption="points and wall time [s]")]),
         R.Section("Closing note", [why[1] if len(why) > 1 else why[0]]),

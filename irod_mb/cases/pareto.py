@@ -53,8 +53,8 @@ from irod_mb.control.sensitivity import Controller
 from irod_mb.control.synthesis import synthesize
 from irod_mb.errors import InputError, IrodError
 
-__all__ = ["METRICS", "ParetoResult", "apply_weights", "pareto_mask", "pareto_point", "run_pareto",
-           "weight_names"]
+__all__ = ["METRICS", "ParetoResult", "apply_weights", "augmented_design", "nonlinear_metrics", "pareto_mask", "pareto_point",
+           "run_pareto", "weight_names"]
 
 #: The three objectives, all minimized.
 METRICS = ("rms_tracking_error", "max_abs_sensitivity", "control_energy")
@@ -193,46 +193,103 @@ def pareto_point(job: dict) -> dict:
                  "irod": bool(job.get("irod")), "error": "", "seconds": {}}
     try:
         study = CaseStudy(spec)
-        cm = study.model_at(job["params"])
-        if job.get("warm") is None:        # a chain's first point starts from its nominal design
-            K0 = synthesize(cm.plant, (), order=spec.order, bmi=False, lmi_starts=False,
-                            polish_iter=st["polish_iter"], lower_bound=False).controller
-        else:
-            K0 = _scaled(spec, job["warm"])
-        ra = synthesize(cm.plant, [cm.dplant], weights=[spec.sensitivity_weight], order=spec.order,
-                        warm_start=K0, bmi=False, lmi_starts=False, polish_iter=st["polish_iter"],
-                        lower_bound=False)
-        if job.get("irod"):                 # IROD: the mechanism parameter moves too
-            b_star, ra = _irod(study, st, ra.controller)
-            job = dict(job, params={**job["params"], spec.design_parameter: b_star})
-            rec["params"] = dict(job["params"])
-            cm = study.model_at(job["params"])
+        params, cm, ra = augmented_design(spec, study, job["params"], st, job.get("warm"), bool(job.get("irod")))
+        job = dict(job, params=params)
+        rec["params"] = dict(params)
         perf, sens = augmented_parts(cm.plant, cm.dplant, ra.controller, spec.sensitivity_weight)
         rec["seconds"]["design"] = time.perf_counter() - t0
         t1 = time.perf_counter()
         K_si = unscale_controller(spec, ra.controller)
-        p_unc, h = spec.uncertain_parameter, st["step"]
-        base = {**study.nominal, **job["params"]}
-        sims = {}
-        for tag, dp in (("0", 0.0), ("+", h), ("-", -h)):
-            params = {**job["params"], p_unc: base[p_unc] + dp}
-            sims[tag] = simulate_job(simulation_job(spec, params, K_si, st["duration"]))
+        metrics = nonlinear_metrics(spec, study, job["params"], K_si, st)
         rec["seconds"]["nonlinear runs"] = time.perf_counter() - t1
     except IrodError as exc:             # failed design, unassemblable mechanism, scenario out of range
         rec["error"] = " ".join(str(exc).split())[:300]
         rec["seconds"]["total"] = time.perf_counter() - t0
         return rec
-    t, ts = sims["0"]["t"], st["steady_after"]
-    sens_y = (sims["+"]["tracked"] - sims["-"]["tracked"]) / (2 * h)
-    rec.update({
-        "gamma_augmented": float(ra.gamma), "performance_part": perf, "sensitivity_part": sens,
-        "rms_tracking_error": rms(sims["0"]["tracked"], t, ts),
-        "max_abs_sensitivity": float(np.max(np.abs(sens_y[t >= ts]))),
-        "control_energy": control_energy(sims["0"]["u"], sims["0"]["av"], t, ts),
-        "controller_si": K_si.to_dict(),
-    })
+    rec.update({"gamma_augmented": float(ra.gamma), "performance_part": perf, "sensitivity_part": sens,
+                **metrics, "controller_si": K_si.to_dict()})
     rec["seconds"]["total"] = time.perf_counter() - t0
     return rec
+
+
+def nonlinear_metrics(spec: PipelineSpec, study: CaseStudy, params: dict, K_si: Controller, st: dict) -> dict:
+    """The three metrics of a design on the nonlinear model (three runs: nominal and +- ``st["step"]``).
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+    study : CaseStudy
+        Its nominal parameter values.
+    params : dict
+        Mechanism parameters of the design (the rest nominal).
+    K_si : Controller
+        The controller on SI controls.
+    st : dict
+        ``duration``, ``steady_after`` (s) and ``step`` (the uncertain parameter's central-difference step).
+
+    Returns
+    -------
+    dict
+        ``rms_tracking_error`` (the tracked output's unit), ``max_abs_sensitivity`` (per unit of the
+        uncertain parameter) and ``control_energy`` (J), all over ``t >= steady_after``.
+
+    Raises
+    ------
+    IrodError
+        A run fails (e.g. the scenario leaves the mechanism's range).
+    """
+    p_unc, h = spec.uncertain_parameter, st["step"]
+    base = {**study.nominal, **params}
+    sims = {}
+    for tag, dp in (("0", 0.0), ("+", h), ("-", -h)):
+        sims[tag] = simulate_job(simulation_job(spec, {**params, p_unc: base[p_unc] + dp}, K_si, st["duration"]))
+    t, ts = sims["0"]["t"], st["steady_after"]
+    sens_y = (sims["+"]["tracked"] - sims["-"]["tracked"]) / (2 * h)
+    return {"rms_tracking_error": rms(sims["0"]["tracked"], t, ts),
+            "max_abs_sensitivity": float(np.max(np.abs(sens_y[t >= ts]))),
+            "control_energy": control_energy(sims["0"]["u"], sims["0"]["av"], t, ts)}
+
+
+def augmented_design(spec: PipelineSpec, study: CaseStudy, params: dict, st: dict, warm: dict | None,
+                     irod: bool):
+    """The sensitivity-augmented design at a fixed mechanism, or IROD's (mechanism moved too).
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+    study : CaseStudy
+    params : dict
+        Mechanism parameters (the rest nominal).
+    st : dict
+        ``polish_iter``, and for IROD ``outer_iterations`` and ``outer_xatol``.
+    warm : dict or None
+        A controller in N to start from (``None``: the nominal design of this mechanism).
+    irod : bool
+        Run IROD's outer search (the design parameter moves from ``params``).
+
+    Returns
+    -------
+    params : dict
+        The design's mechanism parameters.
+    model : CaseModel
+        The case model there.
+    result : SynthesisResult
+        The certified augmented design.
+    """
+    cm = study.model_at(params)
+    if warm is None:        # a chain's first point starts from its nominal design
+        K0 = synthesize(cm.plant, (), order=spec.order, bmi=False, lmi_starts=False,
+                        polish_iter=st["polish_iter"], lower_bound=False).controller
+    else:
+        K0 = _scaled(spec, warm)
+    ra = synthesize(cm.plant, [cm.dplant], weights=[spec.sensitivity_weight], order=spec.order,
+                    warm_start=K0, bmi=False, lmi_starts=False, polish_iter=st["polish_iter"],
+                    lower_bound=False)
+    if irod:                 # IROD: the mechanism parameter moves too
+        b_star, ra = _irod(study, st, ra.controller)
+        params = {**params, spec.design_parameter: b_star}
+        cm = study.model_at(params)
+    return dict(params), cm, ra
 
 
 def _irod(study: CaseStudy, st: dict, warm: Controller):

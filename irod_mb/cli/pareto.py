@@ -1,7 +1,10 @@
-"""``irod pareto PIPELINE|CASE [--weights NAME=LO:HI:N]... [--out DIR] [--quick]``: Pareto front over weights.
+"""``irod pareto PIPELINE|CASE [--weights NAME=LO:HI:N]... | [--levels LO:HI:N] [--out DIR] [--quick]``.
 
+A Pareto front over weights (:mod:`irod_mb.cases.pareto`) or, with
+``--levels``, over the mixed design's H-infinity level at the IROD mechanism
+(:mod:`irod_mb.cases.pareto_levels`; pipelines with ``objective = "mixed"``).
 Writes ``DIR/results.json``, ``DIR/report.html`` (2-D projections and an
-interactive 3-D view) and ``DIR/points/<key>.json``. See :mod:`irod_mb.cases.pareto`.
+interactive 3-D view) and ``DIR/points/<key>.json``.
 """
 
 from __future__ import annotations
@@ -31,6 +34,10 @@ def add_parser(subparsers) -> None:
                    help="a weight grid, log-spaced (append :lin for linear); NAME is sensitivity_weight, "
                         "control_weight (a factor on the control weights) or a [[performance]] name; "
                         "default: sensitivity_weight around the file's value")
+    p.add_argument("--levels", default=None, metavar="LO:HI:N",
+                   help="instead of weights, vary the mixed design's H-infinity level: factors (> 1, linear) on "
+                        "the reference design's augmented gamma (IROD; --no-irod: the augmented design at --at; "
+                        "--compare: that run's IROD design); needs [designs] objective = \"mixed\"")
     p.add_argument("--at", action="append", default=None, metavar="NAME=VALUE",
                    help="fixed mechanism parameter (default: nominal), e.g. the IROD design's")
     p.add_argument("--compare", type=pathlib.Path, default=None, metavar="RESULTS.json",
@@ -58,6 +65,16 @@ def _at(items) -> dict:
     return out
 
 
+def _levels(text: str):
+    from irod_mb.cases.sweep import parse_grid
+
+    try:
+        return parse_grid(f"mixed_level={text}", spacing="lin")
+    except InputError:
+        raise InputError(f"--levels {text!r} must look like LO:HI:N with LO < HI, N >= 2 (e.g. 1.02:1.3:4: "
+                         "factors on the reference design's augmented gamma)") from None
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``irod pareto``.
 
@@ -75,13 +92,23 @@ def run(args: argparse.Namespace) -> int:
     from irod_mb.cases.pareto import run_pareto
     from irod_mb.cases.sweep import parse_grid
 
+    if args.levels is not None and args.weights:
+        raise InputError("give either --weights (a front over weights) or --levels (over the mixed level), "
+                         "not both")
     axes = [parse_grid(g, spacing="log") for g in args.weights] if args.weights else None
+    level_axis = _levels(args.levels) if args.levels is not None else None
     compare = read_json_file(args.compare, "--compare")
     stem = pathlib.Path(args.case).stem if args.case.endswith(".toml") else args.case
     out = args.out if args.out is not None else pathlib.Path("results") / f"pareto-{stem}"
     with open_executor(args.workers, args.scheduler, serial=args.serial) as ex:
-        res = run_pareto(args.case, axes, out, quick=args.quick, executor=ex, at=_at(args.at),
-                         compare=compare, irod=args.irod)
+        if level_axis is not None:
+            from irod_mb.cases.pareto_levels import run_pareto_levels
+
+            res = run_pareto_levels(args.case, level_axis, out, quick=args.quick, executor=ex, at=_at(args.at),
+                                    compare=compare, irod=args.irod)
+        else:
+            res = run_pareto(args.case, axes, out, quick=args.quick, executor=ex, at=_at(args.at),
+                             compare=compare, irod=args.irod)
     from viz.sweep_report import write_pareto_report
 
     write_pareto_report(res.results, out / "report.html")

@@ -31,7 +31,7 @@ import scipy.linalg
 from irod_mb.control.h2norm import H2NormResult, h2_norm_certified
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller, closed_loop_matrices, sensitivity_augment
-from irod_mb.errors import InputError, SolverError
+from irod_mb.errors import CertificateError, InputError, SolverError
 from irod_mb.parallel import map_ordered
 
 __all__ = ["AffineLoop", "H2FixedOrder", "affine_loop", "descend", "h2_cost", "h2_fixed_order", "pad_controller"]
@@ -291,12 +291,16 @@ class H2FixedOrder:
 
 
 def _structured_starts(plant: GeneralizedPlant, order: int) -> list[Controller]:
-    """The full-order H2 LMI controller, reduced to ``order`` by balanced truncation if needed."""
+    """The full-order H2 LMI controller, reduced to ``order`` by balanced truncation if needed.
+
+    No start (``[]``) when the LMI has no solution or its loop's norm cannot be certified (a badly
+    conditioned reconstruction): a start is a hint, the result is certified on its own.
+    """
     from irod_mb.control.synthesis.h2_lmi import full_order_h2
 
     try:
         K = full_order_h2(plant).controller
-    except (SolverError, InputError):
+    except (SolverError, InputError, CertificateError):
         return []
     if order >= K.nc:
         return [pad_controller(K, order)]

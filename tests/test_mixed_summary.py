@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import copy
+import pathlib
+
+import pytest
 
 from irod_mb.cases.objectives import _mixed_text, objective_summary
+from irod_mb.cases.pipeline_spec import PipelineError, read_pipeline
 
 IROD = {"parameters": {"LB_e": 2.013}, "gamma_augmented": 1.4516,
         "metrics": {"rms_tracking_error": 0.01064, "max_abs_sensitivity": 2.0e-4, "control_energy": 9.552e4}}
@@ -38,3 +42,19 @@ def test_h2_summary_and_missing_figures():
 
 def test_no_fourth_design_no_paragraph():
     assert objective_summary({"designs": {"irod": IROD, "nominal": IROD}}) == ""
+
+
+def test_objective_starts_key(tmp_path):
+    root = pathlib.Path(__file__).resolve().parents[1]
+    text = (root / "pipelines" / "excavator_mixed.toml").read_text().replace(
+        'mechanism = "../urdf/', f'mechanism = "{root}/urdf/')
+    old = "objective_iterations = 60"
+    assert old in text
+    for value, ok in (("3", True), ("-1", False)):
+        path = tmp_path / f"v{value}.toml"
+        path.write_text(text.replace(old, f"{old}\nobjective_starts = {value}"))
+        if ok:
+            assert read_pipeline(path).objective["random_starts"] == 3
+        else:
+            with pytest.raises(PipelineError, match="objective_starts"):
+                read_pipeline(path)

@@ -232,6 +232,11 @@ def _settings(spec: PipelineSpec, quick: bool) -> dict:
     return st
 
 
+def _levels(axis: GridAxis) -> list[float]:
+    """The level factors, rounded to 12 digits (``1.16``, not ``1.1600000000000001``, in keys and tables)."""
+    return [float(f"{v:.12g}") for v in axis.values]
+
+
 def _merge(a: ChainRun, b: ChainRun | None) -> ChainRun:
     if b is None:
         return a
@@ -307,8 +312,8 @@ def run_pareto_levels(case: str | os.PathLike, axis: GridAxis, out_dir: str | os
     level_run = None
     if not ref.get("error"):
         ref_job = {k: ref[k] for k in ("params", "controller_si", "gamma_augmented")}
-        chains = [[(point_key({LEVEL: float(v)}), dict(base, weights={LEVEL: float(v)}, reference=ref_job))]
-                  for v in axis.values]
+        chains = [[(point_key({LEVEL: v}), dict(base, weights={LEVEL: v}, reference=ref_job))]
+                  for v in _levels(axis)]
         left = None if stop_after is None else max(stop_after - len(run.computed), 1)
         level_run = run_chains(chains, level_point, store, ex, warm_from=lambda r: None,
                                label=f"{spec.name} mixed levels", stop_after=left, note=_note)
@@ -322,7 +327,7 @@ def run_pareto_levels(case: str | os.PathLike, axis: GridAxis, out_dir: str | os
 def _results(spec: PipelineSpec, quick: bool, axis: GridAxis, st: dict, run: ChainRun, ref: dict,
              compare: dict | None, wall: float) -> dict:
     """The results.json document of a level study (keys in docs/objectives.md)."""
-    keys = ["reference"] + [point_key({LEVEL: float(v)}) for v in axis.values]
+    keys = ["reference"] + [point_key({LEVEL: v}) for v in _levels(axis)]
     pts = [{k: v for k, v in dict(run.records[k], key=k).items() if k != "fingerprint"}
            for k in keys if k in run.records]
     ok = [p for p in pts if not p.get("error")]

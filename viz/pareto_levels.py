@@ -104,7 +104,7 @@ def level_figures(res: dict) -> list:
         ax.set_ylabel(_LABELS[key])
         ax.grid(True, alpha=0.35)
     axes[0].legend(loc="best", fontsize="small")
-    axes[0].set_title("metrics of the mixed designs on the nonlinear model vs the H-infinity level")
+    axes[0].set_title("mixed designs on the nonlinear model vs the level", fontsize="medium")
     axes[-1].set_xlabel("level: allowed augmented H-infinity norm / the reference's")
     figs = [R.Figure(fig, "faded: dominated designs (another design is at least as good in all three metrics); "
                           "star: the reference design, at level 1")]
@@ -112,7 +112,7 @@ def level_figures(res: dict) -> list:
     ax = fig.add_subplot(1, 1, 1)
     if levels:
         x = [p["level"] for p in levels]
-        ax.plot(x, [p["level_absolute"] for p in levels], "k--", lw=1, label="level (bound)")
+        ax.plot(x, [p["level_absolute"] for p in levels], "k--", lw=1, zorder=3, label="level (bound)")
         ax.plot(x, [p["gamma_augmented"] for p in levels], "o-", color="C0", label="certified augmented norm")
     if ref is not None:
         ax.scatter([1.0], [ref["gamma_augmented"]], marker="*", s=160, color="C1", label="reference")

@@ -41,12 +41,13 @@ def add_parser(subparsers) -> None:
     p.add_argument("--at", action="append", default=None, metavar="NAME=VALUE",
                    help="fixed mechanism parameter (default: nominal), e.g. the IROD design's")
     p.add_argument("--compare", type=pathlib.Path, default=None, metavar="RESULTS.json",
-                   help="an `irod run` results.json whose designs are marked on the front")
+                   help="an `irod run` results.json whose designs are marked on the front (with --levels: "
+                        "its IROD design is the reference)")
     p.add_argument("--out", type=pathlib.Path, default=None,
                    help="output directory (default: results/pareto-<case>)")
     p.add_argument("--irod", action=argparse.BooleanOptionalAction, default=None,
                    help="add the IROD design (mechanism parameter moved too) at the file's weights "
-                        "(default: on, off with --quick)")
+                        "(default: on, off with --quick; with --levels: the reference is IROD, default on)")
     p.add_argument("--quick", action="store_true", help="[quick] scenario and short designs (what CI runs)")
     add_executor_arguments(p)
     p.set_defaults(func=run)

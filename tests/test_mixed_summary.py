@@ -20,9 +20,10 @@ MIXED = {"parameters": {"LB_e": 2.013}, "gamma": 0.0421, "gamma_augmented": 1.52
 def test_mixed_summary_known_answer():
     text = objective_summary({"designs": {"irod": IROD, "mixed": MIXED}})
     assert "mixed H2/H-infinity, at the IROD mechanism LB_e = 2.013" in text
-    assert "minimized H2 from boom_motion to bucket_error, tipping_force" in text
-    assert "1.05 x IROD's (1.524)" in text                       # the level, read back from the objective
-    assert "reached 1.524 (+5.0 % against IROD's 1.452)" in text  # 1.5242 / 1.4516 = 1.0500
+    # the channels and the level are read back from the objective text; 1.5242 / 1.4516 = 1.0500
+    assert ("minimized the H2 norm from boom_motion to bucket_error, tipping_force (certified H2 norm 0.0421) "
+            "subject to the augmented H-infinity norm staying at most 1.05 x IROD's (1.524); it reached 1.524 "
+            "(+5.0 % against IROD's 1.452).") in text
     assert "cuts the control energy to 6.247e+04 J from IROD's 9.552e+04 J (-34.6 %)" in text
     assert "RMS tracking error 0.01557 against 0.01064 (+46.3 %)" in text
     assert "max |sensitivity| 0.00015 against 0.0002 (-25.0 %)" in text
@@ -34,6 +35,7 @@ def test_h2_summary_and_missing_figures():
     h2["metrics"]["control_energy"] = 1.2e5
     text = objective_summary({"designs": {"irod": IROD, "h2": h2}})
     assert text.startswith("The fourth design (H2, ")
+    assert "minimized H2 of the sensitivity-augmented loop from boom_motion to bucket_error (certified" in text
     assert "Its augmented H-infinity norm is 2 (+37.8 % against IROD's 1.452)" in text
     assert "raises the control energy to 1.2e+05 J from IROD's 9.552e+04 J (+25.6 %)" in text
     h2["metrics"] = {}

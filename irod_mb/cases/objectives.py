@@ -217,7 +217,8 @@ def _mixed_text(sig: str, out: str, factor: float, level: float) -> str:
     return f"H2 from {sig} to {out}, augmented H-infinity norm <= {factor:g} x IROD's ({level:.4g})"
 
 
-_LEVEL = re.compile(r"<= ([-+0-9.eE]+) x IROD's \(([-+0-9.eE]+)\)")
+_MIXED = re.compile(r"^H2 from (.+) to (.+), augmented H-infinity norm <= ([-+0-9.eE]+) x IROD's "
+                    r"\(([-+0-9.eE]+)\)$")
 
 
 def _change(new: float | None, ref: float | None) -> str:
@@ -266,14 +267,15 @@ def objective_summary(results: dict) -> str:
     where = ", ".join(f"{k} = {v:.4g}" for k, v in d.get("parameters", {}).items()) or "the IROD mechanism"
     name = "mixed H2/H-infinity" if kind == "mixed" else "H2"
     h2 = f" (certified H2 norm {d['gamma']:.4g})" if d.get("gamma") is not None else ""
-    text = (f"The fourth design ({name}, at the IROD mechanism {where}, started from the IROD controller) "
-            f"minimized {d.get('objective', 'its H2 objective')}{h2}.")
+    head = f"The fourth design ({name}, at the IROD mechanism {where}, started from the IROD controller)"
     g, gi = d.get("gamma_augmented"), irod.get("gamma_augmented")
-    level = _LEVEL.search(d.get("objective", "")) if kind == "mixed" else None
-    if level is not None:
-        text += (f" The level allowed the augmented H-infinity norm {float(level.group(1)):g} x IROD's "
-                 f"({float(level.group(2)):.4g})")
-        text += f"; the design reached {g:.4g} ({_change(g, gi)} against IROD's {gi:.4g})." if g and gi else "."
-    elif g is not None and gi is not None:
-        text += f" Its augmented H-infinity norm is {g:.4g} ({_change(g, gi)} against IROD's {gi:.4g})."
+    reached = f"{g:.4g} ({_change(g, gi)} against IROD's {gi:.4g})" if g and gi else "an uncertified value"
+    m = _MIXED.match(d.get("objective", "")) if kind == "mixed" else None
+    if m is not None:
+        text = (f"{head} minimized the H2 norm from {m.group(1)} to {m.group(2)}{h2} subject to the augmented "
+                f"H-infinity norm staying at most {float(m.group(3)):g} x IROD's ({float(m.group(4)):.4g}); it "
+                f"reached {reached}.")
+    else:
+        text = (f"{head} minimized {d.get('objective', 'its H2 objective')}{h2}. Its augmented H-infinity norm is "
+                f"{reached}.")
     return text + " " + _metric_sentence(d, irod)

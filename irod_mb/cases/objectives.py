@@ -164,7 +164,7 @@ def check_objective(spec: PipelineSpec, plant: GeneralizedPlant) -> None:
 def objective_design(spec: PipelineSpec, plant: GeneralizedPlant, dplant: GeneralizedPlant,
                      irod_controller: Controller, irod_gamma: float, *, level_factor: float | None = None,
                      iterations: int | None = None, random_starts: int | None = None,
-                     executor=None) -> ObjectiveDesign:
+                     extra_starts: tuple[Controller, ...] = (), executor=None) -> ObjectiveDesign:
     """The H2 or mixed design of ``spec.objective`` at the IROD mechanism, from the IROD controller.
 
     Parameters
@@ -184,6 +184,8 @@ def objective_design(spec: PipelineSpec, plant: GeneralizedPlant, dplant: Genera
     random_starts : int, optional
         Seeded random starts besides the IROD controller and the H2 LMI design (default
         ``objective_starts``; seed 0).
+    extra_starts : tuple of Controller
+        More structured starts of the same order (``"given 1"``, ...; e.g. the design of a lower level).
     executor : concurrent.futures.Executor, optional
         Runs the starts (default :class:`~irod_mb.parallel.SerialExecutor`).
 
@@ -198,14 +200,15 @@ def objective_design(spec: PipelineSpec, plant: GeneralizedPlant, dplant: Genera
                   n_random=int(obj.get("random_starts", 0) if random_starts is None else random_starts),
                   seed=0, executor=executor or SerialExecutor())
     sig, out = ", ".join(obj["h2_signals"]), ", ".join(obj["h2_outputs"])
+    starts = [irod_controller, *extra_starts]
     if obj["kind"] == "h2":
-        r: MixedDesign = mixed_multistart(plant, irod_controller.nc, [irod_controller], mode="h2",
+        r: MixedDesign = mixed_multistart(plant, irod_controller.nc, starts, mode="h2",
                                           h2_channels=h2_channels(spec, plant, augmented=True), **common)
         text = f"H2 of the sensitivity-augmented loop from {sig} to {out}"
     else:
         factor = float(obj["mixed_level"] if level_factor is None else level_factor)
         level = factor * irod_gamma
-        r = mixed_multistart(plant, irod_controller.nc, [irod_controller], mode="constrained", level=level,
+        r = mixed_multistart(plant, irod_controller.nc, starts, mode="constrained", level=level,
                              h2_channels=h2_channels(spec, plant, augmented=False), **common)
         text = _mixed_text(sig, out, factor, level)
     return ObjectiveDesign(r.controller, float(r.h2.value), float(r.hinf.value), text, time.perf_counter() - t0,

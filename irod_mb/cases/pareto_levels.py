@@ -10,7 +10,10 @@ mechanism, one mixed design per level factor ``L`` (LO..HI, linear): minimize
 the H2 norm from ``h2_signals`` to ``h2_outputs`` subject to the augmented
 H-infinity norm ``<= L x`` the reference's, by
 :func:`~irod_mb.control.synthesis.mixed.mixed_multistart` from the reference
-controller, the H2 LMI design and ``objective_starts`` seeded random starts.
+controller, the design of the next lower level (the levels run as one chain,
+ascending: that design meets every higher level, so a higher level starts
+where a lower one ended), the H2 LMI design and ``objective_starts`` seeded
+random starts.
 Every design, the reference included, is run on the nonlinear model
 (:func:`~irod_mb.cases.pareto.nonlinear_metrics`); the designs no other beats
 in RMS tracking error, max |sensitivity| and control energy are the front.
@@ -181,7 +184,8 @@ def level_point(job: dict) -> dict:
     ----------
     job : dict
         ``pipeline``, ``weights`` (``{LEVEL: factor}``), ``settings`` (with ``objective_iterations``
-        and ``random_starts``) and ``reference`` (the reference record).
+        and ``random_starts``), ``reference`` (the reference record) and ``warm`` (the SI controller of
+        the next lower level, or None: a second start, feasible here since its norm is below that level).
 
     Returns
     -------
@@ -199,9 +203,10 @@ def level_point(job: dict) -> dict:
     try:
         study = CaseStudy(spec)
         cm = study.model_at(ref["params"])
+        warm = () if job.get("warm") is None else (_scaled(spec, job["warm"]),)
         r = objective_design(spec, cm.plant, cm.dplant, _scaled(spec, ref["controller_si"]),
                              ref["gamma_augmented"], level_factor=factor, iterations=st["objective_iterations"],
-                             random_starts=st["random_starts"])
+                             random_starts=st["random_starts"], extra_starts=warm)
         perf, sens = augmented_parts(cm.plant, cm.dplant, r.controller, spec.sensitivity_weight)
         rec["seconds"]["design"] = time.perf_counter() - t0
         t1 = time.perf_counter()
@@ -215,6 +220,10 @@ def level_point(job: dict) -> dict:
                 "controller_si": K_si.to_dict()})
     rec["seconds"]["total"] = time.perf_counter() - t0
     return rec
+
+
+def _warm_from(rec: dict):
+    return None if rec.get("error") else rec.get("controller_si")
 
 
 def _note(r: dict) -> str:
@@ -312,10 +321,10 @@ def run_pareto_levels(case: str | os.PathLike, axis: GridAxis, out_dir: str | os
     level_run = None
     if not ref.get("error"):
         ref_job = {k: ref[k] for k in ("params", "controller_si", "gamma_augmented")}
-        chains = [[(point_key({LEVEL: v}), dict(base, weights={LEVEL: v}, reference=ref_job))]
-                  for v in _levels(axis)]
+        chain = [(point_key({LEVEL: v}), dict(base, weights={LEVEL: v}, reference=ref_job))
+                 for v in _levels(axis)]
         left = None if stop_after is None else max(stop_after - len(run.computed), 1)
-        level_run = run_chains(chains, level_point, store, ex, warm_from=lambda r: None,
+        level_run = run_chains([chain], level_point, store, ex, warm_from=_warm_from,
                                label=f"{spec.name} mixed levels", stop_after=left, note=_note)
     run = _merge(run, level_run)
     warn_stale(f"{spec.name} pareto", run, store)

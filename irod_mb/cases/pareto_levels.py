@@ -271,7 +271,8 @@ def run_pareto_levels(case: str | os.PathLike, axis: GridAxis, out_dir: str | os
         The ``[quick]`` scenario, at most 60 BFGS iterations per H-infinity design and
         :data:`QUICK_ITERATIONS` per barrier stage of each mixed design, no random starts.
     executor : concurrent.futures.Executor, optional
-        Runs the level designs (default :class:`irod_mb.parallel.SerialExecutor`).
+        Runs the reference, then the levels one after another (one warm-started chain; default
+        :class:`irod_mb.parallel.SerialExecutor`).
     at : dict, optional
         Fixed mechanism of the reference with ``irod=False`` (default nominal).
     compare : dict, optional

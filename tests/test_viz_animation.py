@@ -102,11 +102,12 @@ def test_every_geometry_drawn_once_per_design(arm):
     t, Q = _traj(21)
     doc, info = build_animation_html(model, visual, {"nominal": (t, Q), "IROD": (t, -Q)})
     _, cmds = _payload(doc)
-    objs = sorted(c["path"] for c in cmds if c["type"] == "set_object")
+    objs = sorted(c["path"] for c in cmds if c["type"] == "set_object" and c["path"].startswith("/meshcat/"))
     expected = sorted(f"/meshcat/designs/{d}/visuals/{g.name}"
                       for d in ("nominal", "IROD") for g in visual.geometryObjects)
     assert objs == expected
-    types = {c["object"]["geometries"][0]["type"] for c in cmds if c["type"] == "set_object"}
+    types = {c["object"]["geometries"][0]["type"] for c in cmds
+             if c["type"] == "set_object" and c["path"].startswith("/meshcat/")}
     assert types == {"BoxGeometry", "CylinderGeometry", "SphereGeometry"}
 
 
@@ -148,7 +149,8 @@ def test_explicit_offsets_colors_and_static_pose(arm):
     tip = [c for c in cmds if c["type"] == "set_transform"
            and c["path"] == "/meshcat/designs/pose/visuals/arm_1"][-1]  # the last one wins
     np.testing.assert_allclose(np.array(tip["matrix"]).reshape(4, 4).T[:3, 3], _tip(*q), atol=1e-12)
-    mats = [c["object"]["materials"][0] for c in cmds if c["type"] == "set_object"]
+    mats = [c["object"]["materials"][0] for c in cmds
+            if c["type"] == "set_object" and c["path"].startswith("/meshcat/")]
     assert all(m["color"] == 0x00FF00 and m["transparent"] and m["opacity"] == 0.5 for m in mats)
 
 
@@ -251,7 +253,7 @@ def test_mesh_visuals_from_example_robot_data():
     with _no_warning():
         doc, info = build_animation_html(model, visual, {"dp": (t, Q)})
     _, cmds = _payload(doc)
-    objs = [c for c in cmds if c["type"] == "set_object"]
+    objs = [c for c in cmds if c["type"] == "set_object" and c["path"].startswith("/meshcat/")]
     assert len(objs) == visual.ngeoms == 3
     assert all(o["object"]["geometries"][0]["type"] == "_meshfile"
                and o["object"]["geometries"][0]["format"] == "stl" for o in objs)
@@ -318,3 +320,101 @@ def test_import_viz_is_light(root):
     r = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
                        env={"PYTHONPATH": str(root), "PATH": "/usr/bin:/bin"})
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+# ------------------------------------------------------------- side-view camera
+
+
+def _camera_commands(meta, cmds):
+    """(camera offset from the target in the world frame, z up [m], orthographic camera objects, target)."""
+    cam = {c["property"]: c["value"] for c in cmds
+           if c["type"] == "set_property" and c["path"] == "/Cameras/default/rotated/<object>"}
+    ortho = [c["object"]["object"] for c in cmds
+             if c["type"] == "set_object" and c["path"] == "/Cameras/default/rotated"]
+    # meshcat's "rotated" frame (y up) back to the world (z up): (X, Z, -Y) -> (X, Y, Z)
+    world = lambda p: np.array([p[0], -p[2], p[1]])  # noqa: E731
+    target = world(meta["camera_target"])
+    return world(cam["position"]) - target, ortho, target
+
+
+def test_planar_arm_gets_an_orthographic_side_view(arm):
+    """Joints about y: the camera looks along +y from -y, orthographic, and frames every pose."""
+    model, visual = arm
+    t, Q = _traj(41)
+    doc, info = build_animation_html(model, visual, {"a": (t, Q), "b": (t, -Q)})
+    meta, cmds = _payload(doc)
+    assert info.camera == meta["camera"] == "side"
+    np.testing.assert_allclose(info.view_direction, [0.0, -1.0, 0.0], atol=1e-12)
+    offset, ortho, target = _camera_commands(meta, cmds)
+    assert len(ortho) == 1 and ortho[0]["type"] == "OrthographicCamera"
+    assert np.linalg.norm(np.cross(offset, [0.0, -1.0, 0.0])) < 1e-9 and offset[1] < 0
+    # every geometry origin of both designs lies inside the view (x right, z up)
+    (anim,) = [c for c in cmds if c["type"] == "set_animation"]
+    roots = {c["path"]: np.array(c["matrix"]).reshape(4, 4).T[:3, 3]
+             for c in cmds if c["type"] == "set_transform" and c["path"].count("/") == 3}
+    hw, hh = meta["ortho"]["half_width"], meta["ortho"]["half_height"]
+    for a in anim["animations"]:
+        p = _track(a["clip"], ".position")[1] + roots["/".join(a["path"].split("/")[:4])]
+        assert np.all(np.abs(p[:, 0] - target[0]) < hw) and np.all(np.abs(p[:, 2] - target[2]) < hh)
+    assert ortho[0]["left"] == -hw and ortho[0]["top"] == hh
+
+
+def test_non_planar_machine_keeps_the_perspective_camera():
+    from viz._scene import _VIEW_DIRECTION, plane_normal
+
+    model = pin.buildSampleModelManipulator()          # revolute axes x, y and z
+    visual = pin.buildSampleGeometryModelManipulator(model)
+    assert plane_normal(model, pin.neutral(model)) is None
+    t = np.linspace(0.0, 1.0, 3)
+    Q = np.tile(pin.neutral(model), (3, 1))
+    doc, info = build_animation_html(model, visual, {"m": (t, Q)})
+    meta, cmds = _payload(doc)
+    assert info.camera == "perspective" and "ortho" not in meta
+    offset, ortho, _ = _camera_commands(meta, cmds)
+    assert ortho == []
+    np.testing.assert_allclose(offset / np.linalg.norm(offset), _VIEW_DIRECTION / np.linalg.norm(_VIEW_DIRECTION))
+    with pytest.raises(VizInputError, match="camera='side' needs a planar machine"):
+        build_animation_html(model, visual, {"m": (t, Q)}, camera="side")
+    with pytest.raises(VizInputError, match="camera must be"):
+        build_animation_html(model, visual, {"m": (t, Q)}, camera="top")
+
+
+def test_perspective_camera_on_request(arm):
+    model, visual = arm
+    t, Q = _traj(11)
+    _, info = build_animation_html(model, visual, {"a": (t, Q)}, camera="perspective")
+    assert info.camera == "perspective"
+
+
+@pytest.mark.parametrize("machine", ["harvester", "excavator"])
+def test_case_machines_viewed_square_to_their_plane(root, machine):
+    """The shipped machines (planar = "xz", every revolute joint about y) get the side view along -y."""
+    from irod_mb.multibody.mechanism import load_mechanism
+    from irod_mb.multibody.operating import find_operating_point
+    from viz._scene import plane_normal
+
+    mech = load_mechanism(root / "urdf" / f"{machine}.toml")
+    q = find_operating_point(mech).q
+    # independent check: every revolute axis in the URDF is +-y, every prismatic axis has no y part
+    data = mech.model.createData()
+    pin.forwardKinematics(mech.model, data, q)
+    for jid in range(1, mech.model.njoints):
+        sub = mech.model.joints[jid].shortname()
+        R = data.oMi[jid].rotation
+        local = {"RY": [0, 1, 0], "PX": [1, 0, 0], "PZ": [0, 0, 1]}
+        key = next((k for k in local if sub.endswith(k)), None)
+        if key is None:   # unaligned joints: the axis is a model attribute
+            axis = np.asarray(mech.model.joints[jid].extract().axis)
+        else:
+            axis = np.array(local[key], dtype=float)
+        w = R @ axis
+        if sub.startswith("JointModelR"):
+            assert abs(abs(w[1]) - 1.0) < 1e-9, (mech.model.names[jid], w)
+        else:
+            assert abs(w[1]) < 1e-9, (mech.model.names[jid], w)
+    np.testing.assert_allclose(plane_normal(mech.model, q), [0.0, -1.0, 0.0], atol=1e-9)
+    doc, info = build_animation_html(mech.model, mech.visual_model, {"pose": ([0.0], q[None, :])})
+    meta, cmds = _payload(doc)
+    offset, ortho, _ = _camera_commands(meta, cmds)
+    assert info.camera == "side" and len(ortho) == 1
+    assert np.linalg.norm(np.cross(offset / np.linalg.norm(offset), [0.0, -1.0, 0.0])) < 1e-9

@@ -23,6 +23,12 @@ _CAMERA_VFOV_DEG = 75.0
 #: front of the x-z plane of the planar machines and above it, square to the
 #: x axis, so that designs offset along x appear side by side at one scale.
 _VIEW_DIRECTION = np.array([0.0, -1.0, 0.40])
+#: A planar machine is viewed square to its plane (side view) when the plane
+#: normal is at most this far from horizontal (|n_z| below it); a plane close
+#: to horizontal (a top view) keeps the perspective camera.
+_SIDE_VIEW_MAX_NZ = 0.7
+#: Margin of the orthographic side view around the scene (fraction of its half size).
+_ORTHO_MARGIN = 1.08
 
 
 @dataclass
@@ -142,17 +148,105 @@ def _placements(model, visual_model, Qs: np.ndarray):
     return pos, quat, lo, hi, first
 
 
-def _auto_offsets(boxes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
-    """Side-by-side offsets along world x, centred on x = 0 [m]."""
+def _auto_offsets(boxes: list[tuple[np.ndarray, np.ndarray]], right: np.ndarray) -> np.ndarray:
+    """Side-by-side offsets along the view's ``right`` direction (world x for the shipped views) [m]."""
     n = len(boxes)
-    widths = np.array([hi[0] - lo[0] for lo, hi in boxes])
+    widths = np.array([np.abs(right) @ (hi - lo) for lo, hi in boxes])
     sizes = np.array([np.max(hi - lo) for lo, hi in boxes])
     spacing = float(np.max(widths) + max(0.5, 0.3 * np.max(sizes)))
-    centres_x = np.array([0.5 * (lo[0] + hi[0]) for lo, hi in boxes])
+    centres = np.array([right @ (0.5 * (lo + hi)) for lo, hi in boxes])
     offsets = np.zeros((n, 3))
     for i in range(n):
-        offsets[i, 0] = (i - 0.5 * (n - 1)) * spacing - centres_x[i]
+        offsets[i] = ((i - 0.5 * (n - 1)) * spacing - centres[i]) * right
     return offsets
+
+
+def plane_normal(model, q: np.ndarray, tol: float = 1e-6) -> np.ndarray | None:
+    """Unit normal of the plane of motion of a planar mechanism, or None.
+
+    The mechanism is planar when every revolute joint axis (in the world frame at
+    configuration ``q``) is parallel to one axis ``n`` and every prismatic joint
+    axis is perpendicular to it; ``n`` is then the normal of the plane of motion.
+    The sign is chosen so that ``n`` points from the scene towards the default
+    camera (``n . _VIEW_DIRECTION > 0``; for the x-z machines ``n = -y``).
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        Kinematic tree (1-DOF joints only; anything else is not planar here).
+    q : ndarray, shape (nq,)
+        Configuration [m, rad].
+    tol : float
+        Tolerance on the sine of the angle between axes.
+
+    Returns
+    -------
+    ndarray, shape (3,), or None
+        The normal, or None if the joints are not planar (or there is no revolute joint).
+    """
+    import pinocchio as pin
+
+    data = model.createData()
+    pin.computeJointJacobians(model, data, np.asarray(q, dtype=float))
+    revolute, prismatic = [], []
+    for jid in range(1, model.njoints):
+        if model.joints[jid].nv != 1:
+            return None
+        col = pin.getJointJacobian(model, data, jid, pin.ReferenceFrame.WORLD)[:, model.idx_vs[jid]]
+        lin, ang = np.asarray(col[:3]), np.asarray(col[3:])
+        if np.linalg.norm(ang) > 0.5:
+            revolute.append(ang / np.linalg.norm(ang))
+        else:
+            prismatic.append(lin / max(np.linalg.norm(lin), 1e-300))
+    if not revolute:
+        return None
+    n = revolute[0]
+    if any(np.linalg.norm(np.cross(a, n)) > tol for a in revolute) or any(abs(a @ n) > tol for a in prismatic):
+        return None
+    return -n if n @ _VIEW_DIRECTION < 0 else n
+
+
+def side_view_direction(model, q: np.ndarray) -> np.ndarray | None:
+    """Camera direction of the side view of a planar machine, or None (see :func:`plane_normal`).
+
+    Parameters
+    ----------
+    model : pinocchio.Model
+        Kinematic tree.
+    q : ndarray, shape (nq,)
+        Configuration [m, rad].
+
+    Returns
+    -------
+    ndarray, shape (3,), or None
+        Unit vector from the scene centre to the camera (the plane normal), or None
+        when the machine is not planar or its plane is close to horizontal.
+    """
+    n = plane_normal(model, q)
+    if n is None or abs(n[2]) > _SIDE_VIEW_MAX_NZ:
+        return None
+    return n
+
+
+def _view_basis(direction: np.ndarray):
+    """(right, up, forward) unit vectors of a camera looking along ``-direction`` with world z up."""
+    forward = -direction / np.linalg.norm(direction)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    return right, np.cross(right, forward), forward
+
+
+def _ortho_camera(points: np.ndarray, direction: np.ndarray):
+    """Orthographic side view: target, camera offset, half width and height of the view, far plane [m]."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    target = 0.5 * (lo + hi)
+    right, up, forward = _view_basis(direction)
+    rel = points - target
+    half_w = _ORTHO_MARGIN * max(float(np.max(np.abs(rel @ right))), 0.05)
+    half_h = _ORTHO_MARGIN * max(float(np.max(np.abs(rel @ up))), 0.05)
+    extent = float(np.max(hi - lo))
+    d = float(np.max(-(rel @ forward))) + max(1.0, extent)  # everything in front of the camera
+    return target, d * direction / np.linalg.norm(direction), half_w, half_h, 2.0 * d + 2.0 * extent
 
 
 def _camera(points: np.ndarray):
@@ -166,10 +260,7 @@ def _camera(points: np.ndarray):
     lo, hi = points.min(axis=0), points.max(axis=0)
     target = 0.5 * (lo + hi)
     direction = _VIEW_DIRECTION / np.linalg.norm(_VIEW_DIRECTION)
-    forward = -direction
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
+    right, up, forward = _view_basis(direction)
     tan_v = 0.9 * math.tan(math.radians(_CAMERA_VFOV_DEG) / 2.0)
     tan_h = tan_v * 4.0 / 3.0
     rel = points - target
@@ -224,7 +315,7 @@ def _import_meshcat():
     return meshcat, MeshcatVisualizer
 
 
-def _record(trajs: list[_Entry], offsets, fps, max_frames, colors, loop):
+def _record(trajs: list[_Entry], offsets, fps, max_frames, colors, loop, camera="auto"):
     import pinocchio as pin
 
     meshcat, MeshcatVisualizer = _import_meshcat()
@@ -238,8 +329,9 @@ def _record(trajs: list[_Entry], offsets, fps, max_frames, colors, loop):
     placements = [_placements(e.model, e.visual_model, _sample(e.model, e.t, e.Q, grid))
                   for e in trajs]
     boxes = [(lo, hi) for _, _, lo, hi, _ in placements]
+    side = _choose_view(trajs, camera)
     if offsets is None:
-        offsets = _auto_offsets(boxes)
+        offsets = _auto_offsets(boxes, _view_basis(_VIEW_DIRECTION if side is None else side)[0])
     else:
         offsets = np.asarray(offsets, dtype=float)
         if offsets.shape != (len(trajs), 3) or not np.all(np.isfinite(offsets)):
@@ -286,7 +378,7 @@ def _record(trajs: list[_Entry], offsets, fps, max_frames, colors, loop):
     if len(grid) > 1:
         window.send(_SetAnimation(clips, repetitions=math.inf if loop else 1))
 
-    _set_camera(vis, mtf, np.vstack(view_points))
+    view = _set_camera(vis, mtf, np.vstack(view_points), side)
     meta = {
         "labels": [e.label for e in trajs],
         "slugs": slugs,
@@ -297,6 +389,7 @@ def _record(trajs: list[_Entry], offsets, fps, max_frames, colors, loop):
         "speed": 1.0,
         "offsets": offsets.tolist(),
         "geoms": names_all,
+        **view,
     }
     return window.commands, meta, offsets
 
@@ -327,11 +420,44 @@ def _load_models(vis, MeshcatVisualizer, trajs: list[_Entry], colors) -> list[st
     return slugs
 
 
-def _set_camera(vis, mtf, points: np.ndarray) -> None:
-    """Aim meshcat's default camera at ``points`` (world frame, m) from :data:`_VIEW_DIRECTION`."""
-    target, cam_offset, far = _camera(points)
-    vis["/Cameras/default"].set_transform(mtf.translation_matrix(target))
+def _choose_view(trajs: list[_Entry], camera: str) -> np.ndarray | None:
+    """The side-view direction (``camera`` "auto" or "side") or None (perspective view)."""
+    if camera not in ("auto", "side", "perspective"):
+        raise VizInputError(f"camera must be 'auto', 'side' or 'perspective', got {camera!r}")
+    if camera == "perspective":
+        return None
+    dirs = [side_view_direction(e.model, e.Q[0]) for e in trajs]
+    if all(d is not None for d in dirs) and all(np.allclose(d, dirs[0], atol=1e-6) for d in dirs):
+        return dirs[0]
+    if camera == "side":
+        raise VizInputError("camera='side' needs a planar machine (all revolute axes parallel, prismatic "
+                            "axes in the plane, plane not horizontal) in every trajectory; use camera='auto'")
+    return None
+
+
+def _set_camera(vis, mtf, points: np.ndarray, side: np.ndarray | None) -> dict:
+    """Aim meshcat's default camera at ``points`` (world frame, m); returns the page's camera metadata.
+
+    ``side`` None: the perspective camera from :data:`_VIEW_DIRECTION`. Otherwise an
+    orthographic camera looking along ``-side`` (the plane normal of a planar machine); the page
+    script keeps the view centred and the scene inside it when the window's aspect changes.
+    """
+    import meshcat.geometry as mg
+
+    if side is None:
+        target, cam_offset, far = _camera(points)
+        view = {"camera": "perspective", "view_direction": (_VIEW_DIRECTION / np.linalg.norm(_VIEW_DIRECTION)).tolist()}
+    else:
+        target, cam_offset, half_w, half_h, far = _ortho_camera(points, side)
+        vis["/Cameras/default/rotated"].set_object(
+            mg.OrthographicCamera(-half_w, half_w, half_h, -half_h, 0.01, float(far)))
+        view = {"camera": "side", "view_direction": side.tolist(), "ortho": {"half_width": half_w,
+                                                                               "half_height": half_h}}
     cam = vis["/Cameras/default/rotated/<object>"]
-    # The camera lives in meshcat's y-up "rotated" frame: world (X, Y, Z) -> (X, Z, -Y).
-    cam.set_property("position", [float(cam_offset[0]), float(cam_offset[2]), float(-cam_offset[1])])
+    # The camera lives in meshcat's y-up "rotated" frame, which is three.js's world frame:
+    # world (X, Y, Z) -> (X, Z, -Y). The page script points the orbit controls at the target.
+    pos = target + cam_offset
+    cam.set_property("position", [float(pos[0]), float(pos[2]), float(-pos[1])])
     cam.set_property("far", float(far))
+    view["camera_target"] = [float(target[0]), float(target[2]), float(-target[1])]
+    return view

@@ -11,6 +11,29 @@
   }
   // Replay the recorded meshcat commands in order, synchronously.
   payload.commands.forEach(function (c) { viewer.handle_command_bytearray(bytes(c)); });
+  // Orbit about (and look at) the scene centre, not the world origin.
+  if (meta.camera_target) {
+    viewer.controls.target.set(meta.camera_target[0], meta.camera_target[1], meta.camera_target[2]);
+    viewer.controls.update();
+  }
+  // Orthographic side view: keep the scene centred and inside the view for any window aspect
+  // (meshcat's own resize only moves the right edge of an orthographic camera).
+  if (meta.ortho) {
+    var resize = viewer.set_3d_pane_size.bind(viewer);
+    viewer.set_3d_pane_size = function (w, h) {
+      resize(w, h);
+      var cam = viewer.camera;
+      if (cam.type !== "OrthographicCamera") return;
+      var W = w !== undefined ? w : viewer.dom_element.offsetWidth;
+      var H = h !== undefined ? h : window.innerHeight;
+      var aspect = (W > 0 && H > 0) ? W / H : 4 / 3;
+      var hy = Math.max(meta.ortho.half_height, meta.ortho.half_width / aspect);
+      cam.top = hy; cam.bottom = -hy; cam.left = -hy * aspect; cam.right = hy * aspect;
+      cam.updateProjectionMatrix();
+      viewer.set_dirty();
+    };
+    viewer.set_3d_pane_size();
+  }
   var animator = viewer.animator;
   if (animator.actions.length > 0) animator.mixer.timeScale = meta.speed;
 

@@ -43,6 +43,7 @@ meshcat is imported lazily (only when an animation is written).
 from __future__ import annotations
 
 import base64
+import dataclasses
 import html
 import importlib.resources
 import json
@@ -102,6 +103,10 @@ class AnimationInfo:
         Number of key frames per trajectory.
     n_bytes : int
         Size of the HTML document [bytes].
+    camera : str
+        ``"side"`` (orthographic, along the plane normal of a planar machine) or ``"perspective"``.
+    view_direction : tuple of float
+        Unit vector from the scene centre to the camera (world frame).
     """
 
     path: Path | None
@@ -112,6 +117,8 @@ class AnimationInfo:
     fps: float
     n_frames: int
     n_bytes: int
+    camera: str = "perspective"
+    view_direction: tuple[float, ...] = ()
 
 
 def build_animation_html(
@@ -128,6 +135,7 @@ def build_animation_html(
     title: str = "irod_mb animation",
     caption: str = "",
     max_frames: int = 1500,
+    camera: str = "auto",
 ) -> tuple[str, AnimationInfo]:
     """Build the animation page as a string; see :func:`write_animation`.
 
@@ -135,7 +143,7 @@ def build_animation_html(
     ----------
     model, visual_model, trajectories
         As for :func:`write_animation`.
-    offsets, fps, speed, loop, colors, models, title, caption, max_frames
+    offsets, fps, speed, loop, colors, models, title, caption, max_frames, camera
         As for :func:`write_animation`.
 
     Returns
@@ -165,7 +173,7 @@ def build_animation_html(
                     f"colors[{label!r}] must be RGBA with 4 values in [0, 1], got {c.tolist()}"
                 )
 
-    commands, meta, offsets = _record(trajs, offsets, float(fps), max_frames, colors, loop)
+    commands, meta, offsets = _record(trajs, offsets, float(fps), max_frames, colors, loop, camera)
     meta["speed"] = float(speed)
     payload = {"commands": [base64.b64encode(c).decode("ascii") for c in commands], "meta": meta}
     payload_json = json.dumps(payload, separators=(",", ":")).replace("</", "<\\/")
@@ -190,6 +198,8 @@ def build_animation_html(
         fps=meta["fps"],
         n_frames=meta["n_frames"],
         n_bytes=len(doc.encode("utf-8")),
+        camera=meta["camera"],
+        view_direction=tuple(meta["view_direction"]),
     )
     return doc, info
 
@@ -209,6 +219,7 @@ def write_animation(
     title: str = "irod_mb animation",
     caption: str = "",
     max_frames: int = 1500,
+    camera: str = "auto",
 ) -> AnimationInfo:
     """Write a self-contained HTML animation of one or more trajectories.
 
@@ -250,6 +261,12 @@ def write_animation(
         Text shown in the page's overlay (escaped).
     max_frames : int, default 1500
         Upper bound on key frames per trajectory (fps is lowered if needed).
+    camera : {"auto", "side", "perspective"}, default "auto"
+        ``"side"``: an orthographic camera along the plane normal of a planar machine
+        (every revolute axis parallel, see :func:`viz._scene.plane_normal`), so lengths
+        and angles in the plane of motion are seen true; ``"perspective"``: meshcat's
+        perspective camera from the front and above; ``"auto"``: side for planar
+        machines whose plane is not horizontal, perspective otherwise.
 
     Returns
     -------
@@ -260,15 +277,14 @@ def write_animation(
     ------
     VizInputError
         Wrong model types, shapes, non-finite or non-increasing samples,
-        bad offsets, fps, speed or colours.
+        bad offsets, fps, speed, colours or camera.
     """
     doc, info = build_animation_html(
         model, visual_model, trajectories, offsets=offsets, fps=fps, speed=speed, loop=loop,
-        colors=colors, models=models, title=title, caption=caption, max_frames=max_frames,
+        colors=colors, models=models, title=title, caption=caption, max_frames=max_frames, camera=camera,
     )
     out = write_text_atomic(path, doc)
-    return AnimationInfo(out, info.labels, info.offsets, info.t0, info.duration, info.fps,
-                         info.n_frames, info.n_bytes)
+    return dataclasses.replace(info, path=out)
 
 
 def _check_models(model, visual_model, where: str) -> None:

@@ -229,9 +229,14 @@ def side_view_direction(model, q: np.ndarray) -> np.ndarray | None:
 
 
 def _view_basis(direction: np.ndarray):
-    """(right, up, forward) unit vectors of a camera looking along ``-direction`` with world z up."""
+    """(right, up, forward) unit vectors of a camera looking along ``-direction`` with world z up.
+
+    A view along world z (a top view) has world x to the right.
+    """
     forward = -direction / np.linalg.norm(direction)
     right = np.cross(forward, [0.0, 0.0, 1.0])
+    if np.linalg.norm(right) < 1e-9:          # looking straight down or up: x to the right
+        right = np.array([1.0, 0.0, 0.0])
     right /= np.linalg.norm(right)
     return right, np.cross(right, forward), forward
 

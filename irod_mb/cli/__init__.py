@@ -37,6 +37,7 @@ COMMAND_MODULES = (
     "irod_mb.cli.init",
     "irod_mb.cli.sweep",
     "irod_mb.cli.pareto",
+    "irod_mb.cli.view",
 )
 
 DESCRIPTION = ("irod: integrated robust optimal design of controlled mechanisms "

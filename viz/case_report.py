@@ -16,6 +16,7 @@ import numpy as np
 
 from irod_mb.outdir import staged_dir
 from viz import report as R
+from viz.case_plots import tracked_output_plot
 
 __all__ = ["write_case_outputs"]
 
@@ -73,6 +74,7 @@ def _report_sections(result) -> list:
         R.Section("Time responses", [
             R.time_plot(t, {_LABELS[k]: (sims[k]["t"], sims[k]["tracked"]) for k in res["designs"]},
                         ylabel=f"{tracked} (deviation)", title="tracking error (Figs. 4.5 / 4.8)"),
+            tracked_output_plot(result, _LABELS),
             R.time_plot(t, {f"{_LABELS[k]}: {c}": (sims[k]["t"], sims[k]["u"][:, j])
                             for k in res["designs"] for j, c in enumerate(spec.controls)},
                         ylabel="actuator force [N]", title="control force (Figs. 4.5 / 4.9)"),

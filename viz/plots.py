@@ -14,7 +14,7 @@ import numpy as np
 from viz.errors import VizInputError
 from viz.items import FIGSIZE, Figure
 
-__all__ = ["frequency_response", "time_plot", "sensitivity_plot", "gamma_plot", "bode_plot"]
+__all__ = ["frequency_response", "time_plot", "tracking_plot", "sensitivity_plot", "gamma_plot", "bode_plot"]
 
 
 def time_plot(
@@ -55,6 +55,63 @@ def time_plot(
             for k in range(yi.shape[1]):
                 ax.plot(ti, yi[:, k], lw=1.3, label=f"{label}[{k}]")
     return _finish(fig, ax, xlabel, ylabel, title, caption)
+
+
+def tracking_plot(
+    series: Mapping[str, tuple],
+    *,
+    ylabel: str = "",
+    xlabel: str = "time [s]",
+    title: str = "",
+    caption: str = "",
+) -> Figure:
+    """A tracked output against its reference, one axes per design (shared time axis).
+
+    Parameters
+    ----------
+    series : dict label -> (t, measured, reference)
+        Arrays of shape (N,): times [s], the output and its reference (same units).
+    ylabel, xlabel : str
+        Axis labels (``ylabel`` on every axes).
+    title : str
+        Title of the first axes.
+    caption : str
+        Caption under the figure in the report.
+
+    Returns
+    -------
+    Figure
+        The plot; each axes also shows the error ``measured - reference`` (thin, grey).
+
+    Raises
+    ------
+    VizInputError
+        Empty ``series``, or arrays of different lengths.
+    """
+    if not isinstance(series, Mapping) or not series:
+        raise VizInputError("tracking_plot: series must be a non-empty dict label -> (t, measured, reference)")
+    rows = []
+    for label, value in series.items():
+        try:
+            t, y, r = (np.asarray(x, dtype=float) for x in value)
+        except (TypeError, ValueError):
+            raise VizInputError(f"tracking_plot: series {label!r} must be (t, measured, reference)") from None
+        if t.ndim != 1 or y.shape != t.shape or r.shape != t.shape:
+            raise VizInputError(f"tracking_plot: series {label!r} has shapes {t.shape}, {y.shape}, {r.shape}; "
+                                "expected three arrays of one length")
+        rows.append((str(label), t, y, r))
+    fig, axes = _new_figure(len(rows), figsize=(FIGSIZE[0], 1.0 + 1.9 * len(rows)), sharex=True)
+    for ax, (label, t, y, r) in zip(axes, rows):
+        ax.plot(t, r, "k--", lw=1.0, label="reference")
+        ax.plot(t, y, lw=1.3, label=f"{label}: measured")
+        ax.plot(t, y - r, color="0.55", lw=0.8, label="error")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.35)
+        ax.legend(loc="upper right", fontsize="x-small", ncol=3)
+    axes[-1].set_xlabel(xlabel)
+    if title:
+        axes[0].set_title(title)
+    return Figure(fig, caption)
 
 
 def sensitivity_plot(

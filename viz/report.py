@@ -20,7 +20,7 @@ the file opens anywhere with no other files and no network. The page marks
 ``<body data-images-ok="k/n">`` once its images have decoded (used by the
 browser test).
 
-Figure helpers: :func:`time_plot`, :func:`sensitivity_plot`,
+Figure helpers: :func:`time_plot`, :func:`tracking_plot`, :func:`sensitivity_plot`,
 :func:`gamma_plot`, :func:`bode_plot` (defined in :mod:`viz.plots`, the
 items in :mod:`viz.items`; all re-exported here).
 """
@@ -41,6 +41,7 @@ from viz.plots import (
     gamma_plot,
     sensitivity_plot,
     time_plot,
+    tracking_plot,
 )
 
 __all__ = [
@@ -52,6 +53,7 @@ __all__ = [
     "comparison_table",
     "frequency_response",
     "time_plot",
+    "tracking_plot",
     "sensitivity_plot",
     "gamma_plot",
     "bode_plot",

@@ -173,3 +173,43 @@ def test_view_bad_input_exit_2_one_line(root, tmp_path, capsys, args, message):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error:") and message in err[0], err
     assert not list(tmp_path.glob("*.html"))
+
+
+# ------------------------------------------------------------ template and README
+
+
+def test_boom_template_viewed_in_a_folder_of_ones_own(tmp_path, capsys):
+    assert main(["init", "mylift", "--template", "boom", "--dir", str(tmp_path)]) == 0
+    out = tmp_path / "mylift_view.html"
+    assert main(["view", str(tmp_path / "urdf/mylift.toml"), "--out", str(out)]) == 0
+    assert "mylift: wrote" in capsys.readouterr().out
+    facts = _page_facts(out)
+    assert facts["img"] and "F_cyl = " in facts["doc"] and "mylift: operating pose" in facts["doc"]
+
+
+def test_readme_cylinder_pattern_matches_the_boom_template(root):
+    """The README's excerpts are the template's own joints and spec tables (no drift)."""
+    import tomllib
+    import xml.etree.ElementTree as ET
+
+    text = (root / "README.md").read_text()
+    section = text.split("### The cylinder pattern (the `boom` template)", 1)[1].split("\n## ", 1)[0]
+    xml_block = re.search(r"```xml\n(.*?)```", section, re.S).group(1)
+    toml_block = re.search(r"```toml\n(.*?)```", section, re.S).group(1)
+    shown = {j.get("name"): j for j in ET.fromstring(f"<robot>{xml_block}</robot>").iter("joint")}
+    urdf = {j.get("name"): j for j in ET.parse(root / "urdf/liftarm.urdf").getroot().iter("joint")}
+    assert set(shown) == {"cyl_barrel", "cyl_rod", "rod_end_mount"}
+    for name, j in shown.items():
+        ref = urdf[name]
+        assert j.get("type") == ref.get("type")
+        for tag in ("parent", "child"):
+            assert j.find(tag).get("link") == ref.find(tag).get("link")
+        for tag, attr in (("origin", "xyz"), ("axis", "xyz"), ("limit", "lower"), ("limit", "upper")):
+            if j.find(tag) is not None:
+                assert np.allclose(np.fromstring(j.find(tag).get(attr), sep=" "),
+                                   np.fromstring(ref.find(tag).get(attr), sep=" ")), (name, tag)
+    doc = tomllib.loads(toml_block)
+    spec = tomllib.loads((root / "urdf/liftarm.toml").read_text())
+    assert doc["loop"] == spec["loop"] and doc["actuator"] == spec["actuator"]
+    assert doc["force"][0]["damping"] == spec["force"][0]["damping"]
+    assert doc["operating_point"] == spec["operating_point"] and doc["linearize"] == spec["linearize"]

@@ -39,9 +39,11 @@ _STYLE = {
     "sensor": ("D", "#16813b", "sensor "),
     "actuator": ("^", "#d35400", "actuator "),
 }
-#: Offsets of the labels of each kind (points), so that coinciding markers stay readable.
-_LABEL_OFFSET = {"revolute": (6, 6), "prismatic": (6, -10), "loop": (-8, 8), "sensor": (6, -16),
-                 "actuator": (-10, -14)}
+#: Marker sizes (points) and drawing order: hollow markers around the joints they sit on.
+_SIZE = {"revolute": 5, "prismatic": 5, "loop": 9, "sensor": 12, "actuator": 8}
+_ZORDER = {"revolute": 5, "prismatic": 5, "loop": 4, "sensor": 3, "actuator": 4}
+#: Markers closer than this fraction of the scene's size share one stack of labels.
+_CLUSTER = 0.015
 
 
 @dataclass(frozen=True)
@@ -186,6 +188,25 @@ def _geometry_outlines(model, visual_model, q, right, up):
     return out
 
 
+def _annotate(ax, labels) -> None:
+    """Label every marker; labels of markers at (nearly) one point are stacked, one line each."""
+    if not labels:
+        return
+    pts = np.array([p for p, _, _ in labels])
+    tol = _CLUSTER * max(float(np.max(np.ptp(pts, axis=0))), 1e-3)
+    anchors: list[np.ndarray] = []
+    count: list[int] = []
+    for p, text, color in labels:
+        k = next((i for i, a in enumerate(anchors) if np.linalg.norm(p - a) <= tol), None)
+        if k is None:
+            anchors.append(p)
+            count.append(0)
+            k = len(anchors) - 1
+        ax.annotate(text, anchors[k], xytext=(7, 5 - 9 * count[k]), textcoords="offset points", fontsize=7,
+                    color=color, zorder=6)
+        count[k] += 1
+
+
 def _axis_label(v: np.ndarray) -> str:
     """``x [m]`` for a world axis, else ``along (a, b, c) [m]``."""
     for k, name in enumerate("xyz"):
@@ -239,18 +260,20 @@ def side_view_plot(model, visual_model, q: np.ndarray, markers: Sequence[PoseMar
     for outline, color in _geometry_outlines(model, visual_model, q, right, up):
         if len(outline) >= 3:
             ax.fill(outline[:, 0], outline[:, 1], color=color[:3], alpha=0.25, lw=0.6, ec=color[:3])
-    seen = set()
+    seen: set[str] = set()
+    labels = []
     for m in markers:
         marker, color, prefix = _STYLE[m.kind]
         xy = np.c_[m.points @ right, m.points @ up]
         if len(xy) == 2 and np.linalg.norm(xy[1] - xy[0]) > 1e-9:
             ax.plot(xy[:, 0], xy[:, 1], "-", color=color, lw=2.2 if m.kind == "actuator" else 1.0, alpha=0.8)
         group = {"revolute": "revolute joint", "prismatic": "prismatic joint"}.get(m.kind, m.kind)
-        ax.plot(xy[-1, 0], xy[-1, 1], marker, color=color, ms=6, mfc="white" if m.kind == "loop" else color,
+        ax.plot(xy[-1, 0], xy[-1, 1], marker, zorder=_ZORDER[m.kind], ms=_SIZE[m.kind], mec=color,
+                mfc=color if m.kind in ("revolute", "prismatic") else "none", mew=1.4,
                 label=None if group in seen else group)
         seen.add(group)
-        ax.annotate(prefix + m.name, xy[-1], xytext=_LABEL_OFFSET[m.kind], textcoords="offset points",
-                    fontsize=7, color=color)
+        labels.append((xy[-1], prefix + m.name, color))
+    _annotate(ax, labels)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel(_axis_label(right))
     ax.set_ylabel(_axis_label(up))

@@ -28,7 +28,7 @@ GENERATOR = "irod view"
 
 _CSS = """
 #meshcat-pane { width: 58vw !important; }
-.dg.ac { right: 42vw !important; }
+.dg.main { right: 42vw !important; }
 #irod-side { position: absolute; top: 0; right: 0; width: 42vw; height: 100vh; overflow: auto;
   background: #fff; border-left: 1px solid #bbb; font-family: "DejaVu Sans", Arial, sans-serif;
   font-size: 13px; box-sizing: border-box; padding: 8px 10px; }

@@ -4,10 +4,15 @@ Modules
 -------
 viz.animation
     :func:`~viz.animation.write_animation`: self-contained meshcat HTML
-    animation of Pinocchio trajectories, side by side.
+    animation of Pinocchio trajectories, side by side (side-view camera for
+    planar machines).
+viz.pose_page, viz.side_view
+    ``irod view``: one page of a mechanism's pose (meshcat scene and a
+    labelled side view in the plane of motion).
 viz.report
     :func:`~viz.report.write_report`: self-contained HTML report (tables,
-    embedded matplotlib figures).
+    embedded matplotlib figures); :mod:`viz.case_plots` computes the case
+    report's tracked-output plot from the nonlinear runs.
 viz.browser
     Headless Chromium screenshots of local HTML files and image checks.
 

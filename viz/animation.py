@@ -29,6 +29,12 @@ How it works (read off meshcat 0.3 and pinocchio 4.1 sources):
   ``static_html`` uses asynchronous ``fetch`` of data URLs, whose completion
   order is not guaranteed).
 
+* The camera: for a planar machine (every revolute axis parallel, prismatic
+  axes in the plane; :func:`viz._scene.plane_normal`) an orthographic camera
+  looks along the plane normal, so a cylinder's inclination is seen true;
+  otherwise meshcat's perspective camera from the front and above
+  (``camera="auto"``, the default; ``"side"`` or ``"perspective"`` force one).
+
 The page also shows a clock and a legend, floating labels above each design,
 and can be driven from its URL or from JavaScript (used by the browser tests):
 

@@ -44,6 +44,52 @@ def _design_table(res: dict) -> dict:
     return rows
 
 
+def _thesis_sections(res: dict, ours: dict) -> list:
+    """The comparison with the thesis: only the parts the pipeline's ``[thesis]`` gives (none without it)."""
+    th = res.get("thesis") or {}
+    table = {_LABELS.get(k, k): v for k, v in (th.get("table") or {}).items()}
+    items: list = []
+    if table:
+        items.append(R.comparison_table(ours, table, caption=str(th.get("caption", ""))))
+    if th.get("note"):
+        items.append(str(th["note"]))
+    return [R.Section("Comparison with the thesis", items)] if items else []
+
+
+def _part_cell(part: dict) -> str:
+    return f"{part['input']} -> {part['output']} at " + (
+        "steady state" if not part["omega_rad_s"] else f"{part['omega_rad_s']:.4g} rad/s")
+
+
+def _diagnostics_sections(res: dict) -> list:
+    """Which channels set each gamma (the verdicts), the open-loop poses and the run's warnings."""
+    rows, verdicts = {}, []
+    for key, d in res["designs"].items():
+        g = d.get("diagnostics")
+        if not g:
+            continue
+        ol = g["open_loop"]
+        rows[_LABELS.get(key, key)] = {
+            "performance part": g["performance"]["value"], "performance peak": _part_cell(g["performance"]),
+            "sensitivity part": g["sensitivity"]["value"], "sensitivity peak": _part_cell(g["sensitivity"]),
+            "sensitivity term active": "yes" if g["sensitivity_active"] else "no",
+            "open loop": "stable" if ol["stable"] else f"unstable ({ol['max_real_part']:.3g} 1/s)"}
+        verdicts.append(f"{_LABELS.get(key, key)}: {g['verdict']}.")
+    if not rows:
+        return []
+    warns = res.get("warnings") or []
+    items = ["Which part of the sensitivity-augmented norm sets each design's gamma: the performance "
+             "channels z (the nominal loop) or the weighted sensitivity channels W dz/dp "
+             "(sensitivity_weight = "
+             f"{next(iter(res['designs'].values()))['diagnostics']['sensitivity_weight']:g}), with the "
+             "channel pair (input -> output) and the frequency of each part's peak. 'Open loop' is the "
+             "stability of the design's operating pose (eigenvalues of the linear model's A).",
+             R.Table(rows, caption="Parts of the augmented norm and open-loop poses", index_name="design"),
+             "\n\n".join(verdicts)]
+    items.append("Warnings:\n\n" + "\n\n".join(f"- {w}" for w in warns) if warns else "No warnings.")
+    return [R.Section("Diagnostics", items)]
+
+
 def _report_sections(result) -> list:
     from irod_mb.control.sensitivity import closed_loop
 
@@ -54,7 +100,6 @@ def _report_sections(result) -> list:
                          "max |sensitivity|": d["metrics"]["max_abs_sensitivity"],
                          "control energy [J]": d["metrics"]["control_energy"]}
             for k, d in res["designs"].items()}
-    thesis = {_LABELS.get(k, k): v for k, v in res.get("thesis", {}).get("table", {}).items()}
     t = sims["irod"]["t"]
     h = res["uncertain_parameter"]["sensitivity_step"]
     secs = [
@@ -66,10 +111,8 @@ def _report_sections(result) -> list:
             "augmented loop (thesis eq. 3.6) at the design's own parameters.",
             R.Table(_design_table(res), caption="Designs, certificates and nonlinear metrics", index_name="design"),
         ]),
-        R.Section("Comparison with the thesis", [
-            R.comparison_table(ours, thesis, caption=str(res.get("thesis", {}).get("caption", ""))),
-            str(res.get("thesis", {}).get("note", "")),
-        ]),
+        *_diagnostics_sections(res),
+        *_thesis_sections(res, ours),
         R.Section("Time responses", [
             R.time_plot(t, {_LABELS[k]: (sims[k]["t"], sims[k]["tracked"]) for k in res["designs"]},
                         ylabel=f"{tracked} (deviation)", title="tracking error (Figs. 4.5 / 4.8)"),

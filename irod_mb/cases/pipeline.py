@@ -13,10 +13,14 @@
 2. **Nonlinear closed-loop runs** of each design on the Pinocchio model
    (:mod:`irod_mb.cases.simulate`) in the spec's scenario, plus runs at the uncertain
    parameter +- a step for the sensitivity of the tracked output.
-3. **Metrics** at steady state: RMS tracking error, maximum absolute
+3. **Metrics** at steady state (after ``steady_after`` and after the fade-in,
+   :func:`~irod_mb.cases.scenario.metric_window`): RMS tracking error, maximum absolute
    sensitivity, total control energy ``integral |F v| dt``.
 4. **A small-input check**: the nonlinear response to the scenario scaled by
    1e-3 against the linear model's, relative error reported.
+5. **Diagnostics** (:mod:`irod_mb.cases.run_diagnostics`): which channels set each
+   gamma, the open-loop stability of each pose, and warnings where the sensitivity
+   term or the outer search's limits decide the result.
 
 :func:`run_case` returns a :class:`CaseResult` (results dict plus the data
 for pictures); the ``irod run`` command writes ``results.json`` (and, with
@@ -46,6 +50,8 @@ from irod_mb.cases.objectives import check_objective, objective_design
 from irod_mb.cases.pipeline_spec import PipelineSpec
 from irod_mb.cases.preflight import ScenarioError, preflight
 from irod_mb.cases.results_file import results_dict
+from irod_mb.cases.run_diagnostics import run_diagnostics
+from irod_mb.cases.scenario import metric_window
 from irod_mb.control.design import integrated_design
 from irod_mb.control.sensitivity import Controller
 from irod_mb.control.synthesis import certify, certify_models, synthesize
@@ -259,6 +265,7 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
     t_start = time.perf_counter()
     spec = checked if checked is not None else preflight(pipeline_path(str(case)), quick=quick)
     settings = spec.settings(quick)
+    settings["metric_window"] = list(metric_window(spec, settings))   # after the fade-in, quick or full
     study = CaseStudy(spec)
     timing: dict[str, float] = {"pre-flight checks": time.perf_counter() - t_start}
     designs, models, irod_history = _designs(study, settings, timing)
@@ -266,15 +273,19 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
     t0 = time.perf_counter()
     sims = simulate_designs(spec, study, designs, settings, h, executor)
     timing["nonlinear simulations"] = time.perf_counter() - t0
-    metrics = design_metrics(designs, sims, settings["steady_after"], h)
+    metrics = design_metrics(designs, sims, settings["metric_window"][0], h)
     t = sims["irod_small"]["t"]
     y_lin = linear_response(models["irod"], spec, designs["irod"].controller_si, t, 1e-3)
     y_nl = sims["irod_small"]["tracked"]
     lin_err = float(np.max(np.abs(y_nl - y_lin)) / max(np.max(np.abs(y_lin)), 1e-300))
 
+    t0 = time.perf_counter()
+    diagnostics = run_diagnostics(designs, study, irod_history, settings, models)
+    timing["diagnostics"] = time.perf_counter() - t0
     timing["total"] = time.perf_counter() - t_start
     timing["linearizations"] = study.timing["linearize"]
-    results = results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h)
+    results = results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h,
+                           diagnostics=diagnostics)
     return CaseResult(spec=spec, results=results, designs=designs, simulations=sims,
                       models=models, history=list(irod_history), study=study)
 

@@ -24,6 +24,7 @@ from irod_mb.cases.pipeline_records import (
     Signal,
     Weight,
 )
+from irod_mb.cases.scenario import fade_in_end
 from irod_mb.multibody.mechanism import Mechanism, load_mechanism
 from irod_mb.tomltable import Table, read_toml
 
@@ -195,8 +196,8 @@ def read_pipeline(path: str | pathlib.Path, mech: Mechanism | None = None) -> Pi
 
     objective = read_objective(dt, sig_names, [q.name for q in perf])
     dt.finish()
-    scen = _read_scenario(data, path, mech, sig_names, [m.name for m in measurements])
-    quick = _read_quick(data, path, scen, order)
+    scen = _read_scenario(data, path, mech, sig_names, [m.name for m in measurements], feeds)
+    quick = _read_quick(data, path, scen, order, feeds)
     _check_uncertain_range(path, mech, par, scen)
     thesis = data.get("thesis", {})
     if not isinstance(thesis, dict):
@@ -314,7 +315,7 @@ def _read_parameters(data: dict, path, mech: Mechanism) -> dict:
                 uncertain_parameter=upar, uncertain_half_range=half, uncertain_relative=relative, **grids)
 
 
-def _read_scenario(data: dict, path, mech: Mechanism, sig_names, meas_names) -> dict:
+def _read_scenario(data: dict, path, mech: Mechanism, sig_names, meas_names, feeds=()) -> dict:
     if "scenario" not in data:
         _fail(path, "missing [scenario] section")
     t = _tab(data["scenario"], "[scenario]", path)
@@ -322,13 +323,16 @@ def _read_scenario(data: dict, path, mech: Mechanism, sig_names, meas_names) -> 
           "amplitude": t.get("amplitude", float, required=True),
           "frequency_hz": t.get("frequency_hz", float, required=True, lo=0.0, lo_open=True, hi=1e4),
           "duration": t.get("duration", float, required=True, lo=0.0, lo_open=True, hi=MAX_DURATION),
-          "steady_after": t.get("steady_after", float, required=True, lo=0.0),
+          "steady_after": t.get("steady_after", float, default=None, lo=0.0),
           "tracked": t.get("tracked", str, required=True, choices=tuple(meas_names))}
     if sc["amplitude"] == 0:
         raise t.err("'amplitude' must be nonzero (the metrics divide by the response)")
     for key in ("fade", "sensitivity_step"):
         if t.has(key):
             sc[key] = t.get(key, float, lo=0.0, lo_open=True)
+    if sc["steady_after"] is None:                # default: the metrics start when the fade-in ends
+        sc["steady_after"] = fade_in_end(sc, feeds)
+    _check_window(t, sc["duration"], sc, feeds, "")
     if not sc["steady_after"] < sc["duration"]:
         raise t.err(f"'steady_after' = {sc['steady_after']} must be < 'duration' = {sc['duration']}")
     lt = t.sub("limits", "[scenario] limits")
@@ -347,7 +351,15 @@ def _read_scenario(data: dict, path, mech: Mechanism, sig_names, meas_names) -> 
     return sc
 
 
-def _read_quick(data: dict, path, scen: dict, order) -> dict:
+def _check_window(t, duration: float, scen: dict, feeds, what: str) -> None:
+    """The metric window (after the fade-in at the last feed) is not empty."""
+    end = fade_in_end(scen, feeds)
+    if not end < duration:
+        raise t.err(f"'duration' = {duration} must exceed the end of the fade-in, {end:.6g} s (fade plus the "
+                    f"longest feed delay){what}: the metrics are taken after it")
+
+
+def _read_quick(data: dict, path, scen: dict, order, feeds=()) -> dict:
     qt = _tab(data.get("quick", {}), "[quick]", path)
     quick = {}
     for key in list(qt.data):
@@ -364,6 +376,7 @@ def _read_quick(data: dict, path, scen: dict, order) -> dict:
     s = quick.get("steady_after", scen["steady_after"])
     if not s < d:
         raise qt.err(f"'steady_after' = {s} must be < 'duration' = {d} (with the [quick] overrides)")
+    _check_window(qt, d, scen, feeds, " (with the [quick] overrides)")
     return quick
 
 

@@ -12,7 +12,8 @@ def _num(x):
     return None if x is None or not math.isfinite(float(x)) else float(x)
 
 
-def results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h) -> dict:
+def results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h,
+                 diagnostics: dict | None = None) -> dict:
     """The ``results.json`` dictionary of a run (JSON-safe: non-finite numbers become ``null``).
 
     Parameters
@@ -37,6 +38,9 @@ def results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err,
         Nominal parameter values.
     h : float
         Sensitivity step.
+    diagnostics : dict, optional
+        From :func:`~irod_mb.cases.run_diagnostics.run_diagnostics`: each design's
+        ``diagnostics`` entry, the top-level ``outer_search`` and ``warnings``.
 
     Returns
     -------
@@ -71,6 +75,8 @@ def results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err,
             "certified": bool(d.spectral_abscissa < 0 and d.tightness_refused),
             "metrics": {k: _num(v) for k, v in metrics[key].items()},
         }
+        if diagnostics is not None:
+            out["designs"][key]["diagnostics"] = diagnostics["designs"][key]
     out["irod_history"] = [
         {"parameter": _num(pt.b[0]), "gamma": _num(pt.gamma),
          # the outer loop computes no bounds (lower_bound=False): none is reported, not a 0
@@ -78,6 +84,8 @@ def results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err,
          "seconds": round(pt.seconds, 3), "error": pt.error}
         for pt in irod_history]
     out["linear_check"] = {"amplitude_scale": 1e-3, "max_relative_error": lin_err}
+    if diagnostics is not None:
+        out["outer_search"], out["warnings"] = diagnostics["outer_search"], list(diagnostics["warnings"])
     out["thesis"] = spec.raw.get("thesis", {})
     out["timing_seconds"] = {k: round(v, 3) for k, v in timing.items()}
     return out

@@ -5,6 +5,11 @@ faded in over the first period with ``(1 - cos(pi t / T))/2`` so the run
 starts from rest at the operating point. Each feed sees the signal delayed
 (the terrain reaching the tires after the header tip); the damper rate
 inputs see its exact time derivative.
+
+The metrics of a run are taken over :func:`metric_window`: from the later of
+``steady_after`` and the end of the fade-in at the last feed
+(:func:`fade_in_end`), to the end of the run, in quick and full runs alike, so
+no metric averages over the fade-in transient.
 """
 
 from __future__ import annotations
@@ -13,9 +18,9 @@ import math
 
 import numpy as np
 
-from irod_mb.cases.pipeline_spec import PipelineSpec
+from irod_mb.cases.pipeline_records import PipelineSpec
 
-__all__ = ["FadedSine", "scenario_inputs"]
+__all__ = ["FadedSine", "fade_in_end", "metric_window", "scenario_inputs"]
 
 
 class FadedSine:
@@ -74,6 +79,45 @@ class FadedSine:
             dg = 0.5 * math.pi / self.T * math.sin(math.pi * t / self.T)
             return self.a * (self.om * c * g + s * dg)
         return self.a * self.om * c
+
+
+def fade_in_end(scenario: dict, feeds=()) -> float:
+    """The time at which every input the scenario drives has reached its full amplitude.
+
+    Parameters
+    ----------
+    scenario : dict
+        The ``[scenario]`` table as read (``signal``, ``frequency_hz``, optional ``fade``).
+    feeds : sequence of Feed
+        The pipeline's feeds (``signal``, ``delay`` in s); those of the driven signal see it delayed.
+
+    Returns
+    -------
+    float
+        Fade-in time (default one period ``1 / frequency_hz``) plus the longest delay of a feed
+        of the driven signal, in s.
+    """
+    fade = float(scenario.get("fade", 1.0 / float(scenario["frequency_hz"])))
+    return fade + max((float(f.delay) for f in feeds if f.signal == scenario["signal"]), default=0.0)
+
+
+def metric_window(spec: PipelineSpec, settings: dict) -> tuple[float, float]:
+    """The time window of a run's metrics: after ``steady_after`` and after the fade-in.
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+        The run's pipeline (scenario and feeds).
+    settings : dict
+        The run's settings (``steady_after``, ``duration``, in s; quick or full).
+
+    Returns
+    -------
+    tuple of float
+        ``(start, end)`` in s: ``start = max(steady_after, fade_in_end)``, ``end = duration``.
+    """
+    start = max(float(settings["steady_after"]), fade_in_end(spec.scenario, spec.feeds))
+    return start, float(settings["duration"])
 
 
 def scenario_inputs(spec: PipelineSpec, exogenous_names, amplitude_scale: float = 1.0):

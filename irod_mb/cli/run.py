@@ -83,7 +83,8 @@ def run_pipeline(case: str, out: pathlib.Path, quick: bool, checked=None) -> int
     from irod_mb.cases.pipeline import run_case
 
     result = run_case(case, quick=quick, checked=checked)
-    result.results["warnings"] = captured_warnings()       # also in DIR/log.txt (see write_run_log)
+    # the run's diagnostics warnings, then the captured ones; all also in DIR/log.txt (see write_run_log)
+    result.results["warnings"] = result.results.get("warnings", []) + captured_warnings()
     writer = importlib.import_module("viz.case_report")
     path = writer.write_case_outputs(result, out)
     timing = result.results["timing_seconds"]

@@ -1,0 +1,225 @@
+"""Why each design of a run came out as it did, in plain words (``results.json`` ``diagnostics``).
+
+For every design of a run (:func:`run_diagnostics`):
+
+* **the parts of the augmented norm** (:func:`irod_mb.control.diagnostics.diagnose`): the
+  certified norm of the performance channels ``z`` and of the weighted sensitivity channels
+  ``W dz/dp``, the channel pair (input -> output) and frequency where each peaks, and a
+  verdict saying which part sets the design's augmented gamma;
+* **the open-loop stability of its operating pose**: the eigenvalues of the mechanism's
+  linear model ``A`` at the design's parameters (an unstable pose is one the controller
+  must hold up; the nonlinear runs start from an unstable equilibrium).
+
+And for the run as a whole, warnings when
+
+* the sensitivity term of a design whose objective contains it (IROD) is inactive: the
+  augmented norm equals the performance part to
+  :data:`~irod_mb.control.diagnostics.INACTIVE_RTOL`, so the weight did nothing (the
+  message gives the factor on ``sensitivity_weight`` that would balance the parts);
+* IROD's outer search ended at a bound of the design parameter, at its iteration limit while
+  gamma still fell (:func:`~irod_mb.control.diagnostics.outer_search_warnings`), or with its
+  best point next to a bound with no evaluation between the two (the minimum is not
+  bracketed there: it may lie at or beyond the bound);
+* a design's pose is open-loop unstable.
+
+Each warning is also logged (logger ``irod_mb.cases.run_diagnostics``), so ``irod run``
+writes it to the run's ``log.txt``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from irod_mb.control.diagnostics import NormPart, diagnose, outer_search_warnings
+
+__all__ = ["UNSTABLE_RTOL", "open_loop_stability", "outer_search_report", "run_diagnostics"]
+
+#: A real part above this times ``max(1, spectral radius)`` (1/s) counts as unstable
+#: (zero eigenvalues of free coordinates come out as rounding noise of this size).
+UNSTABLE_RTOL = 1e-8
+
+#: The objective label of designs that minimize the sensitivity-augmented loop.
+AUGMENTED_OBJECTIVE = "sensitivity-augmented loop"
+
+_log = logging.getLogger(__name__)
+
+
+def _num(x) -> float | None:
+    return float(x) if x is not None and math.isfinite(float(x)) else None
+
+
+def _part_dict(part: NormPart) -> dict:
+    w = _num(part.omega)
+    return {"value": _num(part.value), "omega_rad_s": w, "frequency_hz": None if w is None else w / (2 * math.pi),
+            "input": part.input, "output": part.output, "share": _num(part.share), "describe": part.describe()}
+
+
+def open_loop_stability(A: np.ndarray, state_names: Sequence[str] | None = None, *,
+                        rtol: float = UNSTABLE_RTOL) -> dict:
+    """Eigenvalues of an open-loop state matrix and whether any is unstable.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        State matrix (1/s), e.g. the mechanism's linear model at the operating pose.
+    state_names : sequence of str, optional
+        Names of the states, for the unstable mode's largest component.
+    rtol : float
+        Real parts above ``rtol * max(1, spectral radius)`` count as unstable.
+
+    Returns
+    -------
+    dict
+        ``stable`` (bool), ``max_real_part`` (1/s), ``eigenvalues`` (list of ``[re, im]``, 1/s,
+        sorted by real part, largest first), ``unstable`` (the unstable ones, ``[re, im]``),
+        ``unstable_state`` (the state with the largest share of the most unstable mode, or
+        ``None``).
+    """
+    A = np.asarray(A, dtype=float)
+    if A.size == 0:
+        return {"stable": True, "max_real_part": None, "eigenvalues": [], "unstable": [], "unstable_state": None}
+    ev, V = np.linalg.eig(A)
+    order = np.argsort(-ev.real)
+    ev, V = ev[order], V[:, order]
+    tol = rtol * max(1.0, float(np.max(np.abs(ev))))
+    bad = ev.real > tol
+    state = None
+    if bad.any() and state_names is not None:
+        state = str(list(state_names)[int(np.argmax(np.abs(V[:, 0])))])
+    return {"stable": not bool(bad.any()), "max_real_part": float(ev.real[0]),
+            "eigenvalues": [[float(e.real), float(e.imag)] for e in ev],
+            "unstable": [[float(e.real), float(e.imag)] for e in ev[bad]], "unstable_state": state}
+
+
+def _unbracketed(history: Sequence, bounds: Sequence[float], xatol: float, name: str) -> list[str]:
+    """The best point lies next to a bound (farther than ``xatol``) with no evaluation in between."""
+    pts = [(float(h.b[0]), float(h.gamma)) for h in history if math.isfinite(float(h.gamma))]
+    if len(pts) < 2:
+        return []
+    b, g = min(pts, key=lambda p: p[1])
+    out = []
+    for side, edge in (("lower", bounds[0]), ("upper", bounds[1])):
+        between = [p for p, _ in pts if min(b, edge) < p < max(b, edge)]
+        if abs(b - edge) > xatol and not between:
+            out.append(f"the outer search's best {name} = {b:.6g} (gamma {g:.6g}) has no evaluated point between "
+                       f"it and the {side} bound {edge:.6g}: the minimum is not bracketed on that side and may lie "
+                       "at or beyond the bound; raise outer_iterations or widen the bounds")
+    return out
+
+
+def outer_search_report(history: Sequence, b_star: float, bounds: Sequence[float], settings: Mapping,
+                        name: str, grid_points: int = 1) -> dict:
+    """Where IROD's outer search ended and the warnings about it.
+
+    Parameters
+    ----------
+    history : sequence of DesignPoint
+        The outer search's evaluations in order (``b`` tuple, ``gamma``), the grid first.
+    b_star : float
+        The design value it returned (parameter units).
+    bounds : (float, float)
+        The design parameter's bounds.
+    settings : mapping
+        The run's settings: ``outer_iterations`` (the bounded search's evaluation limit) and
+        ``outer_xatol`` (its tolerance, parameter units).
+    name : str
+        The design parameter.
+    grid_points : int
+        Evaluations before the bounded search (the run evaluates the nominal value first).
+
+    Returns
+    -------
+    dict
+        ``evaluations`` (of the bounded search), ``limit``, ``at_limit``, ``parameter``,
+        ``bounds``, ``warnings`` (list of str).
+    """
+    maxiter, xatol = int(settings["outer_iterations"]), float(settings["outer_xatol"])
+    used = max(len(history) - grid_points, 0)
+    gammas = [float(h.gamma) for h in history]
+    warns = outer_search_warnings([b_star], [tuple(bounds)], used, maxiter, gammas, xatol=xatol, names=[name])
+    at_bound = any("bound of" in w for w in warns)
+    if not at_bound:
+        warns += _unbracketed(history, bounds, xatol, name)
+    return {"parameter": name, "value": float(b_star), "bounds": [float(v) for v in bounds],
+            "evaluations": used, "limit": maxiter, "at_limit": used >= maxiter, "warnings": warns}
+
+
+def _design_entry(design, cm, weight: float) -> dict:
+    """The ``diagnostics`` entry of one design (parts, verdict, open-loop pose)."""
+    d = diagnose(cm.plant, [cm.dplant], design.controller, weights=[weight])
+    has_term = design.objective == AUGMENTED_OBJECTIVE
+    return {"verdict": d.verdict, "sensitivity_term_in_objective": has_term,
+            "sensitivity_active": d.active, "sensitivity_weight": float(weight),
+            "balancing_weight_factor": _num(d.balancing_weight_factor),
+            "augmented": _part_dict(d.augmented), "performance": _part_dict(d.performance),
+            "sensitivity": _part_dict(d.sensitivity),
+            "open_loop": open_loop_stability(cm.lm.A, cm.lm.state_names),
+            "warnings": list(d.warnings) if has_term else []}
+
+
+def _pose_warnings(entries: dict, designs: Mapping) -> list[str]:
+    """One warning per distinct unstable pose, naming the designs that share it."""
+    seen: dict[tuple, list[str]] = {}
+    for key, e in entries.items():
+        if not e["open_loop"]["stable"]:
+            seen.setdefault(tuple(sorted(designs[key].params.items())), []).append(key)
+    out = []
+    for params, keys in seen.items():
+        ol = entries[keys[0]]["open_loop"]
+        re, im = ol["unstable"][0]
+        where = ", ".join(f"{k} = {v:.6g}" for k, v in params)
+        state = f", mostly {ol['unstable_state']}" if ol["unstable_state"] else ""
+        out.append(f"{', '.join(keys)}: open-loop unstable pose at {where}: eigenvalue {re:.4g}{im:+.4g}j 1/s of "
+                   f"the linear model's A{state} ({len(ol['unstable'])} unstable); the controller must hold the "
+                   "mechanism up, and a target past a dead centre or a joint limit is a common cause")
+    return out
+
+
+def run_diagnostics(designs: Mapping, study, history: Sequence, settings: Mapping,
+                    models: Mapping | None = None) -> dict:
+    """The diagnostics of a design run (see the module docstring), JSON-ready.
+
+    Parameters
+    ----------
+    designs : mapping
+        ``label -> DesignOutcome`` (``params``, ``controller`` on the scaled controls, ``objective``).
+    study : CaseStudy
+        The run's models (``model_at``, ``spec``: design parameter, bounds, sensitivity weight).
+    history : sequence of DesignPoint
+        IROD's outer search (empty: no search report).
+    settings : mapping
+        The run's settings (``outer_iterations``, ``outer_xatol``).
+    models : mapping, optional
+        ``label -> CaseModel`` already built for some designs (at their parameters).
+
+    Returns
+    -------
+    dict
+        ``designs``: per label the verdict, the three parts (``value``, ``omega_rad_s``,
+        ``frequency_hz``, ``input``, ``output``, ``share``), ``sensitivity_active``,
+        ``balancing_weight_factor``, ``open_loop`` and the design's warnings; ``outer_search``
+        (or ``None``); ``warnings``: every warning of the run, each prefixed by the design.
+    """
+    spec = study.spec
+    cache: dict[tuple, object] = {}
+    entries = {}
+    for key, design in designs.items():
+        params = tuple(sorted(design.params.items()))
+        if params not in cache:
+            given = (models or {}).get(key)
+            cache[params] = given if given is not None else study.model_at(dict(design.params))
+        entries[key] = _design_entry(design, cache[params], spec.sensitivity_weight)
+    warns = [f"{key}: {w}" for key, e in entries.items() for w in e["warnings"]]
+    search = None
+    if history and "irod" in designs:
+        p = spec.design_parameter
+        search = outer_search_report(history, designs["irod"].params[p], spec.design_bounds, settings, p)
+        warns += [f"irod: {w}" for w in search["warnings"]]
+    warns += _pose_warnings(entries, designs)
+    for w in warns:
+        _log.warning(w)
+    return {"designs": entries, "outer_search": search, "warnings": warns}

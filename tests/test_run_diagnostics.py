@@ -1,0 +1,151 @@
+"""Diagnostics of a design run: each warning on synthetic input, and the real machines' poses."""
+
+from __future__ import annotations
+
+import logging
+import math
+import types
+
+import numpy as np
+import pytest
+
+from irod_mb.cases.casestudy import CaseStudy
+from irod_mb.cases.pipeline_spec import read_pipeline
+from irod_mb.cases.run_diagnostics import open_loop_stability, outer_search_report, run_diagnostics
+from irod_mb.control.design import DesignPoint
+from irod_mb.control.plant import GeneralizedPlant
+from irod_mb.control.sensitivity import Controller
+from irod_mb.errors import InputError
+
+AUGMENTED = "sensitivity-augmented loop"
+
+
+def _first_order():
+    """x' = b x + w + u, z = y = x, b = -1, u = -y: the loop is 1/(s + 2).
+
+    Performance part 1/2 and sensitivity part W/4, both at steady state (dz/db = 1/(s + 2)^2).
+    """
+    P = GeneralizedPlant(A=[[-1.0]], B1=[[1.0]], B2=[[1.0]], C1=[[1.0]], C2=[[1.0]],
+                         w_names=["push"], z_names=["position"], u_names=["force"], y_names=["sensor"])
+    dP = P.replace(A=[[1.0]], B1=[[0.0]], B2=[[0.0]], C1=[[0.0]], C2=[[0.0]])
+    return P, dP, Controller([], [], [], [[-1.0]])
+
+
+def _study(weight: float, A_open=((-1.0,),), bounds=(0.0, 2.0)):
+    """A stand-in CaseStudy: the first-order plant at every parameter value, ``A_open`` as the pose's A."""
+    P, dP, _ = _first_order()
+    lm = types.SimpleNamespace(A=np.array(A_open, dtype=float),
+                               state_names=tuple(f"q{i}" for i in range(len(A_open))))
+    spec = types.SimpleNamespace(sensitivity_weight=weight, design_parameter="b", design_bounds=bounds)
+    calls = []
+
+    def model_at(params):
+        calls.append(dict(params))
+        return types.SimpleNamespace(plant=P, dplant=dP, lm=lm)
+    return types.SimpleNamespace(spec=spec, model_at=model_at, calls=calls)
+
+
+def _designs(b_irod: float = 1.0):
+    K = _first_order()[2]
+    return {"nominal": types.SimpleNamespace(params={"b": 1.0}, controller=K, objective="nominal loop"),
+            "irod": types.SimpleNamespace(params={"b": b_irod}, controller=K, objective=AUGMENTED)}
+
+
+def _history(points):
+    return [DesignPoint((b,), g, math.nan, math.nan, 0.0) for b, g in points]
+
+
+SETTINGS = {"outer_iterations": 6, "outer_xatol": 0.01}
+CONVERGED = _history([(1.0, 0.9), (0.8, 0.95), (1.2, 0.85), (1.4, 0.88), (1.25, 0.849), (1.3, 0.851)])
+
+
+def test_tiny_weight_warns_that_the_sensitivity_term_is_inactive(caplog):
+    with caplog.at_level(logging.WARNING, logger="irod_mb.cases.run_diagnostics"):
+        out = run_diagnostics(_designs(), _study(0.1), CONVERGED, SETTINGS)
+    irod = out["designs"]["irod"]
+    assert irod["performance"]["value"] == pytest.approx(0.5, rel=1e-6)      # closed form 1/2
+    assert irod["sensitivity"]["value"] == pytest.approx(0.1 / 4, rel=1e-6)  # closed form W/4
+    assert irod["performance"]["omega_rad_s"] == pytest.approx(0.0, abs=1e-6)
+    assert (irod["performance"]["input"], irod["performance"]["output"]) == ("push", "position")
+    assert not irod["sensitivity_active"] and "performance channels alone" in irod["verdict"]
+    assert out["warnings"] == [w for w in out["warnings"] if w.startswith("irod: ")]
+    assert len(out["warnings"]) == 1 and "inactive" in out["warnings"][0] and "about 20" in out["warnings"][0]
+    assert out["warnings"][0] in caplog.text                      # logged, so irod run's log.txt has it
+    # the nominal design does not minimize the augmented loop: its verdict, but no warning
+    assert not out["designs"]["nominal"]["sensitivity_active"] and out["designs"]["nominal"]["warnings"] == []
+
+
+def test_large_weight_is_active_and_quiet():
+    out = run_diagnostics(_designs(), _study(10.0), CONVERGED, SETTINGS)
+    irod = out["designs"]["irod"]
+    assert irod["sensitivity_active"] and "set by the sensitivity channels" in irod["verdict"]
+    assert irod["augmented"]["value"] == pytest.approx(math.sqrt(0.25 + 100 / 16), rel=1e-6)
+    assert out["warnings"] == [] and out["outer_search"]["warnings"] == []
+    assert out["outer_search"]["evaluations"] == 5 and not out["outer_search"]["at_limit"]
+
+
+def test_designs_at_the_same_parameters_share_one_model():
+    st = _study(1.0)
+    run_diagnostics(_designs(b_irod=1.0), st, [], SETTINGS)
+    assert st.calls == [{"b": 1.0}]
+    st = _study(1.0)
+    run_diagnostics(_designs(b_irod=1.3), st, [], SETTINGS, models={"irod": st.model_at({"b": 1.3})})
+    assert st.calls == [{"b": 1.3}, {"b": 1.0}]
+
+
+@pytest.mark.parametrize("points, b_star, expect", [
+    # the search ran into the upper bound
+    ([(1.0, 0.9), (1.5, 0.8), (1.995, 0.7)], 1.995, ["upper bound of b"]),
+    # its last (6th) evaluation was its best: stopped at the limit while gamma still fell
+    ([(1.0, 0.9), (1.6, 0.95), (1.2, 0.85), (1.3, 0.84), (1.35, 0.83), (1.38, 0.82), (1.39, 0.81)], 1.39,
+     ["iteration limit (6)"]),
+    # best point near the upper bound, nothing evaluated between it and the bound: not bracketed
+    ([(1.0, 0.9), (1.6, 0.8), (1.9, 0.7), (1.7, 0.75)], 1.9, ["not bracketed"]),
+    # converged inside: no warning
+    ([(b, g) for (b,), g in ((p.b, p.gamma) for p in CONVERGED)], 1.25, []),
+])
+def test_outer_search_at_its_bound_or_limit_is_warned(points, b_star, expect):
+    rep = outer_search_report(_history(points), b_star, (0.0, 2.0), SETTINGS, "b")
+    assert len(rep["warnings"]) == len(expect), rep["warnings"]
+    for w, e in zip(rep["warnings"], expect, strict=True):
+        assert e in w
+    assert rep["evaluations"] == len(points) - 1 and rep["at_limit"] == (len(points) - 1 >= 6)
+    out = run_diagnostics(_designs(b_star), _study(10.0), _history(points), SETTINGS)
+    assert out["warnings"] == [f"irod: {w}" for w in rep["warnings"]]
+
+
+def test_open_loop_stability_known_answers():
+    r = open_loop_stability(np.array([[0.0, 1.0], [2.0, -1.0]]), ["angle", "rate"])   # s^2 + s - 2: 1, -2
+    assert not r["stable"] and r["unstable"] == [[pytest.approx(1.0), 0.0]]
+    assert r["max_real_part"] == pytest.approx(1.0) and r["unstable_state"] in ("angle", "rate")
+    assert [e[0] for e in r["eigenvalues"]] == pytest.approx([1.0, -2.0])
+    r = open_loop_stability(np.array([[0.0, 1.0], [-4.0, -0.2]]))                       # damped oscillator
+    assert r["stable"] and r["unstable"] == [] and r["max_real_part"] == pytest.approx(-0.1)
+    assert open_loop_stability(np.array([[0.0, 1.0], [0.0, 0.0]]))["stable"]              # a free mass: marginal
+
+
+def test_unstable_pose_is_warned_with_its_eigenvalue():
+    out = run_diagnostics(_designs(), _study(10.0, A_open=((0.0, 1.0), (2.0, -1.0))), [], SETTINGS)
+    warns = [w for w in out["warnings"] if "open-loop unstable pose" in w]
+    assert len(warns) == 1, out["warnings"]             # nominal and irod share the pose: one warning for both
+    assert warns[0].startswith("nominal, irod: ") and "b = 1" in warns[0] and "eigenvalue 1+0j 1/s" in warns[0]
+    assert not out["designs"]["irod"]["open_loop"]["stable"]
+
+
+def test_liftarm_pose_below_its_stable_range_is_unstable(root):
+    """The real lift arm: the pipeline says the pose is unstable below LB ~ 0.63 m.
+
+    Cross-check: the balancing step of the case study refuses the same plant, quoting its
+    spectral abscissa (computed there from the generalized plant's A, which contains the
+    mechanism's A).
+    """
+    spec = read_pipeline(root / "pipelines" / "liftarm.toml")
+    st = CaseStudy(spec, balance=False)
+    low, nominal = st.model_at({"LB": 0.6}), st.model_at({})
+    r = open_loop_stability(low.lm.A, low.lm.state_names)
+    assert not r["stable"] and len(r["unstable"]) == 1 and r["unstable"][0][1] == 0.0
+    assert open_loop_stability(nominal.lm.A)["stable"]
+    with pytest.raises(InputError, match="spectral abscissa is") as exc:
+        CaseStudy(spec).model_at({"LB": 0.6})
+    quoted = float(str(exc.value).split("spectral abscissa is ")[1].split()[0])
+    assert r["max_real_part"] == pytest.approx(quoted, abs=1e-3)

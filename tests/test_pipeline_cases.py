@@ -203,6 +203,23 @@ def test_gammas_recomputed_from_the_controllers(root, run):
             assert control.norm(loop, p="inf") == pytest.approx(reported, rel=1e-4), key
 
 
+def test_results_state_which_channels_set_each_gamma(run):
+    """Each design's diagnostics: its parts agree with the independently certified gammas of the run."""
+    _, out, res = run
+    for k, d in res["designs"].items():
+        g = d["diagnostics"]
+        assert g["augmented"]["value"] == pytest.approx(d["gamma_augmented"], rel=2e-3), k
+        assert g["performance"]["value"] == pytest.approx(d["gamma_nominal_loop"], rel=2e-3), k
+        assert g["performance"]["value"] <= g["augmented"]["value"] * (1 + 2e-3), k
+        assert g["sensitivity"]["value"] <= g["augmented"]["value"] * (1 + 2e-3), k
+        assert " -> " in g["verdict"] and g["open_loop"]["stable"], k
+    assert res["outer_search"]["limit"] == res["settings"]["outer_iterations"]
+    assert set(res["outer_search"]["warnings"]) <= {w[len("irod: "):] for w in res["warnings"]}
+    assert "Diagnostics" in (out / "report.html").read_text()
+    start, end = res["settings"]["metric_window"]
+    assert start >= res["settings"]["steady_after"] and end == res["settings"]["duration"]
+
+
 def test_nonlinear_runs_keep_the_loops_closed_and_match_the_linear_model(run):
     _, _, res = run
     for k, d in res["designs"].items():
@@ -233,6 +250,37 @@ def test_golden_check_can_fail(root):
     field, rtol, atol = next(f for f in golden_fields("harvester") if f[0] == ("designs", "irod", "gamma"))
     a, b = _get(moved, field), _get(golden, field)
     assert not abs(a - b) <= atol + rtol * abs(b)
+
+
+#: The metrics the designs are ranked by (tests/golden/full_rankings.json, from full runs).
+RANKED = ("rms_tracking_error", "max_abs_sensitivity", "control_energy")
+
+
+def ranking(res: dict) -> dict:
+    """``metric -> design keys from best (smallest) to worst`` of a results.json dict."""
+    return {m: sorted(("nominal", "robust", "irod"), key=lambda k: res["designs"][k]["metrics"][m]) for m in RANKED}
+
+
+def test_quick_run_ranks_the_designs_as_the_full_run(run):
+    """``--quick`` and the full run (recorded in golden/full_rankings.json) agree on every metric's order."""
+    case, _, res = run
+    full = json.loads((GOLDEN_DIR / "full_rankings.json").read_text())[case]
+    assert ranking(res) == full["ranking"], (ranking(res), full["ranking"], full["source"])
+
+
+def test_full_rankings_follow_their_recorded_values():
+    """The recorded full-run rankings are the order of the recorded full-run metrics (and can fail)."""
+    table = json.loads((GOLDEN_DIR / "full_rankings.json").read_text())
+    for case in CASES:
+        rec = table[case]
+        res = {"designs": {k: {"metrics": v} for k, v in rec["metrics"].items()}}
+        assert ranking(res) == rec["ranking"] and rec["source"], case
+        swapped = json.loads(json.dumps(res))
+        best, worst = rec["ranking"]["rms_tracking_error"][0], rec["ranking"]["rms_tracking_error"][-1]
+        d = swapped["designs"]
+        d[best]["metrics"]["rms_tracking_error"], d[worst]["metrics"]["rms_tracking_error"] = (
+            d[worst]["metrics"]["rms_tracking_error"], d[best]["metrics"]["rms_tracking_error"])
+        assert ranking(swapped)["rms_tracking_error"] != rec["ranking"]["rms_tracking_error"], case
 
 
 def test_every_golden_tolerance_states_its_source():

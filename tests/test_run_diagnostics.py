@@ -149,3 +149,31 @@ def test_liftarm_pose_below_its_stable_range_is_unstable(root):
         CaseStudy(spec).model_at({"LB": 0.6})
     quoted = float(str(exc.value).split("spectral abscissa is ")[1].split()[0])
     assert r["max_real_part"] == pytest.approx(quoted, abs=1e-3)
+
+
+@pytest.mark.slow
+def test_liftarm_run_states_which_channels_set_each_gamma(root, tmp_path):
+    """A machine of our own, end to end (quick): results.json and report say which channels set each
+    gamma and carry the run's warnings; without [thesis] the report has no comparison table of dashes."""
+    import json
+
+    from irod_mb.cli import main
+
+    out = tmp_path / "out"
+    assert main(["run", str(root / "pipelines" / "liftarm.toml"), "--quick", "--out", str(out)]) == 0
+    res = json.loads((out / "results.json").read_text())
+    for key, d in res["designs"].items():
+        g = d["diagnostics"]
+        part = "performance" if not g["sensitivity_active"] else ("sensitivity" if "sensitivity channels"
+                                                                   in g["verdict"] else "augmented")
+        assert f"{g[part]['input']} -> {g[part]['output']}" in g["verdict"], (key, g["verdict"])
+        assert g["augmented"]["value"] == pytest.approx(d["gamma_augmented"], rel=2e-3), key
+        assert g["performance"]["value"] == pytest.approx(d["gamma_nominal_loop"], rel=2e-3), key
+    search = res["outer_search"]
+    assert search["evaluations"] <= search["limit"] == res["settings"]["outer_iterations"]
+    log = (out / "log.txt").read_text()
+    for w in search["warnings"]:            # in results.json and in the run's log
+        assert f"irod: {w}" in res["warnings"] and f"irod: {w}" in log
+    page = (out / "report.html").read_text()
+    assert "Diagnostics" in page and res["designs"]["irod"]["diagnostics"]["verdict"].split(" (")[0] in page
+    assert "Comparison with the thesis" not in page and "(thesis)" not in page

@@ -57,8 +57,8 @@ def _thesis_sections(res: dict, ours: dict) -> list:
 
 
 def _part_cell(part: dict) -> str:
-    return f"{part['input']} -> {part['output']} at " + (
-        "steady state" if not part["omega_rad_s"] else f"{part['omega_rad_s']:.4g} rad/s")
+    """``input -> output at <frequency>`` of one part of the augmented norm."""
+    return part["describe"].split(" from ", 1)[-1]
 
 
 def _diagnostics_sections(res: dict) -> list:

@@ -148,15 +148,19 @@ def outer_search_report(history: Sequence, b_star: float, bounds: Sequence[float
             "evaluations": used, "limit": maxiter, "at_limit": used >= maxiter, "warnings": warns}
 
 
-def _design_entry(design, cm, weight: float) -> dict:
+def _design_entry(design, cm, weight: float, uncertain: str | None) -> dict:
     """The ``diagnostics`` entry of one design (parts, verdict, open-loop pose)."""
     d = diagnose(cm.plant, [cm.dplant], design.controller, weights=[weight])
     has_term = design.objective == AUGMENTED_OBJECTIVE
-    return {"verdict": d.verdict, "sensitivity_term_in_objective": has_term,
+
+    def named(text: str) -> str:         # the sensitivity outputs dz/db0 are d z / d <uncertain parameter>
+        return text.replace("/db0", f"/d{uncertain}") if uncertain else text
+
+    parts = {k: {f: named(v) if isinstance(v, str) else v for f, v in _part_dict(getattr(d, k)).items()}
+             for k in ("augmented", "performance", "sensitivity")}
+    return {"verdict": named(d.verdict), "sensitivity_term_in_objective": has_term,
             "sensitivity_active": d.active, "sensitivity_weight": float(weight),
-            "balancing_weight_factor": _num(d.balancing_weight_factor),
-            "augmented": _part_dict(d.augmented), "performance": _part_dict(d.performance),
-            "sensitivity": _part_dict(d.sensitivity),
+            "balancing_weight_factor": _num(d.balancing_weight_factor), **parts,
             "open_loop": open_loop_stability(cm.lm.A, cm.lm.state_names),
             "warnings": list(d.warnings) if has_term else []}
 
@@ -212,7 +216,8 @@ def run_diagnostics(designs: Mapping, study, history: Sequence, settings: Mappin
         if params not in cache:
             given = (models or {}).get(key)
             cache[params] = given if given is not None else study.model_at(dict(design.params))
-        entries[key] = _design_entry(design, cache[params], spec.sensitivity_weight)
+        entries[key] = _design_entry(design, cache[params], spec.sensitivity_weight,
+                                     getattr(spec, "uncertain_parameter", None))
     warns = [f"{key}: {w}" for key, e in entries.items() for w in e["warnings"]]
     search = None
     if history and "irod" in designs:

@@ -164,8 +164,7 @@ def test_liftarm_run_states_which_channels_set_each_gamma(root, tmp_path):
     res = json.loads((out / "results.json").read_text())
     for key, d in res["designs"].items():
         g = d["diagnostics"]
-        part = "performance" if not g["sensitivity_active"] else ("sensitivity" if "sensitivity channels"
-                                                                   in g["verdict"] else "augmented")
+        part = "augmented" if g["sensitivity_active"] else "performance"    # the peak the verdict quotes
         assert f"{g[part]['input']} -> {g[part]['output']}" in g["verdict"], (key, g["verdict"])
         assert g["augmented"]["value"] == pytest.approx(d["gamma_augmented"], rel=2e-3), key
         assert g["performance"]["value"] == pytest.approx(d["gamma_nominal_loop"], rel=2e-3), key

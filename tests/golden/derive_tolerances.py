@@ -90,8 +90,8 @@ def main(case: str, variants) -> None:
     from test_pipeline_cases import GOLDEN_KEYS, _get
 
     out_path = ROOT / "tests" / "golden" / "tolerances.json"
-    golden = json.loads((ROOT / "tests" / "golden" / f"{case}_quick.json").read_text())
     runs = {v: run_variant(case, v) for v in variants}
+    golden = json.loads((ROOT / "tests" / "golden" / f"{case}_quick.json").read_text())   # read after the runs
     with open(out_path.with_suffix(".lock"), "w") as lock:      # cases and variants may run in parallel
         fcntl.flock(lock, fcntl.LOCK_EX)
         table = json.loads(out_path.read_text()) if out_path.exists() else {}

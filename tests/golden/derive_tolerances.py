@@ -47,7 +47,7 @@ def _patched(variant: str):
     """Context: the pipeline with one numerical setting changed."""
     import contextlib
 
-    import irod_mb.cases.nonlinear_runs as P      # where the runs call simulate_closed_loop
+    import irod_mb.cases.nonlinear_runs as P  # where the runs call simulate_closed_loop
     from irod_mb.cases.pipeline_spec import PipelineSpec
 
     @contextlib.contextmanager

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import html
 import json
 import pathlib
 
 import pytest
 
+from irod_mb.cases.objectives import objective_summary
 from irod_mb.cases.pipeline import run_case
 from irod_mb.cases.pipeline_spec import PipelineError, read_pipeline
 from irod_mb.cli import main
@@ -68,3 +70,7 @@ def test_mixed_design_end_to_end(tmp_path):
     # the level holds on the independently certified augmented norm
     assert d["gamma_augmented"] <= 1.05 * irod["gamma_augmented"] * (1 + 1e-6)
     assert d["metrics"]["control_energy"] < irod["metrics"]["control_energy"]
+    # the report states the trade in words (objective_summary), with the energy change quoted
+    page = (out / "report.html").read_text()
+    summary = objective_summary(res)
+    assert "control energy" in summary and html.escape(summary) in page

@@ -92,6 +92,7 @@ def _diagnostics_sections(res: dict) -> list:
 
 
 def _report_sections(result) -> list:
+    from irod_mb.cases.objectives import objective_summary
     from irod_mb.control.sensitivity import closed_loop
 
     res, sims, spec = result.results, result.simulations, result.spec
@@ -111,6 +112,7 @@ def _report_sections(result) -> list:
             "H-infinity norm recomputed from the returned controller; 'augmented' is the sensitivity-"
             "augmented loop (thesis eq. 3.6) at the design's own parameters.",
             R.Table(_design_table(res), caption="Designs, certificates and nonlinear metrics", index_name="design"),
+            *([summary] if (summary := objective_summary(res)) else []),
         ]),
         *_diagnostics_sections(res),
         *_thesis_sections(res, ours),

@@ -47,6 +47,7 @@ from irod_mb.cases.machine_plant import control_scales, unscale_controller
 from irod_mb.cases.nonlinear_runs import simulate_job, simulation_job
 from irod_mb.cases.pipeline import pipeline_path
 from irod_mb.cases.pipeline_spec import PipelineSpec, Weight, read_pipeline
+from irod_mb.cases.scenario import metric_window
 from irod_mb.cases.simulate import control_energy, rms
 from irod_mb.cases.sweep import GridAxis, augmented_parts
 from irod_mb.control.sensitivity import Controller
@@ -361,7 +362,8 @@ def _marks(spec: PipelineSpec, compare: dict | None) -> list[dict]:
 def _pareto_settings(spec: PipelineSpec, quick: bool) -> dict:
     s = spec.settings(quick)
     return {"polish_iter": min(int(s["polish_iter"]), 60) if quick else int(s["polish_iter"]),
-            "duration": s["duration"], "steady_after": s["steady_after"],
+            # the metric window of irod run: after steady_after and after the fade-in
+            "duration": s["duration"], "steady_after": metric_window(spec, s)[0],
             "step": float(spec.scenario.get("sensitivity_step", 1e-3)),
             "outer_iterations": int(s["outer_iterations"]), "outer_xatol": float(s["outer_xatol"])}
 

@@ -63,7 +63,8 @@ def test_help_is_plain_text(capsys):
 def test_run_list_prints_every_shipped_case_with_its_title(capsys):
     assert main(["run", "--list"]) == 0
     lines = dict(line.split(None, 1) for line in capsys.readouterr().out.strip().splitlines())
-    assert set(lines) == {"excavator", "excavator_mixed", "harvester", "hydraulic", "liftarm"}
+    assert set(lines) == {"excavator", "excavator_mixed", "excavator_multi", "harvester", "harvester_multi", "hydraulic",
+                          "liftarm"}
     assert lines["liftarm"].startswith("Lift arm") and lines["harvester"].startswith("Combine harvester")
 
 

@@ -1,8 +1,11 @@
 """A case study's models: the machine's generalized plant at any parameter values.
 
 :class:`CaseStudy` holds a pipeline spec and its mechanism and answers
-"what is the plant, and its derivative with respect to the uncertain
-parameter, at these parameter values?" (:meth:`CaseStudy.model_at`). Each
+"what is the plant, and its derivatives with respect to the uncertain
+parameters, at these parameter values?" (:meth:`CaseStudy.model_at`), and
+which parameter values the robust design and the check use
+(:meth:`CaseStudy.uncertain_grid`: the full grid for up to two uncertain
+parameters, a seeded sample for more). Each
 call re-solves the operating point and re-linearizes, keeping the nominal
 coordinate partition (so states mean the same at every parameter value and
 the derivatives are meaningful). Time spent is accumulated per stage in
@@ -12,8 +15,10 @@ the derivatives are meaningful). Time spent is accumulated per stage in
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import time
 from collections import defaultdict
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -23,7 +28,7 @@ from irod_mb.cases.machine_plant import (
     machine_plant_derivative,
     transform_states,
 )
-from irod_mb.cases.pipeline_spec import PipelineSpec
+from irod_mb.cases.pipeline_spec import MAX_GRID, PipelineSpec
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.multibody.derivatives import ParameterDerivative, parameter_derivative
 from irod_mb.multibody.linearize import LinearModel, linearize
@@ -47,9 +52,11 @@ class CaseModel:
     lm : LinearModel
     plant : GeneralizedPlant
         Scaled controls (see :func:`irod_mb.cases.machine_plant.control_scales`).
-    dplant : GeneralizedPlant
-        ``dG/dp`` of the uncertain parameter.
-    deriv : ParameterDerivative
+    dplants : tuple of GeneralizedPlant
+        ``dG/dp_i``, one per uncertain parameter (in the spec's order; empty when the
+        derivatives were not asked for).
+    derivs : tuple of ParameterDerivative
+        The linear models' derivatives they come from.
     transform : tuple of ndarray or None
         ``(T, T_inv)`` of the state coordinates ``x = T x'`` of ``plant``.
     """
@@ -59,9 +66,19 @@ class CaseModel:
     op: OperatingPoint
     lm: LinearModel
     plant: GeneralizedPlant
-    dplant: GeneralizedPlant
-    deriv: ParameterDerivative
+    dplants: tuple
+    derivs: tuple
     transform: tuple | None = None
+
+    @property
+    def dplant(self) -> GeneralizedPlant | None:
+        """``dG/dp`` of the first uncertain parameter (None without derivatives)."""
+        return self.dplants[0] if self.dplants else None
+
+    @property
+    def deriv(self) -> ParameterDerivative | None:
+        """The first uncertain parameter's :class:`ParameterDerivative` (None without derivatives)."""
+        return self.derivs[0] if self.derivs else None
 
 
 def with_parameters(mech: Mechanism, params: dict) -> Mechanism:
@@ -115,8 +132,9 @@ class CaseStudy:
         """
         return with_parameters(self.mech, params)
 
-    def model_at(self, params: dict | None = None, transform: tuple | None = None) -> CaseModel:
-        """Operating point, linear model, plant and plant derivative at ``params``.
+    def model_at(self, params: dict | None = None, transform: tuple | None = None,
+                 derivatives: bool = True) -> CaseModel:
+        """Operating point, linear model, plant and plant derivatives at ``params``.
 
         ``transform`` reuses given state coordinates ``(T, T_inv)`` (e.g. the
         nominal plant's, so the models of a robust design share them);
@@ -128,33 +146,56 @@ class CaseStudy:
             ``parameter name -> value``; default the nominal values.
         transform : tuple, optional
             ``(T, T_inv)`` state transformation applied to the plants (default: balance this plant).
+        derivatives : bool
+            Compute ``dG/dp_i`` of every uncertain parameter (a grid model of a robust
+            design or check needs the plant only).
         """
         params = dict(params or {})
         t0 = time.perf_counter()
         m = self.mechanism_at(params)
         op = find_operating_point(m)
         lm = linearize(m, op, partition=self.partition)
-        d = parameter_derivative(m, self.spec.uncertain_parameter, op=op, partition=self.partition)
+        names = self.spec.uncertain_parameters if derivatives else ()
+        derivs = tuple(parameter_derivative(m, p, op=op, partition=self.partition) for p in names)
         self.timing["linearize"] += time.perf_counter() - t0
         plant = machine_plant(self.spec, lm)
-        dplant = machine_plant_derivative(self.spec, lm, d)
+        dplants = [machine_plant_derivative(self.spec, lm, d) for d in derivs]
         if self.balance:
             T, Ti = balancing_transform(plant) if transform is None else transform
-            plant, dplant = transform_states(plant, T, Ti), transform_states(dplant, T, Ti)
+            plant = transform_states(plant, T, Ti)
+            dplants = [transform_states(d, T, Ti) for d in dplants]
             transform = (T, Ti)
-        return CaseModel(params, m, op, lm, plant, dplant, d, transform)
+        return CaseModel(params, m, op, lm, plant, tuple(dplants), derivs, transform)
 
-    def uncertain_grid(self, n: int, center: dict | None = None) -> np.ndarray:
-        """``n`` equally spaced values of the uncertain parameter around its value at ``center``.
+    def uncertain_grid(self, n: int | Sequence[int], center: dict | None = None) -> list[dict]:
+        """Values of the uncertain parameters around their values at ``center``.
+
+        Up to two uncertain parameters: the full grid, ``n_i`` equally spaced values of
+        parameter ``i`` over its range (the first parameter varies slowest). More: a
+        seeded uniform sample of the box (``spec.uncertain_seed``) with ``max(n_i)**2``
+        points (at most ``MAX_GRID``), the same on every call.
 
         Parameters
         ----------
-        n : int
-            Number of values.
+        n : int or sequence of int
+            Points per parameter (one count for all, or one per uncertain parameter).
         center : dict, optional
-            Parameter values the grid is centred on (default nominal).
+            Parameter values the ranges are centred on (default nominal).
+
+        Returns
+        -------
+        list of dict
+            One ``{parameter name: value}`` per point.
         """
-        p = self.spec.uncertain_parameter
-        c = (center or {}).get(p, self.nominal[p])
-        lo, hi = self.spec.uncertain_range(c)
-        return np.linspace(lo, hi, int(n))
+        names = self.spec.uncertain_parameters
+        counts = [int(n)] * len(names) if np.ndim(n) == 0 else [int(k) for k in n]
+        if len(counts) != len(names):
+            raise ValueError(f"{len(counts)} grid counts for {len(names)} uncertain parameters")
+        ranges = [self.spec.uncertain_range((center or {}).get(p, self.nominal[p]), p) for p in names]
+        if len(names) <= 2:
+            axes = [np.linspace(lo, hi, k) for (lo, hi), k in zip(ranges, counts)]
+            return [dict(zip(names, map(float, pt))) for pt in itertools.product(*axes)]
+        rng = np.random.default_rng(self.spec.uncertain_seed)
+        size = min(max(counts) ** 2, MAX_GRID)
+        cols = [rng.uniform(lo, hi, size) for lo, hi in ranges]
+        return [{p: float(c[k]) for p, c in zip(names, cols)} for k in range(size)]

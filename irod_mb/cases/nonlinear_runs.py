@@ -2,9 +2,10 @@
 
 * :func:`simulation_job` / :func:`simulate_job` -- one nonlinear closed-loop run of the
   Pinocchio model as a picklable task, so any :class:`concurrent.futures.Executor` can run it;
-* :func:`simulate_designs` -- each design at the uncertain parameter and +- a step, plus the
-  small-input run (scenario scaled by 1e-3);
-* :func:`design_metrics` -- steady-state RMS tracking error, max |sensitivity|, control energy;
+* :func:`simulate_designs` -- each design, and the same at each uncertain parameter +- its step,
+  plus the small-input run (scenario scaled by 1e-3);
+* :func:`design_metrics` -- steady-state RMS tracking error, max |sensitivity| (per uncertain
+  parameter), control energy;
 * :func:`linear_response` -- the linear model's tracked-output response, for the small-input check.
 """
 
@@ -27,7 +28,27 @@ from irod_mb.multibody.operating import find_operating_point
 from irod_mb.parallel import default_executor
 from irod_mb.progress import Progress
 
-__all__ = ["design_metrics", "linear_response", "simulate_designs", "simulate_job", "simulation_job"]
+__all__ = ["design_metrics", "linear_response", "sensitivity_tags", "simulate_designs", "simulate_job",
+           "simulation_job"]
+
+
+def sensitivity_tags(names) -> dict:
+    """The run-key suffixes of each uncertain parameter's ``+`` and ``-`` runs.
+
+    The first parameter's runs are ``KEY+`` and ``KEY-`` (as with one parameter), the
+    others' ``KEY+NAME`` and ``KEY-NAME``.
+
+    Parameters
+    ----------
+    names : sequence of str
+        The uncertain parameters, in the spec's order.
+
+    Returns
+    -------
+    dict
+        ``name -> ("+suffix", "-suffix")``.
+    """
+    return {n: ("+", "-") if i == 0 else (f"+{n}", f"-{n}") for i, n in enumerate(names)}
 
 
 def simulation_job(spec: PipelineSpec, params: dict, K: Controller, duration: float) -> dict:
@@ -159,7 +180,7 @@ def linear_response(cm: CaseModel, spec: PipelineSpec, K: Controller, t: np.ndar
 
 def simulate_designs(spec: PipelineSpec, study: CaseStudy, designs: dict, settings: dict, h: float,
                  executor: cf.Executor | None) -> dict:
-    """Nonlinear runs of each design at the uncertain parameter and +- h, plus the small-input run.
+    """Nonlinear runs of each design, at each uncertain parameter +- its step, and the small-input run.
 
     Parameters
     ----------
@@ -171,25 +192,33 @@ def simulate_designs(spec: PipelineSpec, study: CaseStudy, designs: dict, settin
         ``DesignOutcome`` per design key.
     settings : dict
         The run's settings (``duration``).
-    h : float
-        Step of the uncertain parameter for the sensitivity, in its units.
+    h : float or dict
+        Step of each uncertain parameter for the sensitivity (``name -> step``, in its units;
+        a float: the one uncertain parameter's).
     executor : concurrent.futures.Executor or None
         Where the runs go (None: a process pool, shut down afterwards).
 
     Returns
     -------
     dict
-        :func:`simulate_job` results keyed ``KEY``, ``KEY+``, ``KEY-`` and ``irod_small``.
+        :func:`simulate_job` results keyed ``KEY``, ``KEY+``, ``KEY-`` (first uncertain parameter),
+        ``KEY+NAME``, ``KEY-NAME`` (the others, :func:`sensitivity_tags`) and ``irod_small``.
     """
-    p_unc = spec.uncertain_parameter
     nominal = study.nominal
+    steps = h if isinstance(h, dict) else {spec.uncertain_parameter: float(h)}
+    tags = sensitivity_tags(spec.uncertain_parameters)
     jobs = {}
     for key, d in designs.items():
+        # every uncertain parameter set explicitly, as in the +- runs
         base = dict(d.params)
-        for tag, dp in (("", 0.0), ("+", h), ("-", -h)):
-            params = dict(base)
-            params[p_unc] = base.get(p_unc, nominal[p_unc]) + dp
-            jobs[key + tag] = simulation_job(spec, params, d.controller_si, settings["duration"])
+        for n in tags:
+            base.setdefault(n, nominal[n])
+        jobs[key] = simulation_job(spec, base, d.controller_si, settings["duration"])
+        for p_unc, (plus, minus) in tags.items():
+            for tag, dp in ((plus, steps[p_unc]), (minus, -steps[p_unc])):
+                params = dict(base)
+                params[p_unc] = base[p_unc] + dp
+                jobs[key + tag] = simulation_job(spec, params, d.controller_si, settings["duration"])
     small = dict(jobs["irod"])
     small["amplitude_scale"] = 1e-3
     jobs["irod_small"] = small
@@ -220,25 +249,37 @@ def design_metrics(designs: dict, sims: dict, ts: float, h: float) -> dict:
         From :func:`simulate_designs`.
     ts : float
         Start of the metric window, s.
-    h : float
-        The sensitivity step used for the ``+``/``-`` runs.
+    h : float or dict
+        The sensitivity step of the ``+``/``-`` runs (``name -> step`` for several uncertain
+        parameters, in :func:`sensitivity_tags` order).
 
     Returns
     -------
     dict
         Per design: ``rms_tracking_error``, ``max_abs_sensitivity`` (output units per
-        parameter unit), ``control_energy`` (J), ``constraint_drift``.
+        parameter unit; the first uncertain parameter's), ``control_energy`` (J),
+        ``constraint_drift``; with a dict ``h`` also ``max_abs_sensitivity_by_parameter``
+        (``name -> value``, each in output units per that parameter's unit).
     """
+    steps = h if isinstance(h, dict) else {None: float(h)}
+    tags = sensitivity_tags(list(steps))
     metrics = {}
     for key in designs:
-        s0, sp, sm = sims[key], sims[key + "+"], sims[key + "-"]
+        s0 = sims[key]
         t = s0["t"]
-        sens = (sp["tracked"] - sm["tracked"]) / (2 * h)
         sel = t >= ts
+        by_par, drift = {}, s0["drift"]
+        for name, (plus, minus) in tags.items():
+            sp, sm = sims[key + plus], sims[key + minus]
+            sens = (sp["tracked"] - sm["tracked"]) / (2 * steps[name])
+            by_par[name] = float(np.max(np.abs(sens[sel])))
+            drift = max(drift, sp["drift"], sm["drift"])
         metrics[key] = {
             "rms_tracking_error": rms(s0["tracked"], t, ts),
-            "max_abs_sensitivity": float(np.max(np.abs(sens[sel]))),
+            "max_abs_sensitivity": next(iter(by_par.values())),
             "control_energy": control_energy(s0["u"], s0["av"], t, ts),
-            "constraint_drift": max(s0["drift"], sp["drift"], sm["drift"]),
+            "constraint_drift": drift,
         }
+        if isinstance(h, dict):
+            metrics[key]["max_abs_sensitivity_by_parameter"] = by_par
     return metrics

@@ -154,8 +154,7 @@ class CaseResult:
 # ---------------------------------------------------------------------------------------------
 def _evaluate(study: CaseStudy, K: Controller, cm: CaseModel, grid_models: list[CaseModel]):
     """Certified norms of a controller: augmented loop, nominal loop, worst over the grid."""
-    w = study.spec.sensitivity_weight
-    aug = certify(cm.plant, [cm.dplant], K, weights=[w]).gamma
+    aug = certify(cm.plant, list(cm.dplants), K, weights=list(study.spec.sensitivity_weights)).gamma
     nom = certify(cm.plant, [], K).gamma
     worst = certify_models([(g.plant, [], None) for g in grid_models], K).gamma
     return aug, nom, worst
@@ -204,11 +203,11 @@ def irod_search(study: CaseStudy, settings: dict, synth_kw: dict, warm_start: Co
     """
     spec = study.spec
     p = spec.design_parameter
-    w = spec.sensitivity_weight
+    w = list(spec.sensitivity_weights)
 
-    def plant_fn(b):
+    def plant_fn(b):      # one sensitivity block per uncertain parameter
         cm = study.model_at({p: float(np.atleast_1d(b)[0])})
-        return cm.plant, [cm.dplant], [w]
+        return cm.plant, list(cm.dplants), w
 
     inner = dict(synth_kw, lower_bound=False, lmi_starts=False, bmi=settings["irod_bmi"] == "all")
     outer = integrated_design(plant_fn, bounds=[spec.design_bounds], grid=[[study.nominal[p]]],
@@ -262,7 +261,7 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
     study = CaseStudy(spec)
     timing: dict[str, float] = {"pre-flight checks": time.perf_counter() - t_start}
     designs, models, irod_history = _designs(study, settings, timing)
-    h = float(spec.scenario.get("sensitivity_step", 1e-3 * abs(study.nominal[spec.uncertain_parameter])))
+    h = {u.parameter: u.sensitivity_step(study.nominal[u.parameter]) for u in spec.uncertain}
     t0 = time.perf_counter()
     sims = simulate_designs(spec, study, designs, settings, h, executor)
     timing["nonlinear simulations"] = time.perf_counter() - t0
@@ -282,7 +281,7 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
 def _designs(study: CaseStudy, settings: dict, timing: dict):
     """The three designs (nominal, robust, IROD) with the dynamic pre-flight run after the first."""
     spec = study.spec
-    p_des, p_unc = spec.design_parameter, spec.uncertain_parameter
+    p_des, p_unc = spec.design_parameter, " x ".join(spec.uncertain_parameters)
     nominal = dict(study.nominal)
     order = spec.order
     # no wall-clock limits anywhere: iteration counts only, so a run is reproducible
@@ -290,9 +289,8 @@ def _designs(study: CaseStudy, settings: dict, timing: dict):
     with Progress(f"{spec.name}: designs", total=3) as bar:
         cm0 = study.model_at({})
         check_objective(spec, cm0.plant)          # H2 channels without a direct term, before any design
-        grid_design = [study.model_at({p_unc: v})
-                       for v in study.uncertain_grid(settings["grid_design"])]
-        grid_check = [study.model_at({p_unc: v}) for v in study.uncertain_grid(settings["grid_check"])]
+        grid_design = [study.model_at(v, derivatives=False) for v in study.uncertain_grid(settings["grid_design"])]
+        grid_check = [study.model_at(v, derivatives=False) for v in study.uncertain_grid(settings["grid_check"])]
         t0 = time.perf_counter()
         # The full-order LMI's controller reconstruction is inaccurate on these plants, so the
         # nominal design is also polished from the robust controller (any start is fair: the
@@ -324,7 +322,7 @@ def _designs(study: CaseStudy, settings: dict, timing: dict):
                                                         best_aug.controller)
         cm_star = study.model_at({p_des: b_star})
         center = {p_des: b_star}
-        grid_star = [study.model_at({**center, p_unc: v})
+        grid_star = [study.model_at({**center, **v}, derivatives=False)
                      for v in study.uncertain_grid(settings["grid_check"], center)]
         irod = _outcome(study, "irod", {p_des: b_star}, irod_synth, "sensitivity-augmented loop",
                         cm_star, grid_star)
@@ -343,7 +341,7 @@ def _objective_outcome(study: CaseStudy, irod: DesignOutcome, cm: CaseModel, gri
     spec = study.spec
     r = objective_design(spec, cm.plant, cm.dplant, irod.controller, irod.gamma_augmented)
     aug, nom, worst = _evaluate(study, r.controller, cm, grid)
-    cert = certify(cm.plant, [cm.dplant], r.controller, weights=[spec.sensitivity_weight])
+    cert = certify(cm.plant, list(cm.dplants), r.controller, weights=list(spec.sensitivity_weights))
     return DesignOutcome(label=spec.objective["kind"], params=dict(irod.params), controller=r.controller,
                          controller_si=unscale_controller(spec, r.controller), gamma_objective=r.h2,
                          objective=r.objective, gamma_augmented=aug, gamma_nominal_loop=nom,

@@ -12,7 +12,7 @@ from typing import Any
 
 from irod_mb.errors import InputError
 
-__all__ = ["Feed", "Measurement", "Performance", "PipelineError", "PipelineSpec", "Signal", "Weight"]
+__all__ = ["Feed", "Measurement", "Performance", "PipelineError", "PipelineSpec", "Signal", "Uncertain", "Weight"]
 
 
 class PipelineError(InputError):
@@ -150,6 +150,67 @@ class Performance:
 
 
 @dataclasses.dataclass(frozen=True)
+class Uncertain:
+    """One uncertain parameter: its range, sensitivity weight, grid sizes and sensitivity step.
+
+    Attributes
+    ----------
+    parameter : str
+        Mechanism parameter name.
+    half_range : float
+        Half width of the range (parameter units, or relative to the value if ``relative``).
+    relative : bool
+        Whether ``half_range`` is relative to the parameter's value.
+    weight : float
+        Weight of this parameter's sensitivity block, in parameter units (``W z_b`` is in the
+        output's units when ``W`` is a parameter change).
+    grid_design, grid_check : int
+        Points along this parameter's axis in the robust design's and the check's grid.
+    step : float or None
+        Step of the nonlinear sensitivity runs, in parameter units (None: ``1e-3 |nominal|``).
+    """
+
+    parameter: str
+    half_range: float
+    relative: bool
+    weight: float
+    grid_design: int
+    grid_check: int
+    step: float | None = None
+
+    def range(self, value: float) -> tuple[float, float]:
+        """``(lo, hi)`` around ``value``.
+
+        Parameters
+        ----------
+        value : float
+            Centre of the range (parameter units).
+
+        Returns
+        -------
+        tuple of float
+            ``(lo, hi)``, parameter units.
+        """
+        h = self.half_range * (abs(value) if self.relative else 1.0)
+        return value - h, value + h
+
+    def sensitivity_step(self, nominal: float) -> float:
+        """Step of the nonlinear sensitivity runs (``step``, default ``1e-3 |nominal|``).
+
+        Parameters
+        ----------
+        nominal : float
+            Nominal value of the parameter.
+
+        Returns
+        -------
+        float
+            The step, parameter units.
+        """
+        return float(self.step) if self.step is not None else 1e-3 * abs(nominal)
+
+
+@dataclasses.dataclass(frozen=True)
 class PipelineSpec:
     """A parsed, checked pipeline file (see the module docstring).
 
@@ -164,7 +225,8 @@ class PipelineSpec:
     rate_filter_tau : float
         Time constant of the rate filter, in s.
     design_parameter, uncertain_parameter : str
-        Mechanism parameters designed and uncertain.
+        Mechanism parameters designed and uncertain (the first uncertain one; all are in
+        :attr:`uncertain_parameters`).
     design_bounds : tuple
         ``(lo, hi)`` of the design parameter.
     uncertain_half_range : float
@@ -176,9 +238,14 @@ class PipelineSpec:
     order : int or str
         Controller order (or ``full``).
     sensitivity_weight : float
-        Sensitivity weight ``W``.
+        Sensitivity weight ``W`` of the first uncertain parameter (all: :attr:`sensitivity_weights`).
     scenario, quick, raw, design_settings, objective : dict
         Simulation scenario, ``[quick]`` overrides, parsed TOML, design settings, objective (``kind``...).
+    uncertain_list : tuple of Uncertain
+        Every uncertain parameter (``[uncertain]`` gives one, ``[[uncertain]]`` several); the
+        first one's name, range, grids and weight are also the fields above.
+    uncertain_seed : int
+        Seed of the sampled uncertainty set (more than two uncertain parameters).
     """
 
     path: pathlib.Path
@@ -205,22 +272,69 @@ class PipelineSpec:
     raw: dict = dataclasses.field(repr=False, default_factory=dict)
     design_settings: dict = dataclasses.field(default_factory=dict)
     objective: dict = dataclasses.field(default_factory=lambda: {"kind": "hinf"})
+    uncertain_list: tuple = ()
+    uncertain_seed: int = 0
 
-    def uncertain_range(self, nominal: float) -> tuple[float, float]:
-        """``(lo, hi)`` of the uncertain parameter around ``nominal``.
+    @property
+    def uncertain(self) -> tuple:
+        """Every uncertain parameter as :class:`Uncertain` records (the first from the fields above)."""
+        first = Uncertain(self.uncertain_parameter, self.uncertain_half_range, self.uncertain_relative,
+                          self.sensitivity_weight, self.grid_design, self.grid_check,
+                          self.uncertain_list[0].step if self.uncertain_list else
+                          self.scenario.get("sensitivity_step"))
+        return (first,) + tuple(self.uncertain_list[1:])
+
+    @property
+    def uncertain_parameters(self) -> tuple:
+        """Names of the uncertain parameters, in file order."""
+        return tuple(u.parameter for u in self.uncertain)
+
+    @property
+    def sensitivity_weights(self) -> tuple:
+        """Weight of each uncertain parameter's sensitivity block (parameter units), in file order."""
+        return tuple(float(u.weight) for u in self.uncertain)
+
+    def uncertain_range(self, nominal: float, name: str | None = None) -> tuple[float, float]:
+        """``(lo, hi)`` of an uncertain parameter around ``nominal``.
 
         Parameters
         ----------
         nominal : float
-            Nominal value of the uncertain parameter.
+            Value the range is centred on.
+        name : str, optional
+            Which uncertain parameter (default the first).
 
         Returns
         -------
         tuple of float
             ``(lo, hi)``.
         """
-        h = self.uncertain_half_range * (abs(nominal) if self.uncertain_relative else 1.0)
-        return nominal - h, nominal + h
+        return self._uncertain(name).range(nominal)
+
+    def _uncertain(self, name: str | None) -> Uncertain:
+        for u in self.uncertain:
+            if name is None or u.parameter == name:
+                return u
+        raise KeyError(f"{name!r} is not an uncertain parameter of {self.name}")
+
+    def grid_counts(self, quick: bool) -> dict:
+        """Points per uncertain parameter of the design and check grids (``[quick]`` overrides all).
+
+        Parameters
+        ----------
+        quick : bool
+            Apply the ``[quick]`` ``grid_design`` / ``grid_check`` overrides.
+
+        Returns
+        -------
+        dict
+            ``{"grid_design": (n_1, ...), "grid_check": (n_1, ...)}``, one count per parameter.
+        """
+        out = {}
+        for key in ("grid_design", "grid_check"):
+            override = self.quick.get(key) if quick else None
+            out[key] = tuple(int(override) if override is not None else getattr(u, key) for u in self.uncertain)
+        return out
 
     def settings(self, quick: bool) -> dict:
         """Grid sizes, scenario durations and design settings, with ``[quick]`` overrides when ``quick``.
@@ -244,4 +358,7 @@ class PipelineSpec:
              **self.design_settings}
         if quick:
             s.update(self.quick)
+        if len(self.uncertain_list) > 1:    # several uncertain parameters: a count per parameter
+            s.update({k: list(v) for k, v in self.grid_counts(quick).items()})
+            s["uncertain_seed"] = self.uncertain_seed
         return s

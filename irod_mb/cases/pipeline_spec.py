@@ -22,6 +22,7 @@ from irod_mb.cases.pipeline_records import (
     PipelineError,
     PipelineSpec,
     Signal,
+    Uncertain,
     Weight,
 )
 from irod_mb.multibody.mechanism import Mechanism, load_mechanism
@@ -35,6 +36,7 @@ __all__ = [
     "Measurement",
     "Performance",
     "PipelineSpec",
+    "Uncertain",
     "read_pipeline",
 ]
 
@@ -187,9 +189,11 @@ def read_pipeline(path: str | pathlib.Path, mech: Mechanism | None = None) -> Pi
     sig_names = [s.name for s in signals]
     controls, tau, measurements, perf = _read_channels(data, path, mech, sig_names)
     par = _read_parameters(data, path, mech)
+    entries = _read_uncertain(data, path, mech, par["design_parameter"])
     dt = _tab(data.get("designs", {}), "[designs]", path)
     order = _order(dt, "order", "full")
-    sweight = dt.get("sensitivity_weight", float, default=1.0, lo=0.0)
+    sweight = dt.get("sensitivity_weight", float, lo=0.0)
+    seed = dt.get("uncertain_seed", int, default=0, lo=0, hi=2**32 - 1)
     design_settings = {k: _setting(dt, k, order) for k in DESIGN_SETTINGS}
     from irod_mb.cases.objectives import read_objective  # the objective's own module
 
@@ -197,15 +201,25 @@ def read_pipeline(path: str | pathlib.Path, mech: Mechanism | None = None) -> Pi
     dt.finish()
     scen = _read_scenario(data, path, mech, sig_names, [m.name for m in measurements])
     quick = _read_quick(data, path, scen, order)
-    _check_uncertain_range(path, mech, par, scen)
+    records = _uncertain_records(path, mech, entries, sweight, scen)
+    _check_grid_sizes(path, records, quick)
+    if len(records) > 1 and objective["kind"] != "hinf":
+        _fail(path, f"[designs] objective = {objective['kind']!r} takes one uncertain parameter; "
+                    f"this file lists {len(records)}")
+    for u in records:
+        _check_uncertain_range(path, mech, par, u)
+    first = records[0]
+    par.update(uncertain_parameter=first.parameter, uncertain_half_range=first.half_range,
+               uncertain_relative=first.relative, grid_design=first.grid_design, grid_check=first.grid_check)
     thesis = data.get("thesis", {})
     if not isinstance(thesis, dict):
         _fail(path, "[thesis] must be a table")
     return PipelineSpec(path=path, name=name, title=title, mechanism_path=mech_path,
                         signals=tuple(signals), feeds=tuple(feeds), controls=tuple(controls),
                         measurements=tuple(measurements), performance=tuple(perf), rate_filter_tau=tau,
-                        order=order, sensitivity_weight=sweight, scenario=scen, quick=quick, raw=data,
-                        design_settings=design_settings, objective=objective, **par)
+                        order=order, sensitivity_weight=first.weight, scenario=scen, quick=quick, raw=data,
+                        design_settings=design_settings, objective=objective, uncertain_list=records,
+                        uncertain_seed=seed, **par)
 
 
 def _read_signals(data: dict, path, mech: Mechanism):
@@ -298,20 +312,74 @@ def _read_parameters(data: dict, path, mech: Mechanism) -> dict:
     if bounds[0] < plo or bounds[1] > phi:
         _fail(path, f"[design] bounds {list(bounds)} leave the admissible range [{plo}, {phi}] of {dpar} "
                     f"in the mechanism spec")
+    return dict(design_parameter=dpar, design_bounds=(float(bounds[0]), float(bounds[1])))
+
+
+def _read_uncertain(data: dict, path, mech: Mechanism, dpar: str) -> list[dict]:
+    """``[uncertain]`` (one parameter) or ``[[uncertain]]`` (a list): one dict per parameter."""
     if "uncertain" not in data:
-        _fail(path, "missing [uncertain] section")
-    ut = _tab(data["uncertain"], "[uncertain]", path)
-    upar = ut.get("parameter", str, required=True)
-    if upar not in mech.parameters:
-        raise ut.err(f"parameter: unknown parameter {upar!r}; {mech.name} has {list(mech.parameters)}")
-    if ut.has("half_range") == ut.has("half_range_relative"):
-        raise ut.err("give exactly one of half_range (parameter units) or half_range_relative")
-    relative = "half_range_relative" in ut.data
-    half = ut.get("half_range_relative" if relative else "half_range", float, lo=0.0, lo_open=True)
-    grids = {k: ut.get(k, int, default=d, lo=2, hi=MAX_GRID) for k, d in (("grid_design", 5), ("grid_check", 11))}
-    ut.finish()
-    return dict(design_parameter=dpar, design_bounds=(float(bounds[0]), float(bounds[1])),
-                uncertain_parameter=upar, uncertain_half_range=half, uncertain_relative=relative, **grids)
+        _fail(path, "missing [uncertain] section (one parameter) or [[uncertain]] list (several)")
+    raw = data["uncertain"]
+    listed = isinstance(raw, list)
+    if listed and not raw:
+        _fail(path, "[[uncertain]] is an empty list; give at least one uncertain parameter")
+    tables = _array(data, "uncertain", path) if listed else [_tab(raw, "[uncertain]", path)]
+    entries = []
+    for ut in tables:
+        upar = ut.get("parameter", str, required=True)
+        if upar not in mech.parameters:
+            raise ut.err(f"parameter: unknown parameter {upar!r}; {mech.name} has {list(mech.parameters)}")
+        if ut.has("half_range") == ut.has("half_range_relative"):
+            raise ut.err("give exactly one of half_range (parameter units) or half_range_relative")
+        relative = "half_range_relative" in ut.data
+        half = ut.get("half_range_relative" if relative else "half_range", float, lo=0.0, lo_open=True)
+        grids = {k: ut.get(k, int, default=d, lo=2, hi=MAX_GRID) for k, d in (("grid_design", 5), ("grid_check", 11))}
+        extra = {}
+        if listed:    # per-parameter weight and step (the single table keeps them in [designs] / [scenario])
+            extra = {"weight": ut.get("weight", float, lo=0.0),
+                     "step": ut.get("sensitivity_step", float, lo=0.0, lo_open=True)}
+        ut.finish()
+        entries.append(dict(parameter=upar, half_range=half, relative=relative, **grids, **extra))
+    names = [e["parameter"] for e in entries]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        what = " (the design parameter)" if dpar in repeated else ""
+        _fail(path, f"[[uncertain]]: parameter {repeated[0]!r}{what} is listed {names.count(repeated[0])} times; "
+                    "list each uncertain parameter once")
+    return entries
+
+
+def _uncertain_records(path, mech: Mechanism, entries: list[dict], sweight, scen: dict) -> tuple:
+    """The :class:`Uncertain` records, with the default weights (half range at the nominal value)."""
+    listed = "weight" in entries[0]
+    if listed and sweight is not None:
+        _fail(path, "[designs] sensitivity_weight is for a single [uncertain] table; with the [[uncertain]] "
+                    "list give each parameter's 'weight' in its entry")
+    if listed and "sensitivity_step" in scen:
+        _fail(path, "[scenario] sensitivity_step is for a single [uncertain] table; with the [[uncertain]] "
+                    "list give each parameter's 'sensitivity_step' in its entry")
+    out = []
+    for e in entries:
+        e = dict(e)
+        w = e.pop("weight", sweight)
+        step = e.pop("step", scen.get("sensitivity_step"))
+        nominal = mech.parameters[e["parameter"]]
+        if w is None:   # default: the half range in parameter units, so W dz/db ~ the output change over it
+            w = e["half_range"] * (abs(nominal) if e["relative"] else 1.0)
+        out.append(Uncertain(weight=float(w), step=step, **e))
+    return tuple(out)
+
+
+def _check_grid_sizes(path, records: tuple, quick: dict) -> None:
+    """A full grid (up to two parameters) of at most MAX_GRID plants, with and without [quick]."""
+    if len(records) > 2:
+        return
+    for key in ("grid_design", "grid_check"):
+        for counts in ([getattr(u, key) for u in records], [quick.get(key, getattr(u, key)) for u in records]):
+            n = int(np.prod(counts))
+            if n > MAX_GRID:
+                _fail(path, f"[[uncertain]] {key}: the grid of {' x '.join(map(str, counts))} = {n} plants "
+                            f"exceeds {MAX_GRID}; use fewer points per parameter")
 
 
 def _read_scenario(data: dict, path, mech: Mechanism, sig_names, meas_names) -> dict:
@@ -367,13 +435,13 @@ def _read_quick(data: dict, path, scen: dict, order) -> dict:
     return quick
 
 
-def _check_uncertain_range(path, mech: Mechanism, par: dict, scen: dict) -> None:
+def _check_uncertain_range(path, mech: Mechanism, par: dict, u: Uncertain) -> None:
     """The uncertain grid and the sensitivity runs stay inside the parameter's admissible range."""
-    upar, half, rel = par["uncertain_parameter"], par["uncertain_half_range"], par["uncertain_relative"]
+    upar, half, rel = u.parameter, u.half_range, u.relative
     plo, phi = mech.parameter_spec(upar).bounds
     same = upar == par["design_parameter"]
     centers = par["design_bounds"] if same else (mech.parameters[upar],)
-    step = scen.get("sensitivity_step", 1e-3 * abs(mech.parameters[upar]))
+    step = u.sensitivity_step(mech.parameters[upar])
     for c in centers:
         h = half * (abs(c) if rel else 1.0)
         for v, what in ((c - h, "the uncertain range"), (c + h, "the uncertain range"),

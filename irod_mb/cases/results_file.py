@@ -35,20 +35,24 @@ def results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err,
         Seconds per phase.
     study : CaseStudy
         Nominal parameter values.
-    h : float
-        Sensitivity step.
+    h : float or dict
+        Sensitivity step (``name -> step`` per uncertain parameter; a float: the first's).
 
     Returns
     -------
     dict
     """
-    p_des, p_unc = spec.design_parameter, spec.uncertain_parameter
+    p_des = spec.design_parameter
+    steps = h if isinstance(h, dict) else {spec.uncertain_parameter: float(h)}
+    uncertain = [{"name": u.parameter, "nominal": study.nominal[u.parameter],
+                  "range": list(u.range(study.nominal[u.parameter])), "sensitivity_step": steps[u.parameter],
+                  "sensitivity_weight": u.weight} for u in spec.uncertain]
     out: dict[str, Any] = {
         "case": spec.name, "title": spec.title, "quick": bool(quick), "settings": settings,
         "design_parameter": {"name": p_des, "nominal": study.nominal[p_des], "bounds": list(spec.design_bounds)},
-        "uncertain_parameter": {"name": p_unc, "nominal": study.nominal[p_unc],
-                                "range": list(spec.uncertain_range(study.nominal[p_unc])),
-                                "sensitivity_step": h},
+        # the first uncertain parameter (all of them in "uncertain_parameters")
+        "uncertain_parameter": {k: v for k, v in uncertain[0].items() if k != "sensitivity_weight"},
+        "uncertain_parameters": uncertain,
         "designs": {},
     }
     for key, d in designs.items():
@@ -69,7 +73,8 @@ def results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err,
             "synthesis_seconds": d.seconds,
             # from the certificate: stable, and gamma (1 - 1e-3) refused by the Hamiltonian test
             "certified": bool(d.spectral_abscissa < 0 and d.tightness_refused),
-            "metrics": {k: _num(v) for k, v in metrics[key].items()},
+            "metrics": {k: {n: _num(x) for n, x in v.items()} if isinstance(v, dict) else _num(v)
+                        for k, v in metrics[key].items()},
         }
     out["irod_history"] = [
         {"parameter": _num(pt.b[0]), "gamma": _num(pt.gamma),

@@ -382,6 +382,7 @@ def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None,
     t0 = time.perf_counter()
     path = pipeline_path(str(case)).resolve()
     spec = read_pipeline(path)
+    spec.require_one_uncertain("irod pareto")
     axes = axes or default_axes(spec, quick)
     at = dict(at or {})
     irod = (not quick) if irod is None else bool(irod)

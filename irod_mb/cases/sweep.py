@@ -385,6 +385,7 @@ def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None,
     t0 = time.perf_counter()
     path = pipeline_path(str(case)).resolve()
     spec = read_pipeline(path)
+    spec.require_one_uncertain("irod sweep")
     study = CaseStudy(spec)
     if axes is None:
         lo, hi = spec.design_bounds

@@ -494,6 +494,17 @@ RUN = [
     ("pipe-uncertain-grid-1", pipe("grid_design = 3 ", "grid_design = 1 ")),
     ("pipe-uncertain-grid-float", pipe("grid_check = 41 ", "grid_check = 41.0 ")),
     ("pipe-uncertain-grid-huge", pipe("grid_check = 41 ", "grid_check = 100000000 ")),
+    ("pipe-uncertain-list-repeated", pipe(r"\[uncertain\](.*?)\n\[designs\]",
+                                          r'[[uncertain]]\1\n[[uncertain]]\nparameter = "LB"\nhalf_range = 0.05\n'
+                                          r"\n[designs]", regex=True)),
+    ("pipe-uncertain-list-unknown", pipe(r"\[uncertain\](.*?)\n\[designs\]",
+                                         r'[[uncertain]]\1\n[[uncertain]]\nparameter = "k_tyre"\n'
+                                         r"half_range_relative = 0.2\n\n[designs]", regex=True)),
+    ("pipe-uncertain-list-designs-weight", pipe(r"\[uncertain\](.*?)\n\[designs\]",
+                                                r'[[uncertain]]\1\n[[uncertain]]\nparameter = "k_tire"\n'
+                                                r"half_range_relative = 0.2\n\n[designs]", regex=True)),
+    ("pipe-uncertain-list-empty", pipe(r"^(.*?)\[uncertain\].*?\n(?=\[designs\])", r"uncertain = []\n\1",
+                                       regex=True)),
     ("pipe-designs-typo", pipe("outer_iterations = 6 ", "outer_iteratons = 6 ")),
     ("pipe-designs-bool-string", pipe("robust_bmi = false", 'robust_bmi = "false"')),
     ("pipe-designs-bool-int", pipe("robust_bmi = false", "robust_bmi = 0")),

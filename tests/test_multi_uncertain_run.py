@@ -1,8 +1,13 @@
-"""A quick design run with two uncertain parameters, end to end (``pipelines/*_multi.toml``)."""
+"""A quick design run with two uncertain parameters, end to end (``pipelines/*_multi.toml``).
+
+The run takes longer than the default test run's budget for one test (150 s), so it runs
+with ``IROD_MULTI_RUN=1`` only; the file checks run always.
+"""
 
 from __future__ import annotations
 
 import math
+import os
 import pathlib
 
 import numpy as np
@@ -15,6 +20,8 @@ from irod_mb.parallel import SerialExecutor
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CASE = "excavator_multi"
+needs_time = pytest.mark.skipif(os.environ.get("IROD_MULTI_RUN") != "1",
+                                reason="a quick multi-parameter run (minutes): set IROD_MULTI_RUN=1")
 
 
 @pytest.mark.parametrize("case", ["harvester_multi", "excavator_multi"])
@@ -35,6 +42,7 @@ def _sigma_max_on_grid(sys, freqs) -> float:
                for w in freqs)
 
 
+@needs_time
 @pytest.mark.slow
 def test_quick_multi_run_end_to_end(run):
     res, spec = run.results, run.spec
@@ -57,6 +65,7 @@ def test_quick_multi_run_end_to_end(run):
     assert "MB x IB" in res["designs"]["robust"]["objective"] and " 4 " in res["designs"]["robust"]["objective"]
 
 
+@needs_time
 @pytest.mark.slow
 def test_irod_gamma_is_the_three_block_loops_norm(run):
     """Independent check: a dense frequency grid of the augmented loop with both blocks."""

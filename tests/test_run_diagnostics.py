@@ -36,12 +36,13 @@ def _study(weight: float, A_open=((-1.0,),), bounds=(0.0, 2.0)):
     P, dP, _ = _first_order()
     lm = types.SimpleNamespace(A=np.array(A_open, dtype=float),
                                state_names=tuple(f"q{i}" for i in range(len(A_open))))
-    spec = types.SimpleNamespace(sensitivity_weight=weight, design_parameter="b", design_bounds=bounds)
+    spec = types.SimpleNamespace(sensitivity_weight=weight, sensitivity_weights=(weight,), uncertain_parameters=("m",),
+                                 design_parameter="b", design_bounds=bounds)
     calls = []
 
     def model_at(params):
         calls.append(dict(params))
-        return types.SimpleNamespace(plant=P, dplant=dP, lm=lm)
+        return types.SimpleNamespace(plant=P, dplant=dP, dplants=(dP,), lm=lm)
     return types.SimpleNamespace(spec=spec, model_at=model_at, calls=calls)
 
 

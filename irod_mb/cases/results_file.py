@@ -12,6 +12,30 @@ def _num(x):
     return None if x is None or not math.isfinite(float(x)) else float(x)
 
 
+def _design_entry(d, metrics: dict) -> dict:
+    """One design's ``designs.<key>`` entry (certified figures, controllers, nonlinear metrics)."""
+    return {
+        "parameters": d.params,
+        "objective": d.objective,
+        "gamma": _num(d.gamma_objective),
+        "gamma_augmented": _num(d.gamma_augmented),
+        "gamma_nominal_loop": _num(d.gamma_nominal_loop),
+        "gamma_worst_grid": _num(d.gamma_worst_grid),
+        "gamma_lower": _num(d.gamma_lower),
+        "gamma_lower_method": d.gamma_lower_method,
+        "gamma_lmi_upper": _num(d.gamma_lmi_upper),
+        "spectral_abscissa": _num(d.spectral_abscissa),
+        "controller_order": d.controller.nc,
+        "controller": d.controller.to_dict(),
+        "controller_si": d.controller_si.to_dict(),
+        "synthesis_seconds": d.seconds,
+        # from the certificate: stable, and gamma (1 - 1e-3) refused by the Hamiltonian test
+        "certified": bool(d.spectral_abscissa < 0 and d.tightness_refused),
+        "metrics": {k: {n: _num(x) for n, x in v.items()} if isinstance(v, dict) else _num(v)
+                    for k, v in metrics.items()},
+    }
+
+
 def results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h,
                  diagnostics: dict | None = None) -> dict:
     """The ``results.json`` dictionary of a run (JSON-safe: non-finite numbers become ``null``).
@@ -60,26 +84,7 @@ def results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err,
         "designs": {},
     }
     for key, d in designs.items():
-        out["designs"][key] = {
-            "parameters": d.params,
-            "objective": d.objective,
-            "gamma": _num(d.gamma_objective),
-            "gamma_augmented": _num(d.gamma_augmented),
-            "gamma_nominal_loop": _num(d.gamma_nominal_loop),
-            "gamma_worst_grid": _num(d.gamma_worst_grid),
-            "gamma_lower": _num(d.gamma_lower),
-            "gamma_lower_method": d.gamma_lower_method,
-            "gamma_lmi_upper": _num(d.gamma_lmi_upper),
-            "spectral_abscissa": _num(d.spectral_abscissa),
-            "controller_order": d.controller.nc,
-            "controller": d.controller.to_dict(),
-            "controller_si": d.controller_si.to_dict(),
-            "synthesis_seconds": d.seconds,
-            # from the certificate: stable, and gamma (1 - 1e-3) refused by the Hamiltonian test
-            "certified": bool(d.spectral_abscissa < 0 and d.tightness_refused),
-            "metrics": {k: {n: _num(x) for n, x in v.items()} if isinstance(v, dict) else _num(v)
-                        for k, v in metrics[key].items()},
-        }
+        out["designs"][key] = _design_entry(d, metrics[key])
         if diagnostics is not None:
             out["designs"][key]["diagnostics"] = diagnostics["designs"][key]
     out["irod_history"] = [

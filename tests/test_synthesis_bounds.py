@@ -2,13 +2,18 @@
 
 AC7 at order 0 reported a "lower bound" 0.06246 above its own certified LMI
 design (0.04359) and above a Riccati design closed on the plant (0.0386,
-measured in the issue); and over COMPleib every reported bound must be below
-the certified gamma of the same call. The full COMPleib sweep (117 plants)
-runs with ``IROD_COMPLEIB_ALL=1`` (slow); the default run takes a seeded subset.
+measured in the issue): a level was counted as refuted on a solver status.
+Now a level is refuted only by a Farkas certificate rebuilt and checked in
+numpy (:mod:`irod_mb.control.synthesis.elimination`). Known answers: a plant
+the controller cannot influence (the bound is the open-loop norm, in closed
+form) and plants where SLICOT's Riccati design (independent of the LMIs)
+applies. The COMPleib sweep (117 plants, order 0 and full order) runs with
+``IROD_FULL_COMPLEIB=1`` (slow); the default run takes a seeded subset.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 
@@ -16,11 +21,14 @@ import numpy as np
 import pytest
 from test_synthesis_plants import DATA, dc_motor
 
+from irod_mb.control.norms import hinf_norm
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.synthesis import synthesize
+from irod_mb.control.synthesis.bmi import LFTModel
 from irod_mb.control.synthesis.bounds import _EliminationLMIs, full_order_bound
 from irod_mb.control.synthesis.comparators import hinfsyn_reference
-from irod_mb.control.synthesis.objective import HINF
+from irod_mb.control.synthesis.lmi import full_order_lmi
+from irod_mb.control.synthesis.local import worst_norm
 from irod_mb.errors import IrodError
 
 RICCATI_AC7 = 0.0386  # hinfsyn after adding 1e-3 measurement noise, closed on the original AC7 (issue 14)
@@ -28,6 +36,75 @@ RICCATI_AC7 = 0.0386  # hinfsyn after adding 1e-3 measurement noise, closed on t
 
 def _plant(name):
     return GeneralizedPlant.from_compleib(DATA / f"{name}.json")
+
+
+def _uncontrolled(zeta=0.1):
+    """A lightly damped mode the controller can neither move nor see: the optimum is the open-loop peak.
+
+    ``G(s) = 1 / (s^2 + 2 zeta s + 1)``, peak ``1 / (2 zeta sqrt(1 - zeta^2))``.
+    """
+    A = np.array([[0.0, 1.0], [-1.0, -2 * zeta]])
+    pl = GeneralizedPlant(A, np.array([[0.0], [1.0]]), np.zeros((2, 1)), np.array([[1.0, 0.0]]),
+                          np.zeros((1, 2)), None, np.zeros((1, 1)), np.zeros((1, 1)), name="uncontrolled")
+    return pl, 1.0 / (2 * zeta * np.sqrt(1 - zeta ** 2))
+
+
+def test_known_answer_uncontrolled_mode():
+    """Closed form 5.0252 (zeta 0.1), and the independent certified norm agrees; the bound is within 2e-3."""
+    pl, peak = _uncontrolled()
+    assert abs(hinf_norm(pl.to_statespace()[0, 0]) - peak) < 1e-6 * peak
+    lb, status = full_order_bound(pl, upper=1.05 * peak)
+    assert (1 - 2e-3) * peak <= lb <= peak, status
+
+
+def test_certificate_rejects_feasible_levels_and_tampering():
+    """Above the optimum nothing is refuted; a certificate moved to a higher level or negated fails the check."""
+    pl, peak = _uncontrolled()
+    lm = _EliminationLMIs(pl)
+    assert not lm.refuted(1.01 * peak)
+    assert not lm.refuted(1.001 * peak)
+    g = 0.99 * peak
+    assert lm.margin_at(g) < 0
+    ZR, ZS = (np.asarray(c.dual_value) for c in (lm.cR, lm.cS))
+    assert lm.certificate(g, ZR, ZS)
+    assert not lm.certificate(1.01 * peak, ZR, ZS)
+    assert not lm.certificate(g, -ZR, -ZS)
+    assert not lm.certificate(g, None, None)
+
+
+def test_dc_motor_bound_tight_against_slicot():
+    """dc motor (D12, D21 full rank): the bound is below SB10AD's certified closed loop and within 2e-3 of it."""
+    pl = dc_motor()[0]
+    ref = hinfsyn_reference(pl, 1.0).gamma_closed_loop
+    lb, status = full_order_bound(pl, upper=1.01 * ref)
+    assert (1 - 2e-3) * ref <= lb <= ref, status
+
+
+@functools.cache
+def _hinfsyn_case(name):
+    pl = _plant(name)
+    r = full_order_lmi(pl)
+    gK = worst_norm([LFTModel.build(pl, [], None, pl.n)], r.controller.theta)
+    ref = hinfsyn_reference(pl, 10 * r.gamma).gamma_closed_loop
+    lb, status = full_order_bound(pl, upper=gK)
+    return lb, gK, ref, status
+
+
+@pytest.mark.parametrize("name", ["NN13", pytest.param("AC4", marks=pytest.mark.xfail(
+    strict=True, reason="S-side recession (stable zeros of the measurement channel): only the one-sided "
+                        "certificate checks, 0.989 of the optimum")), pytest.param("AC8", marks=pytest.mark.xfail(
+                            strict=True, reason="R-side recession: only the S-side certificate, 0.31 of it"))])
+def test_full_order_bound_against_hinfsyn(name):
+    """Valid (<= SB10AD's closed loop and <= the certified LMI design) and tight (>= (1 - 2e-3) x SB10AD)."""
+    lb, gK, ref, status = _hinfsyn_case(name)
+    assert lb <= ref and lb <= gK, status
+    assert lb >= (1 - 2e-3) * ref, status
+
+
+@pytest.mark.parametrize("name", ["AC4", "AC8"])
+def test_full_order_bound_valid_where_not_tight(name):
+    lb, gK, ref, status = _hinfsyn_case(name)
+    assert 0 < lb <= ref and lb <= gK, status
 
 
 def test_ac7_order0_bound_below_every_certified_gamma():
@@ -39,41 +116,23 @@ def test_ac7_order0_bound_below_every_certified_gamma():
         assert v <= res.gamma and (np.isnan(res.gamma_lmi_upper) or v <= res.gamma_lmi_upper)
 
 
-def test_bound_is_below_hinfsyn_and_close_on_a_regular_plant():
-    """dc motor (D12, D21 full rank): the certified bound is below SB10AD's optimum and within 15 %.
-
-    (Levels whose solver duals fail the exact check count as not refuted, so the
-    bracket can close below the optimum: valid, not always tight.)"""
-    pl = dc_motor()[0]
-    ref = hinfsyn_reference(pl, 1.0).gamma
-    lb, status = full_order_bound(pl, upper=1.01 * ref)
-    assert 0.85 * ref <= lb <= ref, status
-
-
-def test_certificate_check_rejects_a_feasible_level():
-    """At a level above the optimum the solver's duals cannot pass the exact check."""
-    pl = dc_motor()[0]
-    ref = hinfsyn_reference(pl, 1.0).gamma
-    lmis = _EliminationLMIs(pl, HINF)
-    assert not lmis.refuted(1.05 * ref, {"solver": "CLARABEL"})
-    assert lmis.refuted(0.9 * ref, {"solver": "CLARABEL"})
-
-
 def _names():
     names = sorted(p.stem for p in DATA.glob("*.json"))
-    if os.environ.get("IROD_COMPLEIB_ALL"):
+    if os.environ.get("IROD_FULL_COMPLEIB") or os.environ.get("IROD_COMPLEIB_ALL"):
         return names
-    small = [n for n in names if len(json.loads((DATA / f"{n}.json").read_text())["A"]) <= 8]
+    small = [n for n in names if len(json.loads((DATA / f"{n}.json").read_text())["A"]) <= 6]
     rng = np.random.default_rng(14)
-    return sorted(rng.choice(small, size=min(6, len(small)), replace=False).tolist())
+    return sorted(rng.choice(small, size=min(3, len(small)), replace=False).tolist())
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("order", ["zero", "full"])
 @pytest.mark.parametrize("name", _names())
-def test_compleib_order0_bound_below_gamma(name):
+def test_compleib_bound_below_gamma(name, order):
     try:
-        res = synthesize(_plant(name), order=0, bmi=False, polish_iter=100)
-    except IrodError as exc:  # no stabilizing static controller, bad model: nothing is claimed
+        pl = _plant(name)
+        res = synthesize(pl, order=0 if order == "zero" else pl.n, bmi=False, polish_iter=100)
+    except IrodError as exc:  # discrete-time, no stabilizing controller of that order: nothing is claimed
         pytest.skip(f"{name}: {type(exc).__name__}")
     assert 0 <= res.gamma_lower <= res.gamma
     assert all(v <= res.gamma for v in res.lower_bounds.values())

@@ -34,6 +34,8 @@ whatever the solver's accuracy; it is tight where the binding side(s) have corre
 
 from __future__ import annotations
 
+import warnings
+
 import cvxpy as cp
 import numpy as np
 import scipy.linalg as sla
@@ -51,6 +53,17 @@ def _null(M: np.ndarray, tol: float = 1e-10) -> np.ndarray:
     u, s, vt = np.linalg.svd(M)
     r = int(np.sum(s > tol * max(1.0, s[0] if s.size else 0.0)))
     return vt[r:].T
+
+
+def _solve(prob: cp.Problem, opts: dict) -> bool:
+    """Solve quietly (statuses are judged by the caller's checks, not printed); False on a solver error."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        try:
+            prob.solve(**opts)
+        except cp.error.SolverError:
+            return False
+    return True
 
 
 def _factor(M: np.ndarray, shift: float = 0.0) -> np.ndarray:
@@ -112,11 +125,7 @@ class _Side:
             Z, lam = cp.Variable((self.m, self.m), symmetric=True), cp.Variable()
             prob = cp.Problem(cp.Maximize(lam), [Z >> 0, cp.trace(Z) == 1, self.adjoint_cp(Z) >> lam * np.eye(self.n)])
             self.corrector = (None, -np.inf)
-            try:
-                prob.solve(**solver_opts)
-            except cp.error.SolverError:
-                return self.corrector
-            if Z.value is not None:
+            if _solve(prob, solver_opts) and Z.value is not None:
                 F = _factor(Z.value)
                 Z0 = F @ F.T
                 P0 = self.adjoint(Z0)
@@ -230,9 +239,7 @@ class _Elimination:
     def margin_at(self, g: float, sides: str = "RS") -> float:
         """The largest margin ``t`` (``t < 0``: the solver finds the level infeasible); ``nan`` on failure."""
         self.g.value = g
-        try:
-            self.probs[sides].solve(**self.opts)
-        except cp.error.SolverError:
+        if not _solve(self.probs[sides], self.opts):
             return np.nan
         return np.nan if self.t.value is None else float(self.t.value)
 
@@ -247,9 +254,7 @@ class _Elimination:
         prob, Zs = self._dual(sides)
         self.g.value = g
         self.cap.value = cap_factor * max(1.0 / getattr(self, k).find_corrector(self.opts)[1] for k in sides)
-        try:
-            prob.solve(**self.opts)
-        except cp.error.SolverError:
+        if not _solve(prob, self.opts):
             return False
         if prob.value is None or not prob.value > 0 or any(Z.value is None for Z in Zs.values()):
             return False

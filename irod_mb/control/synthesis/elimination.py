@@ -126,13 +126,17 @@ class _Side:
             prob = cp.Problem(cp.Maximize(lam), [Z >> 0, cp.trace(Z) == 1, self.adjoint_cp(Z) >> lam * np.eye(self.n)])
             self.corrector = (None, -np.inf)
             if _solve(prob, solver_opts) and Z.value is not None:
-                F = _factor(Z.value)
-                Z0 = F @ F.T
-                P0 = self.adjoint(Z0)
-                self.corrector = (Z0, float(np.linalg.eigvalsh(P0)[0] - self.rounding(Z0, P0)))
+                self.corrector = self.checked(Z.value)
         return self.corrector
 
-    def lower(self, Z, solver_opts):
+    def checked(self, Z) -> tuple:
+        """``(F F^T, lambda_min(Phi^*(F F^T)) - rounding)`` for the PSD factor F of Z: a candidate corrector."""
+        F = _factor(Z)
+        Z0 = F @ F.T
+        P0 = self.adjoint(Z0)
+        return Z0, float(np.linalg.eigvalsh(P0)[0] - self.rounding(Z0, P0))
+
+    def lower(self, Z, solver_opts, corrector=None):
         """``(Z', F)``: ``Z'`` PSD with ``Phi^*(Z') - F F^T >= 0`` provably, or ``None`` (no corrector)."""
         F = _factor(Z)
         Z = F @ F.T
@@ -140,7 +144,7 @@ class _Side:
         tau = self.rounding(Z, P)
         lmin = np.linalg.eigvalsh(P)[0]
         if lmin < 2 * tau:
-            Z0, l0 = self.find_corrector(solver_opts)
+            Z0, l0 = corrector if corrector is not None else self.find_corrector(solver_opts)
             if Z0 is None or not l0 > 0:
                 return None
             Z = Z + (3 * tau - lmin) / l0 * Z0
@@ -167,7 +171,7 @@ class _Elimination:
     the full-information bound) or ``"S"``; each is a relaxation, so a refutation of it refutes the level.
     """
 
-    cap_factors = (1e2, 1e4)  # trace caps of the shifted dual, times the least trace that reaches Phi^* >= I
+    cap_factors = (1e1, 1e2, 1e4)  # trace caps of the shifted dual, times the least trace that reaches Phi^* >= I
     margin = 1e-9  # relative to the sum of |terms| of c: far above its rounding error
 
     def __init__(self, pl: GeneralizedPlant, solver_opts: dict | None = None):
@@ -188,7 +192,7 @@ class _Elimination:
                       "R": cp.Problem(cp.Maximize(self.t), [self.cR, self.Rv >> 0, self.t <= 1]),
                       "S": cp.Problem(cp.Maximize(self.t), [self.cS, self.Sv >> 0, self.t <= 1])}
         self.cap = cp.Parameter(nonneg=True, value=1.0)
-        self.duals, self.last = {}, {}
+        self.duals, self.last, self.tmax_duals = {}, {}, ()
 
     def _dual(self, sides: str):
         """The shifted Farkas problem of ``sides``: max c over Z >= 0 with ``tr Z <= cap``, W >= 0 and
@@ -211,8 +215,12 @@ class _Elimination:
             self.duals[sides] = (cp.Problem(cp.Maximize(c), cons), Zs)
         return self.duals[sides]
 
-    def certificate(self, g: float, ZR, ZS) -> bool:
-        """Check the Farkas certificate ``(Z_R, Z_S)`` (either ``None``: that side left out) at level g."""
+    def certificate(self, g: float, ZR, ZS, correctors: dict | None = None) -> bool:
+        """Check the Farkas certificate ``(Z_R, Z_S)`` (either ``None``: that side left out) at level g.
+
+        ``correctors`` (by side, ``(Z0, lambda)`` from :meth:`_Side.checked`) replace the plant's own.
+        """
+        correctors = correctors or {}
         parts, scale = [], sum(max(np.trace(Z), 0.0) for Z in (ZR, ZS) if Z is not None)
         if not scale > 0:
             return False
@@ -220,7 +228,7 @@ class _Elimination:
             if Z is None or not np.trace(Z) > 0:
                 parts.append((np.zeros((side.m, side.m)), np.zeros((side.n, 0))))
                 continue
-            low = side.lower(np.asarray(Z) / scale, self.opts)
+            low = side.lower(np.asarray(Z) / scale, self.opts, correctors.get("R" if side is self.R else "S"))
             if low is None:
                 return False
             parts.append(low)
@@ -247,7 +255,8 @@ class _Elimination:
         """Check the duals of the last margin problem (of ``sides``, at level g) as a certificate."""
         ZR = self.cR.dual_value if "R" in sides else None
         ZS = self.cS.dual_value if "S" in sides else None
-        return (ZR is not None or ZS is not None) and self.certificate(g, ZR, ZS)
+        self.tmax_duals = (ZR, ZS) if ZR is not None or ZS is not None else ()
+        return bool(self.tmax_duals) and self.certificate(g, ZR, ZS)
 
     def shifted(self, g: float, sides: str, cap_factor: float) -> bool:
         """Solve the shifted Farkas problem of ``sides`` at level g and check its point as a certificate."""
@@ -256,9 +265,15 @@ class _Elimination:
         self.cap.value = cap_factor * max(1.0 / getattr(self, k).find_corrector(self.opts)[1] for k in sides)
         if not _solve(prob, self.opts):
             return False
-        if prob.value is None or not prob.value > 0 or any(Z.value is None for Z in Zs.values()):
+        if prob.value is None or any(Z.value is None for Z in Zs.values()):
             return False
-        return self.certificate(g, *(Zs[k].value if k in Zs else None for k in "RS"))
+        if prob.value > 0 and self.certificate(g, *(Zs[k].value if k in Zs else None for k in "RS")):
+            return True
+        # else its point, Phi^*(Z) >= I at least cost, corrects the margin problem's duals (cheaper than the plant's)
+        cor = {k: getattr(self, k).checked(Z.value) for k, Z in Zs.items()}
+        if not self.tmax_duals or any(not c[1] > 0 for c in cor.values()):
+            return False
+        return self.certificate(g, *self.tmax_duals, correctors=cor)
 
     def refuted(self, g: float, opts: dict | None = None, sides: str = "RS") -> bool:
         """Whether a checked certificate refutes level g (numpy check, not the solver's status).

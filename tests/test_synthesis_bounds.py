@@ -72,6 +72,24 @@ def test_certificate_rejects_feasible_levels_and_tampering():
     assert not lm.certificate(g, None, None)
 
 
+def test_deficit_corrected_or_refused():
+    """A dual point whose adjoint has a negative eigenvalue is corrected to ``Phi^*(Z') - F F^T >= 0`` (checked
+    here independently), with ``Z'`` PSD, or refused; a side with no corrector refuses it."""
+    pl, _ = _uncontrolled()
+    lm = _EliminationLMIs(pl)
+    side = lm.R
+    rng = np.random.default_rng(3)
+    G = rng.standard_normal((side.m, side.m))
+    Z = G @ G.T
+    Z /= np.trace(Z)
+    Z_bad = Z  # a random PSD point: its adjoint is indefinite
+    assert np.linalg.eigvalsh(side.adjoint(Z_bad))[0] < 0
+    Zc, F = side.lower(Z_bad, lm.opts)
+    assert np.linalg.eigvalsh(Zc)[0] >= -1e-14
+    assert np.linalg.eigvalsh(side.adjoint(Zc) - F @ F.T)[0] >= 0
+    assert side.lower(Z_bad, lm.opts, corrector=(None, -1.0)) is None
+
+
 def test_dc_motor_bound_tight_against_slicot():
     """dc motor (D12, D21 full rank): the bound is below SB10AD's certified closed loop and within 2e-3 of it."""
     pl = dc_motor()[0]

@@ -25,7 +25,7 @@ from irod_mb.control.norms import hinf_norm
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.synthesis import synthesize
 from irod_mb.control.synthesis.bmi import LFTModel
-from irod_mb.control.synthesis.bounds import _EliminationLMIs, full_order_bound
+from irod_mb.control.synthesis.bounds import _EliminationLMIs, frequency_bound, full_order_bound
 from irod_mb.control.synthesis.comparators import hinfsyn_reference
 from irod_mb.control.synthesis.lmi import full_order_lmi
 from irod_mb.control.synthesis.local import worst_norm
@@ -55,6 +55,31 @@ def test_known_answer_uncontrolled_mode():
     assert abs(hinf_norm(pl.to_statespace()[0, 0]) - peak) < 1e-6 * peak
     lb, status = full_order_bound(pl, upper=1.05 * peak)
     assert (1 - 2e-3) * peak <= lb <= peak, status
+
+
+def _unreachable_output():
+    """``x' = -x + w``, ``z = (x + u, x)``, ``y = x``: ``u = -y`` removes ``z1``; ``z2 = 1/(s+1) w`` stays: optimum 1."""
+    return GeneralizedPlant(np.array([[-1.0]]), np.array([[1.0]]), np.zeros((1, 1)), np.array([[1.0], [1.0]]),
+                            np.array([[1.0]]), None, np.array([[1.0], [0.0]]), np.zeros((1, 1)), name="unreachable")
+
+
+def test_frequency_bound_known_answer():
+    """The output no input reaches gives the bound 1 = the optimum (reached by u = -y), at w = 0."""
+    pl = _unreachable_output()
+    fb, w = frequency_bound(pl)
+    assert 1 - 1e-9 <= fb <= 1 and w == 0.0
+    lb, status = full_order_bound(pl, upper=1.0 + 1e-6)
+    assert 1 - 2e-3 <= lb <= 1, status
+
+
+@pytest.mark.parametrize("name", ["TMD", "HE1", "AC2", "AC8"])
+def test_frequency_bound_below_certified_designs(name):
+    """Where the LMI certificates fail (recession), the frequency-wise bound is > 0 and below certified designs."""
+    pl = _plant(name)
+    fb, _ = frequency_bound(pl)
+    r = full_order_lmi(pl)
+    gK = worst_norm([LFTModel.build(pl, [], None, pl.n)], r.controller.theta)
+    assert 0 < fb <= gK
 
 
 def test_certificate_rejects_feasible_levels_and_tampering():
@@ -110,8 +135,8 @@ def _hinfsyn_case(name):
 
 @pytest.mark.parametrize("name", ["NN13", pytest.param("AC4", marks=pytest.mark.xfail(
     strict=True, reason="S-side recession (stable zeros of the measurement channel): only the one-sided "
-                        "certificate checks, 0.989 of the optimum")), pytest.param("AC8", marks=pytest.mark.xfail(
-                            strict=True, reason="R-side recession: only the S-side certificate, 0.31 of it"))])
+                        "certificate checks, 0.994 of the optimum")), pytest.param("AC8", marks=pytest.mark.xfail(
+                            strict=True, reason="R-side recession: S-side certificate 0.31, frequency-wise bound 0.42 of it"))])
 def test_full_order_bound_against_hinfsyn(name):
     """Valid (<= SB10AD's closed loop and <= the certified LMI design) and tight (>= (1 - 2e-3) x SB10AD)."""
     lb, gK, ref, status = _hinfsyn_case(name)

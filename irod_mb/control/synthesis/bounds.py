@@ -2,8 +2,12 @@
 
 * :func:`full_order_bound` -- bisection on gamma over the elimination-lemma
   LMIs (Gahinet and Apkarian 1994); a level is refuted only by a dual
-  (Farkas) certificate that passes a numerical check, so the bound is valid
-  for every controller of every order whatever the solver's accuracy.
+  (Farkas) certificate rebuilt and checked in numpy
+  (:mod:`~irod_mb.control.synthesis.elimination`), so the bound is valid
+  for every controller of every order whatever the solver's accuracy;
+  it starts from :func:`frequency_bound`.
+* :func:`frequency_bound` -- the frequency-wise Parrott bound (the part of
+  G11 that no controller reaches), with its rounding error subtracted.
 * :func:`relaxed_lower_bound` -- eq. (3.21): the BMI with every product
   ``p_i theta_j`` replaced by a variable in its McCormick envelope over a
   box; a lower bound for controllers and Lyapunov matrices in that box only.
@@ -14,6 +18,7 @@ from __future__ import annotations
 import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
+from scipy.optimize import minimize_scalar
 
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.synthesis.elimination import _Elimination
@@ -22,13 +27,19 @@ from irod_mb.control.synthesis.objective import HINF
 from irod_mb.errors import InputError
 
 _EliminationLMIs = _Elimination  # the old name (tests)
+_EPS = np.finfo(float).eps
 
-__all__ = ["full_order_bound", "relaxed_lower_bound"]
+__all__ = ["frequency_bound", "full_order_bound", "relaxed_lower_bound"]
 
 
-def _bisect(lm: _Elimination, sides: str, upper: float, rtol: float, max_steps: int) -> tuple[float, float, int]:
-    """Bisection on gamma, a level refuted only by a checked certificate; (largest refuted, lowest not, levels)."""
-    lo, hi, steps = 0.0, float(upper), 0
+def _bisect(lm: _Elimination, sides: str, upper: float, rtol: float, max_steps: int,
+            lo: float = 0.0) -> tuple[float, float, int]:
+    """Bisection on gamma from a known bound ``lo``, a level refuted only by a checked certificate.
+
+    Returns (largest refuted level or ``lo``, lowest level not refuted, levels tried)."""
+    hi, steps = float(upper), 0
+    if lo > 0 and hi - lo <= 2 * rtol * hi:
+        return lo, hi, steps
     level = hi * (1 - 2 * rtol)  # a tight upper bound (a certified design) is the common case: try there first
     while steps < max_steps:
         steps += 1
@@ -44,6 +55,87 @@ def _bisect(lm: _Elimination, sides: str, upper: float, rtol: float, max_steps: 
     return lo, hi, steps
 
 
+def _eval(pl: GeneralizedPlant, s: complex | None):
+    """``(G11, G12, G21)`` at ``s`` (``None``: infinity) and a bound on their evaluation error (or None)."""
+    if s is None:
+        return pl.D11, pl.D12, pl.D21, 4 * _EPS * max(np.abs(pl.D11).max(initial=0), 1.0)
+    M = s * np.eye(pl.n) - pl.A
+    sv = np.linalg.svd(M, compute_uv=False)
+    if not sv[-1] > 1e-8 * sv[0]:
+        return None  # (near) a pole on the axis: skipped
+    X = np.linalg.solve(M, np.hstack([pl.B1, pl.B2]))
+    C = np.vstack([pl.C1, pl.C2])
+    G = C @ X
+    nw, nz = pl.nw, pl.nz
+    B = np.hstack([pl.B1, pl.B2])
+    err = 16 * (pl.n + 2) * _EPS * (sv[0] / sv[-1]) * np.linalg.norm(C, 2) * np.linalg.norm(B, 2) / sv[-1]
+    return G[:nz, :nw] + pl.D11, G[:nz, nw:] + pl.D12, G[nz:, :nw] + pl.D21, err + 4 * _EPS
+
+
+def _parrott(G11, G12, G21, err) -> float:
+    """``max(sigma(U^* G11), sigma(G11 V))`` over the exact structural null spaces, less their error bounds."""
+    best, g11 = 0.0, np.linalg.norm(G11, 2)
+    for M, G, left in ((G12, G11, True), (G21, G11, False)):
+        k = min(M.shape)
+        extra = M.shape[0] - k if left else M.shape[1] - k
+        if extra <= 0:
+            continue  # no null space that every controller must leave alone
+        U, sv, Vt = np.linalg.svd(M)
+        gap = sv[k - 1] if k else np.inf
+        if not gap > 100 * err:
+            continue  # the null space is not resolved: nothing claimed at this frequency
+        N = U[:, k:] if left else Vt[k:].conj().T
+        val = np.linalg.norm(N.conj().T @ G if left else G @ N, 2)
+        sin = (err + 8 * max(M.shape) * _EPS * sv[0]) / (gap - err)  # Wedin: distance to the exact null space
+        best = max(best, val - 2 * sin * (g11 + err) - err)
+    return best
+
+
+def frequency_bound(plant: GeneralizedPlant, n_grid: int = 300) -> tuple[float, float]:
+    """The frequency-wise Parrott lower bound on the H-infinity norm of every closed loop.
+
+    For any controller ``T = G11 + G12 Q G21`` at each frequency, so with ``U`` an orthonormal basis of
+    the left null space of ``G12(jw)`` (which exists when ``nz > nu``) and ``V`` of the right null space
+    of ``G21(jw)`` (``nw > ny``), ``||T||_inf >= max(sigma(U^* G11(jw)), sigma(G11(jw) V))`` (eq. of Parrott,
+    without the causality that the full-order optimum adds, so weaker). Evaluated on a log grid around
+    the plant's pole frequencies, at 0 and at infinity; each value is reduced by a bound on its
+    floating-point error (evaluation, and the distance of the computed null space to the exact one),
+    and frequencies whose null space is not resolved are skipped.
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+    n_grid : int
+        Frequencies on the log grid.
+
+    Returns
+    -------
+    bound : float
+        The largest value found (0 if none).
+    omega : float
+        Its frequency, rad/s (``inf`` for the feedthrough).
+    """
+    pl = plant
+    mags = np.abs(np.linalg.eigvals(pl.A)) if pl.n else np.array([1.0])
+    mags = mags[mags > 0] if np.any(mags > 0) else np.array([1.0])
+    grid = np.concatenate([[0.0], np.logspace(np.log10(mags.min()) - 3, np.log10(mags.max()) + 3, n_grid),
+                           np.abs(np.linalg.eigvals(pl.A).imag) if pl.n else []])
+    def at(w):
+        ev = _eval(pl, None if w is None else 1j * w)
+        return 0.0 if ev is None else _parrott(*ev)
+
+    vals = [at(w) for w in grid]
+    best, w_best = at(None), np.inf
+    k = int(np.argmax(vals))
+    if vals[k] > best:
+        best, w_best = vals[k], float(grid[k])
+        lo_w, hi_w = (grid[k] / 1.2, grid[k] * 1.2) if grid[k] > 0 else (0.0, max(grid[1], 1e-12))
+        r = minimize_scalar(lambda w: -at(w), bounds=(lo_w, hi_w), method="bounded", options={"xatol": 1e-10})
+        if -r.fun > best:  # a local refinement of the grid peak: each value is a bound by itself
+            best, w_best = float(-r.fun), float(r.x)
+    return max(best, 0.0), w_best
+
+
 def full_order_bound(plant: GeneralizedPlant, *, upper: float, rtol: float = 1e-3, max_steps: int = 30,
                      solver_opts: dict | None = None, objective=HINF) -> tuple[float, str]:
     """Lower bound on the full-order H-infinity optimum by bisection on gamma, from checked certificates.
@@ -57,7 +149,9 @@ def full_order_bound(plant: GeneralizedPlant, *, upper: float, rtol: float = 1e-
     every order. Sides whose dual cone has no strictly positive point (recession directions of
     ``R`` or ``S``, e.g. stable invariant zeros) cannot be certified in floating point; they are
     left out (a one-sided, full-information or full-control, certificate), so the bound is tight
-    (within ``rtol`` of the bracket) only where the binding LMI has a corrector.
+    (within ``rtol`` of the bracket) only where the binding LMI has a corrector. The bisection
+    starts from :func:`frequency_bound` (valid as well), which is the result where no LMI side
+    can be certified.
 
     Parameters
     ----------
@@ -76,21 +170,24 @@ def full_order_bound(plant: GeneralizedPlant, *, upper: float, rtol: float = 1e-
     Returns
     -------
     lower : float
-        Largest refuted level (0 if none).
+        Largest refuted level, or the frequency-wise bound if larger (0 if neither).
     status : str
         Levels tried, sides used, the bracket.
     """
     if objective is not HINF:
         raise InputError("full_order_bound: only the H-infinity objective has an elimination certificate")
+    fb, w = frequency_bound(plant)
+    notes = [f"frequency-wise bound {fb:.6g} at w={w:.4g}"]
     lm = _Elimination(plant, solver_opts)
     usable = [s for s in ("R", "S") if getattr(lm, s).find_corrector(lm.opts)[1] > 0]
     modes = ["RS"] if len(usable) == 2 else usable
     if not modes or not np.isfinite(upper) or not upper > 0:
-        return 0.0, "no certificate possible: neither LMI has a strictly positive dual point (recession directions)"
-    best, notes = 0.0, []
+        notes.append("LMIs: no certificate possible (no strictly positive dual point: recession directions)")
+        return fb, "; ".join(notes)
+    best = fb
     for sides in modes:
-        lb, hi, steps = _bisect(lm, sides, upper, rtol, max_steps)
-        notes.append(f"{sides}: {steps} levels, refuted {lb:.6g}, not refuted {hi:.6g}")
+        lb, hi, steps = _bisect(lm, sides, upper, rtol, max_steps, lo=fb if fb < upper else 0.0)
+        notes.append(f"LMIs {sides}: {steps} levels, refuted {lb:.6g}, not refuted {hi:.6g}")
         best = max(best, lb)
     return best, "; ".join(notes)
 

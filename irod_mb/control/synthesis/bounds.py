@@ -82,11 +82,12 @@ def _parrott(G11, G12, G21, err) -> float:
             continue  # no null space that every controller must leave alone
         U, sv, Vt = np.linalg.svd(M)
         gap = sv[k - 1] if k else np.inf
-        if not gap > 100 * err:
+        e_tot = err + 8 * max(M.shape) * _EPS * (sv[0] if k else 0.0)  # evaluation + SVD backward error
+        if not gap > 100 * e_tot:
             continue  # the null space is not resolved: nothing claimed at this frequency
         N = U[:, k:] if left else Vt[k:].conj().T
         val = np.linalg.norm(N.conj().T @ G if left else G @ N, 2)
-        sin = (err + 8 * max(M.shape) * _EPS * sv[0]) / (gap - err)  # Wedin: distance to the exact null space
+        sin = e_tot / (gap - e_tot)  # Wedin: distance of N to the exact (structural) null space
         best = max(best, val - 2 * sin * (g11 + err) - err)
     return best
 

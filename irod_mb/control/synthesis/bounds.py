@@ -57,7 +57,7 @@ def _bisect(lm: _Elimination, sides: str, upper: float, rtol: float, max_steps: 
 
 def _eval(pl: GeneralizedPlant, s: complex | None):
     """``(G11, G12, G21)`` at ``s`` (``None``: infinity) and a bound on their evaluation error (or None)."""
-    if s is None:
+    if s is None or not pl.n:
         return pl.D11, pl.D12, pl.D21, 4 * _EPS * max(np.abs(pl.D11).max(initial=0), 1.0)
     M = s * np.eye(pl.n) - pl.A
     sv = np.linalg.svd(M, compute_uv=False)

@@ -19,17 +19,25 @@ Proof: for a feasible point ``0 > <Z_R, L_R(R)> + <Z_S, L_S(S)> >= <Z_R, L_R0> +
 (``Q`` the orthogonal polar factor, so ``W = [[W11, W12], [W12^T, W22]] >= 0``) gives
 ``<W11, R> + <W22, S> >= -2 tr W12 = 2 ||W11^(1/2) W22^(1/2)||_*``: so ``0 > c``.
 
-The solver's duals satisfy this only to its tolerance, so :meth:`_Elimination.certificate`
-rebuilds every quantity in numpy: ``Z = F F^T`` from the clipped eigen-factor (PSD exactly);
+The solver's points satisfy this only to its tolerance, so :meth:`_Elimination.certificate`
+rebuilds every quantity in numpy: ``Z = F F^T`` from the clipped eigen-factor (PSD);
 ``Phi^*(Z)`` with a floating-point error bound ``tau`` from the absolute values of its terms; a
 deficit ``lambda_min(Phi^*(Z)) < 2 tau`` is removed by adding ``alpha Z0`` with
-``lambda_min(Phi^*(Z0)) > 0`` (a *corrector*, one small SDP per plant and side, itself checked;
-Weyl's inequality sizes ``alpha``); ``W = factor(Phi^*(Z) - tau I)``; ``c`` must exceed the
-rounding bound of its own sum. A side with no corrector (a recession direction ``D >= 0`` with
-``Phi(D) <= 0``, e.g. from stable invariant zeros: there every exact certificate is exactly
-orthogonal to ``D``, which floating point cannot verify) is left out: ``Z = 0`` on that side
-(a one-sided certificate, valid, weaker). The bound is therefore valid for every controller
-whatever the solver's accuracy; it is tight where the binding side(s) have correctors.
+``lambda_min(Phi^*(Z0)) > 0`` (a *corrector*, itself checked; Weyl's inequality sizes ``alpha``);
+``W11 = factor(Phi^*(Z) - tau I)``; the nuclear norm less its rounding bound; ``c`` must exceed
+``1e-9`` times the sum of its |terms| (far above the rounding of the sum). Candidate points, in
+turn (:meth:`_Elimination.refuted`): the duals of the largest-margin problem; the point of the
+*shifted* Farkas problem (``Phi^*(Z) - W >= I`` with a trace cap, strictly feasible, so its
+solution survives the solver's tolerance); and the margin duals corrected by that point (a
+corrector chosen for the level, cheaper than the plant's).
+
+A side with no corrector (a recession direction ``D >= 0`` with ``Phi(D) <= 0``, e.g. from
+stable invariant zeros; there every exact certificate is exactly orthogonal to ``D`` while
+``R`` or ``S`` is unbounded along it, so no deficit can be absorbed and floating point cannot
+verify the orthogonality) is left out: ``Z = 0`` on that side (the one-sided certificate of
+``L_R < 0, R >= 0`` or of ``L_S < 0, S >= 0``; valid, weaker). The bound is therefore valid for
+every controller whatever the solver's accuracy; it is tight where the binding side(s) have
+correctors.
 """
 
 from __future__ import annotations
@@ -279,7 +287,7 @@ class _Elimination:
         """Whether a checked certificate refutes level g (numpy check, not the solver's status).
 
         Tried in turn where the solver finds the level infeasible (margin ``t < 0``): the duals of the
-        margin problem, then the shifted Farkas problem with two trace caps. Every side in ``sides``
+        margin problem, then the shifted Farkas problem with three trace caps. Every side in ``sides``
         needs a corrector (:meth:`_Side.find_corrector`), else nothing is refuted.
 
         Parameters

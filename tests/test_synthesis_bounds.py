@@ -8,7 +8,10 @@ numpy (:mod:`irod_mb.control.synthesis.elimination`). Known answers: a plant
 the controller cannot influence (the bound is the open-loop norm, in closed
 form) and plants where SLICOT's Riccati design (independent of the LMIs)
 applies. The COMPleib sweep (117 plants, order 0 and full order) runs with
-``IROD_FULL_COMPLEIB=1`` (slow); the default run takes a seeded subset.
+``IROD_FULL_COMPLEIB=1`` (slow); the default run takes a seeded subset (3 plants x 2 orders,
+40 s on the shared 2-core machine). Measured there for the 86 plants with n <= 10: order 0 in
+520 s (57 designed, 29 refused by the synthesis), full order in 1060 s (61 designed); the 31
+plants with n > 10 (up to 160 states) were not run.
 """
 
 from __future__ import annotations

@@ -267,11 +267,13 @@ def _bisection(A, B, C, D, g0, w0, rtol, maxit=200):
 
 def _lower_side(A, B, C, D, fast):
     """Largest exact sigma_max found by the grid, AB13DD and refinement: (g, w, grid, reported)."""
-    g, w, gg = grid_peak(A, B, C, D, refine=1 if fast else 4, coarse=fast)
+    # fast: no Brent refinement (a third of an optimizer's norm cost); the Hamiltonian
+    # bisection that follows climbs from any exact lower bound to the peak in a few steps
+    g, w, gg = grid_peak(A, B, C, D, refine=0 if fast else 4, coarse=fast)
     s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D, equils=("S",) if fast else ("N", "S"))
     if s_ab > g:
         g, w = s_ab, w_ab
-        if w_ab > 0:
+        if w_ab > 0 and not fast:
             g, w = _refine(A, B, C, D, w_ab / 2, w_ab * 2, g, w)
     return g, w, gg, reported
 

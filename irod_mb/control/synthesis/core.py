@@ -54,7 +54,9 @@ from irod_mb.control.synthesis.starts import (
 )
 from irod_mb.errors import DimensionError, InputError, SolverError
 
-__all__ = ["SynthesisResult", "synthesize", "candidate_starts", "worst_norm"]
+__all__ = ["AUTO_STARTS", "SynthesisResult", "auto_starts", "synthesize", "candidate_starts", "worst_norm"]
+
+AUTO_STARTS = 4  # seeded random starts of a cold design (starts="auto")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -157,9 +159,37 @@ def _check_inputs(models, order, warm_start, starts):
         raise InputError(f"warm_start must be a Controller, got {type(warm_start).__name__}")
     if warm_start is not None and warm_start.Dc.shape != (p0.nu, p0.ny):
         raise DimensionError("warm_start Dc", (p0.nu, p0.ny), warm_start.Dc.shape)
+    if isinstance(starts, str) and starts == "auto":
+        return nc
     if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 0:
-        raise InputError(f"starts must be an integer >= 0 (random starts), got {starts!r}")
+        raise InputError(f"starts must be an integer >= 0 (random starts) or 'auto', got {starts!r}")
     return nc
+
+
+def auto_starts(starts, warm_start, lmi_starts: bool) -> int:
+    """The number of random starts: ``starts``, or for ``"auto"`` :data:`AUTO_STARTS` on a cold design.
+
+    A cold design (no ``warm_start``, LMI starts on) is a user's one-off call: a few
+    seeded random starts find better local optima (issue 14's benchmark). A warm-started
+    design (an outer loop's repeated inner design) keeps to its start: none.
+
+    Parameters
+    ----------
+    starts : int or "auto"
+        The ``starts`` argument of :func:`synthesize`.
+    warm_start : Controller or None
+        The warm start.
+    lmi_starts : bool
+        Whether the LMI starts are used.
+
+    Returns
+    -------
+    int
+        Random starts, >= 0.
+    """
+    if isinstance(starts, str):
+        return AUTO_STARTS if warm_start is None and lmi_starts else 0
+    return int(starts)
 
 
 def _padded_start(models, nc, warm_start, st: LocalSettings, o: dict) -> Controller | None:
@@ -170,7 +200,7 @@ def _padded_start(models, nc, warm_start, st: LocalSettings, o: dict) -> Control
                        polish_iter=st.polish_iter, time_limit=st.time_limit, lmi_starts=o["lmi_starts"],
                        solver_opts=o["solver_opts"], max_controller_pole=st.max_pole, min_decay=st.min_decay,
                        executor=o["executor"], padded_start=o["padded_start"], lower_bound=False,
-                       relaxed_bound=False, starts=0)
+                       relaxed_bound=False, starts=o["starts"], seed=o["seed"])
     except SolverError:
         return None
     return r.controller
@@ -196,7 +226,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
                max_steps: int = 8, maxiter: int = 150, polish: bool = True,
                polish_iter: int = 1000, time_limit: float | None = None,
                relaxed_bound: bool | str = "auto", lower_bound: bool | str = True, lmi_starts: bool = True,
-               solver_opts: dict | None = None, starts: int = 0, seed: int = 0,
+               solver_opts: dict | None = None, starts: int | str = "auto", seed: int = 0,
                executor: cf.Executor | None = None, max_controller_pole: float | None = None,
                min_decay: float | None = None, padded_start: bool | str = "auto") -> SynthesisResult:
     """Sensitivity H-infinity synthesis of a controller of any order (thesis chapter 3).
@@ -237,8 +267,12 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         Use the LMI starts (False: only ``warm_start``, the padded and trivial starts).
     solver_opts : dict, optional
         Extra cvxpy ``solve`` options.
-    starts, seed : int
-        Seeded random starts besides the structured ones; the same seed gives the same controller.
+    starts : int or "auto"
+        Seeded random starts besides the structured ones (``"auto"``: :data:`AUTO_STARTS` when
+        there is no ``warm_start`` and ``lmi_starts`` is on, else 0). Each is screened by a short
+        BFGS on the norm; the best screened point is then refined by the full local phase.
+    seed : int
+        Seed of the random starts; the same seed gives the same controller.
     executor : concurrent.futures.Executor, optional
         Runs the local phases when there are several (default a process pool; Serial/Dask work).
     max_controller_pole : float, optional
@@ -267,7 +301,8 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
                        else float(max_controller_pole), rtol=rtol, max_steps=max_steps, maxiter=maxiter,
                        polish=polish, polish_iter=polish_iter, time_limit=time_limit, bmi=bmi)
     opts = dict(lower_bound=lower_bound, relaxed_bound=relaxed_bound, lmi_starts=lmi_starts,
-                solver_opts=solver_opts, starts=starts, seed=seed, executor=executor, padded_start=padded_start)
+                solver_opts=solver_opts, starts=auto_starts(starts, warm_start, lmi_starts), seed=seed,
+                executor=executor, padded_start=padded_start)
     return _synthesize(models, nc, warm_start, st, opts, t0)
 
 
@@ -295,8 +330,8 @@ def _synthesize(models, nc, warm_start, st: LocalSettings, o: dict, t0: float) -
         st = dataclasses.replace(st, gamma_lower=max(lower.values()) if lower else 0.0, full_order_nominal=(
             nc == p0.n and len(models) == 1 and not len(models[0][1]) and warm_start is None))
         pool = [K for g, K in scored[:1 + min(o["starts"], 2)] if np.isfinite(g)]
-        pool += random_starts(K0, o["starts"], o["seed"], max_pole=st.max_pole)
-        best, hist, n_runs = run_jobs(lfts, pool, g0, K0, st, o["executor"], statuses)
+        rand = random_starts(K0, o["starts"], o["seed"], max_pole=st.max_pole)
+        best, hist, n_runs = run_jobs(lfts, pool + rand, g0, K0, st, o["executor"], statuses, n_random=len(rand))
         K = balance_controller(Controller.from_theta(best[1], nc))
         relaxed_bound_for(o["relaxed_bound"], lfts, K, best[0], lower, o["solver_opts"], statuses)
         c = certify_models(models, K, claimed=best[0], claimed_rtol=1e-3, min_decay=st.min_decay)

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import os
 
 import numpy as np
@@ -197,15 +198,36 @@ def augmented_bounds(models, K0, g0, nc, lower, solver_opts, statuses):
         lower[key] = max(lower.get(key, 0.0), lb)
 
 
-def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None, statuses):
+SCREEN_ITER = 150  # BFGS iterations of a random start's screening run
+
+
+def _map_jobs(jobs, executor: cf.Executor | None) -> list:
+    """``local_job`` over ``jobs``, in order: inline for one, else on ``executor`` (None: a default pool)."""
+    if len(jobs) == 1:
+        return [local_job(jobs[0])]
+    if executor is not None:
+        return map_ordered(local_job, jobs, executor)
+    ex = default_executor(min(len(jobs), int(os.environ.get("IROD_WORKERS", "0")) or os.cpu_count() or 1))
+    try:
+        return map_ordered(local_job, jobs, ex)
+    finally:
+        ex.shutdown()
+
+
+def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None, statuses, n_random: int = 0):
     """Local runs from every start of ``pool`` (on ``executor`` when there are several); best kept.
+
+    The last ``n_random`` starts of ``pool`` are random: each is only screened
+    (stabilized, then :data:`SCREEN_ITER` BFGS iterations on the norm, no BMI).
+    When a screened point is the best of all runs, the full local phase is
+    restarted from it (nonsmooth BFGS from a fresh Hessian, then the BMI).
 
     Parameters
     ----------
     lfts : sequence of LFTModel
         One per model.
     pool : list of Controller
-        The starts (empty: ``K0`` alone).
+        The starts (empty: ``K0`` alone), structured first, then ``n_random`` random ones.
     g0 : float
         Certified norm of ``K0``.
     K0 : Controller
@@ -216,6 +238,8 @@ def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None
         Where the runs go (None: a default pool).
     statuses : dict
         Status messages, filled in.
+    n_random : int
+        How many of the starts (at the end of ``pool``) are random.
 
     Returns
     -------
@@ -226,24 +250,23 @@ def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None
     runs : int
     """
     pool = pool or [K0]
-    jobs = [(lfts, K.theta, st) for K in pool]
-    if len(jobs) == 1:
-        outs = [local_job(jobs[0])]
-    elif executor is None:
-        ex = default_executor(min(len(jobs), int(os.environ.get("IROD_WORKERS", "0")) or os.cpu_count() or 1))
-        try:
-            outs = map_ordered(local_job, jobs, ex)
-        finally:
-            ex.shutdown()
-    else:
-        outs = map_ordered(local_job, jobs, executor)
+    n_struct = len(pool) - n_random
+    screen = dataclasses.replace(st, bmi=False, polish_iter=min(st.polish_iter, SCREEN_ITER))
+    outs = _map_jobs([(lfts, K.theta, st if i < n_struct else screen) for i, K in enumerate(pool)], executor)
     best, hist, bi = (g0, K0.theta), (), -1
     for i, (g, th, h, s) in enumerate(outs):
         for k, v in s.items():
             statuses[f"{k} (start {i})" if len(outs) > 1 else k] = v
         if g < best[0]:
             best, hist, bi = (g, th), h, i
-    statuses["local phase"] = f"{len(outs)} run(s), best from start {bi} (-1: the start itself), gamma {best[0]:.6g}"
+    if bi >= n_struct:  # a screened random start is best: the full local phase from it
+        g, th, h, s = local_job((lfts, best[1], st))
+        for k, v in s.items():
+            statuses[f"{k} (restart from start {bi})"] = v
+        if g < best[0]:
+            best, hist = (g, th), h
+    statuses["local phase"] = (f"{len(outs)} run(s) ({n_random} screened random starts), best from start {bi} "
+                               f"(-1: the start itself), gamma {best[0]:.6g}")
     return best, hist, len(outs)
 
 

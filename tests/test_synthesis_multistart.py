@@ -14,7 +14,7 @@ from irod_mb.cli import main
 from irod_mb.control.errors import OrderError
 from irod_mb.control.norms import hinf_norm, sigma_max_grid
 from irod_mb.control.plant import GeneralizedPlant
-from irod_mb.control.sensitivity import sensitivity_closed_loop
+from irod_mb.control.sensitivity import closed_loop, sensitivity_closed_loop
 from irod_mb.control.synthesis import synthesize
 from irod_mb.control.synthesis.bmi import LFTModel
 from irod_mb.control.synthesis.local import LocalSettings, local_job
@@ -24,6 +24,7 @@ from irod_mb.control.synthesis.starts import (
     limit_controller_poles,
     random_starts,
 )
+from irod_mb.errors import InputError
 from irod_mb.parallel import SerialExecutor
 
 
@@ -128,3 +129,35 @@ def test_dask_executor_works_unchanged():
         a = synthesize(pl, [d], executor=client.get_executor(), **kw)
     b = synthesize(pl, [d], executor=SerialExecutor(), **kw)
     np.testing.assert_array_equal(a.controller.theta, b.controller.theta)
+
+
+def test_auto_starts_only_on_a_cold_design():
+    from irod_mb.control.synthesis.core import AUTO_STARTS, auto_starts
+    pl, d = dc_motor()
+    K = synthesize(pl, [d], order=0, starts=0, lower_bound=False, polish_iter=50).controller
+    assert AUTO_STARTS >= 2
+    assert auto_starts("auto", None, True) == AUTO_STARTS
+    assert auto_starts("auto", K, True) == 0 and auto_starts("auto", None, False) == 0
+    assert auto_starts(3, K, False) == 3 and auto_starts(0, None, True) == 0
+    with pytest.raises(InputError, match="'auto'"):
+        synthesize(pl, [d], order=0, starts="many")
+
+
+def test_screened_random_start_is_refined_and_beats_the_structured_optimum(compleib_dir):
+    """AC2 at order 0: the structured starts end at 0.13796, a random start's basin at 0.11149.
+
+    The baseline of bench/synthesis.py (independent N(0, 1) starts) reaches 0.11149 too; the
+    default (starts="auto") must find it, and a best screened start gets the full local phase.
+    """
+    pl = GeneralizedPlant.from_compleib(compleib_dir / "AC2.json")
+    kw = dict(order=0, lower_bound=False, executor=SerialExecutor())
+    cold = synthesize(pl, **kw)
+    one = synthesize(pl, starts=0, **kw)
+    assert one.gamma > 0.137 and one.starts == 1 and cold.starts == 3 + 4  # structured + random
+    assert cold.gamma < 0.1116 and cold.gamma <= one.gamma
+    bi = int(cold.statuses["local phase"].split("best from start ")[1].split()[0])
+    assert (bi >= 3) == any(f"(restart from start {bi})" in k for k in cold.statuses)
+    T = closed_loop(pl, cold.controller)
+    A, B, C, D = (np.asarray(M) for M in (T.A, T.B, T.C, T.D))
+    assert float(np.max(sigma_max_grid(A, B, C, D, np.logspace(-3, 4, 20000)))) <= cold.gamma * (1 + 1e-9)
+    assert hinf_norm(T) == pytest.approx(cold.gamma, rel=1e-6)

@@ -267,12 +267,9 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         Use the LMI starts (False: only ``warm_start``, the padded and trivial starts).
     solver_opts : dict, optional
         Extra cvxpy ``solve`` options.
-    starts : int or "auto"
-        Seeded random starts besides the structured ones (``"auto"``: :data:`AUTO_STARTS` when
-        there is no ``warm_start`` and ``lmi_starts`` is on, else 0). Each is screened by a short
-        BFGS on the norm; the best screened point is then refined by the full local phase.
-    seed : int
-        Seed of the random starts; the same seed gives the same controller.
+    starts, seed : int or "auto", int
+        Seeded random starts besides the structured ones, each screened by a short BFGS (``"auto"``:
+        :func:`auto_starts`, a few on a cold design); the same seed gives the same controller.
     executor : concurrent.futures.Executor, optional
         Runs the local phases when there are several (default a process pool; Serial/Dask work).
     max_controller_pole : float, optional
@@ -294,15 +291,14 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     """
     t0 = time.perf_counter()
     models = as_models(plant, dplants, weights) if models is None else as_models(models)
-    nc = _check_inputs(models, order, warm_start, starts)
-    plants = [m[0] for m in models]
+    nc, plants = _check_inputs(models, order, warm_start, starts), [m[0] for m in models]
     st = LocalSettings(min_decay=default_min_decay(plants) if min_decay is None else float(min_decay),
                        max_pole=default_max_controller_pole(plants) if max_controller_pole is None
                        else float(max_controller_pole), rtol=rtol, max_steps=max_steps, maxiter=maxiter,
                        polish=polish, polish_iter=polish_iter, time_limit=time_limit, bmi=bmi)
-    opts = dict(lower_bound=lower_bound, relaxed_bound=relaxed_bound, lmi_starts=lmi_starts,
-                solver_opts=solver_opts, starts=auto_starts(starts, warm_start, lmi_starts), seed=seed,
-                executor=executor, padded_start=padded_start)
+    opts = dict(lower_bound=lower_bound, relaxed_bound=relaxed_bound, lmi_starts=lmi_starts, seed=seed,
+                solver_opts=solver_opts, starts=auto_starts(starts, warm_start, lmi_starts), executor=executor,
+                padded_start=padded_start)
     return _synthesize(models, nc, warm_start, st, opts, t0)
 
 

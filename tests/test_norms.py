@@ -73,3 +73,24 @@ def test_stability_margin():
     assert hinf_norm(s) == pytest.approx(1.0, rel=1e-9)
     r = hinf_norm_certified(s, min_decay=1e-6)
     assert r.value == np.inf and r.min_decay == 1e-6
+
+
+@pytest.mark.parametrize("zeta", [0.5, 1e-2, 1e-4])
+def test_screening_norm_known_answer_and_same_bracket(zeta):
+    """fast="screen" (no Brent refinement): the resonance's known peak, and the full norm on random systems."""
+    wn = 3.0
+    G = control.tf([wn ** 2], [1, 2 * zeta * wn, wn ** 2])
+    peak = 1.0 / (2 * zeta * np.sqrt(1 - zeta ** 2)) if zeta < 1 / np.sqrt(2) else 1.0
+    r = hinf_norm_certified(G, fast="screen")
+    assert peak * (1 - 1e-9) <= r.value * (1 + 4 * r.rtol) and r.value <= peak * (1 + 1e-9)
+    rng = np.random.default_rng(int(1 / zeta))
+    for _ in range(5):  # random stable systems, poles spread over three decades
+        Q = np.linalg.qr(rng.standard_normal((6, 6)))[0]
+        A = Q @ np.diag(-(10.0 ** rng.uniform(-1, 2, 6))) @ Q.T + 0.5 * rng.standard_normal((6, 6))
+        A -= (max(np.linalg.eigvals(A).real) + 0.05) * np.eye(6) * (max(np.linalg.eigvals(A).real) > -0.05)
+        B, C, D = rng.standard_normal((6, 2)), rng.standard_normal((2, 6)), 0.1 * rng.standard_normal((2, 2))
+        full = hinf_norm_certified((A, B, C, D))
+        screen = hinf_norm_certified((A, B, C, D), fast="screen")
+        assert screen.value == pytest.approx(full.value, rel=5e-7)
+        w = np.logspace(-3, 3, 400)
+        assert max(sigma_max(A, B, C, D, x) for x in w) <= screen.value * (1 + 4 * screen.rtol)

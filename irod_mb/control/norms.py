@@ -267,18 +267,19 @@ def _bisection(A, B, C, D, g0, w0, rtol, maxit=200):
 
 def _lower_side(A, B, C, D, fast):
     """Largest exact sigma_max found by the grid, AB13DD and refinement: (g, w, grid, reported)."""
-    # fast: no Brent refinement (a third of an optimizer's norm cost); the Hamiltonian
+    # "screen": no Brent refinement (a third of an optimizer's norm cost); the Hamiltonian
     # bisection that follows climbs from any exact lower bound to the peak in a few steps
-    g, w, gg = grid_peak(A, B, C, D, refine=0 if fast else 4, coarse=fast)
+    screen = isinstance(fast, str) and fast == "screen"
+    g, w, gg = grid_peak(A, B, C, D, refine=0 if screen else 1 if fast else 4, coarse=bool(fast))
     s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D, equils=("S",) if fast else ("N", "S"))
     if s_ab > g:
         g, w = s_ab, w_ab
-        if w_ab > 0 and not fast:
+        if w_ab > 0 and not screen:
             g, w = _refine(A, B, C, D, w_ab / 2, w_ab * 2, g, w)
     return g, w, gg, reported
 
 
-def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool = False, min_decay: float = 0.0,
+def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, min_decay: float = 0.0,
                         agree: tuple = _AGREE) -> NormResult:
     """H-infinity norm bracketed by a peak search and the Hamiltonian test (see the module text).
 
@@ -288,9 +289,12 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool = False, min_deca
         Continuous-time system.
     rtol : float
         Relative accuracy: ``value <= ||G||_inf < value (1 + 4 rtol)``.
-    fast : bool
+    fast : bool or "screen"
         For optimizers' inner loops: fewer refinements, one AB13DD call and
-        no independent bisection from zero (the agreement check still runs).
+        no independent bisection from zero (the agreement check still runs);
+        ``"screen"`` also skips the Brent refinement of the grid and AB13DD
+        peaks (the bisection climbs from the grid's exact value; ~40 % cheaper,
+        same bracket, values within rounding of ``fast=True``).
     min_decay : float
         Stability margin, 1/s: a pole at or right of ``-min_decay`` gives ``value = inf``.
     agree : tuple of float

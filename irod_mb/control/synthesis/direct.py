@@ -29,7 +29,7 @@ __all__ = ["direct_hinf"]
 
 
 def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray, stiff_limit: float = np.inf,
-                min_decay: float = 0.0, max_pole: float = np.inf):
+                min_decay: float = 0.0, max_pole: float = np.inf, fast: bool | str = True):
     best, grad = -np.inf, None
     nc = lfts[0].nc
     if nc and np.isfinite(max_pole) and np.max(np.abs(np.linalg.eigvals(theta[:nc, :nc]))) > max_pole:
@@ -39,7 +39,7 @@ def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray, stiff_limit: float 
         if np.linalg.norm(Acl, 1) > stiff_limit or np.max(np.linalg.eigvals(Acl).real) >= -min_decay:
             return np.inf, np.zeros(theta.shape)
         try:
-            r = hinf_norm_certified((Acl, Bcl, Ccl, Dcl), fast=True, min_decay=min_decay)
+            r = hinf_norm_certified((Acl, Bcl, Ccl, Dcl), fast=fast, min_decay=min_decay)
         except CertificateError:
             return np.inf, np.zeros(theta.shape)
         if r.value > best:
@@ -64,7 +64,7 @@ def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray, stiff_limit: float 
 
 def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 500,
                 time_limit: float | None = None, free_mask=None, stiffness: float = 1e3,
-                min_decay: float = 0.0, max_pole: float = np.inf):
+                min_decay: float = 0.0, max_pole: float = np.inf, screen: bool = False):
     """BFGS on the worst closed-loop H-infinity norm over the controller entries.
 
     Parameters
@@ -86,6 +86,8 @@ def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 
         Points whose closed loop has a pole right of ``-min_decay`` (1/s) are infeasible.
     max_pole : float
         Points whose controller has a pole of magnitude above ``max_pole`` (1/s) are infeasible.
+    screen : bool
+        Use the cheaper screening norm (``hinf_norm_certified(fast="screen")``), for short screening runs.
 
     Returns
     -------
@@ -112,7 +114,7 @@ def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 
 
     def fun(x):
         best["n"] += 1
-        f, g = _value_grad(lfts, full(x), limit, min_decay, max_pole)
+        f, g = _value_grad(lfts, full(x), limit, min_decay, max_pole, "screen" if screen else True)
         if f < best["f"]:
             best["f"], best["x"] = f, x.copy()
         if not np.isfinite(f):

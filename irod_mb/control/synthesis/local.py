@@ -56,6 +56,8 @@ class LocalSettings:
         The controller is of the nominal plant's full order.
     objective : Objective
         The synthesis objective (H-infinity by default).
+    screen : bool
+        A screening run: the direct BFGS uses the cheaper screening norm.
     """
 
     min_decay: float = 0.0
@@ -70,6 +72,7 @@ class LocalSettings:
     gamma_lower: float = 0.0
     full_order_nominal: bool = False
     objective: object = HINF
+    screen: bool = False
 
 
 @contextlib.contextmanager
@@ -146,7 +149,8 @@ def _balanced(theta, nc):
 def _direct(lfts, theta, gamma, st, cert, statuses, label):
     from irod_mb.control.synthesis.direct import direct_hinf
     th2, _, nfev, _ = direct_hinf(lfts, _balanced(theta, lfts[0].nc), maxiter=st.polish_iter,
-                                  time_limit=st.time_limit, min_decay=st.min_decay, max_pole=st.max_pole)
+                                  time_limit=st.time_limit, min_decay=st.min_decay, max_pole=st.max_pole,
+                                  screen=st.screen)
     g2 = cert(th2)
     statuses[label] = f"nonsmooth BFGS on the norm, {nfev} evaluations, gamma {gamma:.6g} -> {g2:.6g}"
     return (th2, g2) if g2 < gamma else (theta, gamma)

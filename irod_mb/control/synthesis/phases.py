@@ -218,7 +218,7 @@ def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None
     """Local runs from every start of ``pool`` (on ``executor`` when there are several); best kept.
 
     The last ``n_random`` starts of ``pool`` are random: each is only screened
-    (stabilized, then :data:`SCREEN_ITER` BFGS iterations on the norm, no BMI).
+    (stabilized, then :data:`SCREEN_ITER` BFGS iterations on the cheaper screening norm, no BMI).
     When a screened point is the best of all runs, the full local phase is
     restarted from it (nonsmooth BFGS from a fresh Hessian, then the BMI).
 
@@ -251,7 +251,7 @@ def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None
     """
     pool = pool or [K0]
     n_struct = len(pool) - n_random
-    screen = dataclasses.replace(st, bmi=False, polish_iter=min(st.polish_iter, SCREEN_ITER))
+    screen = dataclasses.replace(st, bmi=False, polish_iter=min(st.polish_iter, SCREEN_ITER), screen=True)
     outs = _map_jobs([(lfts, K.theta, st if i < n_struct else screen) for i, K in enumerate(pool)], executor)
     best, hist, bi = (g0, K0.theta), (), -1
     for i, (g, th, h, s) in enumerate(outs):

@@ -111,7 +111,8 @@ def full_order_row(name):
     if ref is None:  # add small measurement noise so the Riccati assumptions hold
         noisy = pl.replace(B1=np.hstack([pl.B1, np.zeros((pl.n, pl.ny))]),
                            D11=np.hstack([pl.D11, np.zeros((pl.nz, pl.ny))]),
-                           D21=np.hstack([pl.D21, 1e-3 * np.eye(pl.ny)]))
+                           D21=np.hstack([pl.D21, 1e-3 * np.eye(pl.ny)]),
+                           w_names=tuple(pl.w_names) + tuple(f"noise{i}" for i in range(pl.ny)))
         ref, note = hinfsyn_reference(noisy, 10 * r.gamma), "SB10AD with 1e-3 noise, closed on the plant"
         if ref is not None:
             try:

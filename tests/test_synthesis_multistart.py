@@ -161,3 +161,17 @@ def test_screened_random_start_is_refined_and_beats_the_structured_optimum(compl
     A, B, C, D = (np.asarray(M) for M in (T.A, T.B, T.C, T.D))
     assert float(np.max(sigma_max_grid(A, B, C, D, np.logspace(-3, 4, 20000)))) <= cold.gamma * (1 + 1e-9)
     assert hinf_norm(T) == pytest.approx(cold.gamma, rel=1e-6)
+
+
+def test_default_pool_after_the_lmis_gives_the_serial_result():
+    """The default pool (no executor) runs the BMI in children after the parent ran Clarabel: no hang.
+
+    A forked child inherited Clarabel's thread pool without its threads and waited forever;
+    the default pool now starts its workers from a forkserver.
+    """
+    pl, d = dc_motor()
+    kw = dict(order=1, lower_bound=False, polish_iter=60, max_steps=2, starts=1, seed=2, padded_start=False)
+    a = synthesize(pl, [d], **kw)
+    b = synthesize(pl, [d], executor=SerialExecutor(), **kw)
+    assert a.starts == b.starts == 3 and "BMI (start 0)" in a.statuses  # 2 structured + 1 random
+    np.testing.assert_array_equal(a.controller.theta, b.controller.theta)

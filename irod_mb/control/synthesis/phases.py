@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
+import multiprocessing
 import os
 
 import numpy as np
@@ -23,7 +24,7 @@ from irod_mb.control.synthesis.lmi import full_order_lmi, output_feedback_lmi, s
 from irod_mb.control.synthesis.local import LocalSettings, local_job, worst_norm
 from irod_mb.control.synthesis.starts import stabilize
 from irod_mb.errors import SolverError
-from irod_mb.parallel import default_executor, map_ordered
+from irod_mb.parallel import map_ordered
 
 __all__ = ["augmented_bounds", "lmi_starts_for", "nominal_phase", "relaxed_bound_for", "run_jobs",
            "stabilized_start"]
@@ -202,12 +203,15 @@ SCREEN_ITER = 150  # BFGS iterations of a random start's screening run
 
 
 def _map_jobs(jobs, executor: cf.Executor | None) -> list:
-    """``local_job`` over ``jobs``, in order: inline for one, else on ``executor`` (None: a default pool)."""
+    """``local_job`` over ``jobs``, in order: inline for one, else on ``executor`` (None: a forkserver pool)."""
     if len(jobs) == 1:
         return [local_job(jobs[0])]
     if executor is not None:
         return map_ordered(local_job, jobs, executor)
-    ex = default_executor(min(len(jobs), int(os.environ.get("IROD_WORKERS", "0")) or os.cpu_count() or 1))
+    # forkserver, not fork: a child forked after Clarabel ran (the LMIs) inherits its idle thread
+    # pool without the threads and waits forever in its next solve (seen in the benchmark)
+    n = min(len(jobs), int(os.environ.get("IROD_WORKERS", "0")) or os.cpu_count() or 1)
+    ex = cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("forkserver"))
     try:
         return map_ordered(local_job, jobs, ex)
     finally:

@@ -214,6 +214,8 @@ def _map_jobs(jobs, executor: cf.Executor | None) -> list:
     ex = cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("forkserver"))
     try:
         return map_ordered(local_job, jobs, ex)
+    except cf.process.BrokenProcessPool:  # e.g. a script without a __main__ guard: run them here
+        return [local_job(j) for j in jobs]
     finally:
         ex.shutdown()
 

@@ -195,7 +195,9 @@ def _local(lfts, theta, st: LocalSettings, statuses):
     bmi_on = st.bmi is True or (st.bmi == "auto" and not st.full_order_nominal)
     gap = lambda g: (g - st.gamma_lower) > st.rtol * g  # noqa: E731
     hist: tuple = ()
-    if st.polish and gap(gamma):
+    # the polish runs even when gamma is within rtol of the lower bound: where the optimum is a floor
+    # that many controllers reach, the polished controller is the reproducible one
+    if st.polish:
         theta, gamma = _direct(lfts, theta, gamma, st, cert, statuses, "direct")
     if bmi_on and gap(gamma):
         gb = gamma

@@ -99,9 +99,11 @@ def _machine(pipeline: str) -> str:
 
 
 def _copy(tmp: pathlib.Path, name: str) -> None:
+    """Copy urdf/<name>.toml and the URDF it names (excavator_multi.toml uses excavator.urdf)."""
     (tmp / "urdf").mkdir(exist_ok=True)
-    for ext in (".toml", ".urdf"):
-        shutil.copy(ROOT / "urdf" / f"{name}{ext}", tmp / "urdf" / f"{name}{ext}")
+    shutil.copy(ROOT / "urdf" / f"{name}.toml", tmp / "urdf" / f"{name}.toml")
+    urdf = tomllib.loads((ROOT / "urdf" / f"{name}.toml").read_text())["mechanism"]["urdf"]
+    shutil.copy(ROOT / "urdf" / urdf, tmp / "urdf" / urdf)
 
 
 @settings(max_examples=60, **SETTINGS)

@@ -95,7 +95,7 @@ def _small_variant(tmp_path) -> pathlib.Path:
     text = MIXED.read_text().replace('mechanism = "../urdf/', f'mechanism = "{ROOT}/urdf/')
     for old, new in (("objective_iterations = 60", "objective_iterations = 3"),
                      ("polish_iter = 200", "polish_iter = 20"),
-                     ("duration = 20.0\nsteady_after = 8.0", "duration = 6.0\nsteady_after = 3.0")):
+                     ("duration = 20.0\nsteady_after = 8.0", "duration = 9.0\nsteady_after = 6.5")):
         assert old in text
         text = text.replace(old, new)
     path = tmp_path / "excavator_mixed_small.toml"

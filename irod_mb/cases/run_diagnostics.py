@@ -35,12 +35,9 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from irod_mb.control.diagnostics import NormPart, diagnose, outer_search_warnings
+from irod_mb.multibody.linearize import instability_threshold
 
-__all__ = ["UNSTABLE_RTOL", "open_loop_stability", "outer_search_report", "run_diagnostics"]
-
-#: A real part above this times ``max(1, spectral radius)`` (1/s) counts as unstable
-#: (zero eigenvalues of free coordinates come out as rounding noise of this size).
-UNSTABLE_RTOL = 1e-8
+__all__ = ["open_loop_stability", "outer_search_report", "run_diagnostics"]
 
 #: The objective label of designs that minimize the sensitivity-augmented loop.
 AUGMENTED_OBJECTIVE = "sensitivity-augmented loop"
@@ -58,8 +55,7 @@ def _part_dict(part: NormPart) -> dict:
             "input": part.input, "output": part.output, "share": _num(part.share), "describe": part.describe()}
 
 
-def open_loop_stability(A: np.ndarray, state_names: Sequence[str] | None = None, *,
-                        rtol: float = UNSTABLE_RTOL) -> dict:
+def open_loop_stability(A: np.ndarray, state_names: Sequence[str] | None = None) -> dict:
     """Eigenvalues of an open-loop state matrix and whether any is unstable.
 
     Parameters
@@ -68,8 +64,6 @@ def open_loop_stability(A: np.ndarray, state_names: Sequence[str] | None = None,
         State matrix (1/s), e.g. the mechanism's linear model at the operating pose.
     state_names : sequence of str, optional
         Names of the states, for the unstable mode's largest component.
-    rtol : float
-        Real parts above ``rtol * max(1, spectral radius)`` count as unstable.
 
     Returns
     -------
@@ -85,8 +79,7 @@ def open_loop_stability(A: np.ndarray, state_names: Sequence[str] | None = None,
     ev, V = np.linalg.eig(A)
     order = np.argsort(-ev.real)
     ev, V = ev[order], V[:, order]
-    tol = rtol * max(1.0, float(np.max(np.abs(ev))))
-    bad = ev.real > tol
+    bad = ev.real > instability_threshold(A, ev)   # the rule of irod linearize's open_loop
     state = None
     if bad.any() and state_names is not None:
         state = str(list(state_names)[int(np.argmax(np.abs(V[:, 0])))])

@@ -126,6 +126,30 @@ def model_to_dict(lm, mech) -> dict:
     }
 
 
+def posed_mechanism(spec, values: dict):
+    """The mechanism of a spec with ``--set`` values applied, and its operating point.
+
+    Parameters
+    ----------
+    spec : str or Path
+        Mechanism spec (``.toml``).
+    values : dict of str to float
+        Parameter values from :func:`_parse_set`.
+
+    Returns
+    -------
+    mech : Mechanism
+    op : OperatingPoint
+    """
+    from irod_mb.multibody.mechanism import load_mechanism
+    from irod_mb.multibody.operating import find_operating_point
+
+    mech = load_mechanism(spec)
+    for name, value in values.items():
+        mech.set_parameter(name, value)
+    return mech, find_operating_point(mech)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``irod linearize``.
 
@@ -141,16 +165,11 @@ def run(args: argparse.Namespace) -> int:
     """
     from irod_mb.multibody.derivatives import parameter_derivative
     from irod_mb.multibody.linearize import linearize
-    from irod_mb.multibody.mechanism import load_mechanism
-    from irod_mb.multibody.operating import find_operating_point
 
     values = _parse_set(args.set)
     _unique(args.derivative, "--derivative")
     _unique(args.lock, "--lock")
-    mech = load_mechanism(args.spec)
-    for name, value in values.items():
-        mech.set_parameter(name, value)
-    op = find_operating_point(mech)
+    mech, op = posed_mechanism(args.spec, values)
     lm = linearize(mech, op, lock=args.lock)
     doc = model_to_dict(lm, mech)
     if args.derivative:

@@ -19,7 +19,7 @@ import argparse
 import os
 import pathlib
 
-from irod_mb.cli.linearize import _parse_set
+from irod_mb.cli.linearize import _parse_set, posed_mechanism
 from irod_mb.outdir import OutputDirError
 
 __all__ = ["add_parser", "check_out_file", "run"]
@@ -100,17 +100,12 @@ def run(args: argparse.Namespace) -> int:
     int
         Exit status (0).
     """
-    from irod_mb.multibody.mechanism import load_mechanism
-    from irod_mb.multibody.operating import find_operating_point
     from viz.pose_page import write_pose_page
 
     values = _parse_set(args.set)
     out = args.out if args.out is not None else pathlib.Path(f"{pathlib.Path(args.spec).stem}_view.html")
     out = check_out_file(out, args.force)
-    mech = load_mechanism(args.spec)
-    for name, value in values.items():
-        mech.set_parameter(name, value)
-    op = find_operating_point(mech)
+    mech, op = posed_mechanism(args.spec, values)
     notes = {"parameters": ", ".join(f"{k} = {v:.4g}" for k, v in mech.parameters.items()),
              "actuator inputs": ", ".join(f"{k} = {v:.4g}" for k, v in op.u.items()),
              "sensors": ", ".join(f"{k} = {v:.4g}" for k, v in mech.sensor_values(op.q, w=op.w).items()),

@@ -45,6 +45,7 @@ __all__ = [
     "LinearModel",
     "OpenLoopStability",
     "linearize",
+    "instability_threshold",
     "open_loop_stability",
     "choose_partition",
     "constraint_rows",
@@ -152,6 +153,30 @@ class OpenLoopStability:
     note: str
 
 
+def instability_threshold(A: np.ndarray, eigenvalues: np.ndarray, rtol: float = 1e-7) -> float:
+    """The real part (1/s) above which an eigenvalue of ``A`` counts as unstable.
+
+    ``max(rtol * max(1, max |lambda|), 10 sqrt(eps ||A||_1))``: the second term covers the
+    rounding of repeated eigenvalues at 0 (a free, undamped coordinate), which splits them
+    by about ``sqrt(eps ||A||)``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        State matrix (1/s), n >= 1.
+    eigenvalues : ndarray, shape (n,)
+        Its eigenvalues (1/s).
+    rtol : float
+        Relative threshold on the real part.
+
+    Returns
+    -------
+    float
+    """
+    norm_a = float(np.linalg.norm(np.asarray(A, dtype=float), 1))
+    return max(rtol * max(1.0, float(np.max(np.abs(eigenvalues)))), 10.0 * math.sqrt(np.finfo(float).eps * norm_a))
+
+
 def open_loop_stability(lm: LinearModel, rtol: float = 1e-7) -> OpenLoopStability:
     """Classify the eigenvalues of ``lm.A``: is the operating point open-loop stable?
 
@@ -174,8 +199,7 @@ def open_loop_stability(lm: LinearModel, rtol: float = 1e-7) -> OpenLoopStabilit
     ev = lm.eigenvalues()
     if ev.size == 0:
         return OpenLoopStability(True, (), (), 0.0, "the model has no states")
-    norm_a = float(np.linalg.norm(lm.A, 1))
-    tol = max(rtol * max(1.0, float(np.max(np.abs(ev)))), 10.0 * math.sqrt(np.finfo(float).eps * norm_a))
+    tol = instability_threshold(lm.A, ev, rtol)
     unstable = sorted((complex(e) for e in ev if e.real > tol), key=lambda e: (-e.real, e.imag))
     marginal = tuple(complex(e) for e in ev if abs(e.real) <= tol)
     if unstable:

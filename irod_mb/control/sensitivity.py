@@ -27,6 +27,7 @@ from collections.abc import Sequence
 import control
 import numpy as np
 
+from irod_mb.control.norms import spectral_abscissa  # re-exported: certificate.py imports it from here
 from irod_mb.control.plant import GeneralizedPlant, as_matrix
 from irod_mb.errors import DimensionError, InputError, NumericalError
 
@@ -153,25 +154,6 @@ class Controller:
         I = np.eye(k)
         return Controller(np.kron(I, self.Ac), np.kron(I, self.Bc), np.kron(I, self.Cc),
                           np.kron(I, self.Dc))
-
-
-def spectral_abscissa(A: np.ndarray) -> float:
-    """Largest real part of the eigenvalues of ``A`` (``-inf`` for an empty matrix).
-
-    Parameters
-    ----------
-    A : numpy.ndarray
-        Square state matrix, shape (n, n), 1/s.
-
-    Returns
-    -------
-    float
-        ``max Re(eig(A))``, 1/s.
-    """
-    A = np.asarray(A, dtype=float)
-    if A.size == 0:
-        return -np.inf
-    return float(np.max(np.linalg.eigvals(A).real))
 
 
 def closed_loop_matrices(plant: GeneralizedPlant, controller: Controller):

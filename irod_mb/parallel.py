@@ -10,6 +10,7 @@ debugging, tests and tiny jobs).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import multiprocessing
 import os
 from collections.abc import Callable, Iterable
 from typing import TypeVar
@@ -48,8 +49,36 @@ class SerialExecutor(cf.Executor):
         return future
 
 
+#: Modules the fork server imports once, so each worker starts with them loaded.
+PRELOAD = ["numpy", "scipy.linalg", "scipy.integrate", "irod_mb.parallel"]
+
+
+def process_context() -> multiprocessing.context.BaseContext:
+    """The start method of our process pools: ``forkserver``.
+
+    Not ``fork``: a child forked after Clarabel ran (every LMI) inherits its
+    thread pool without the threads and waits forever in its next solve.
+    The fork server is a clean process that imports :data:`PRELOAD` once and
+    forks the workers from there, so they start quickly.
+
+    Returns
+    -------
+    multiprocessing.context.BaseContext
+        The ``forkserver`` context (``spawn`` where the platform has no fork server).
+    """
+    try:
+        ctx = multiprocessing.get_context("forkserver")
+    except ValueError:          # a platform without fork (Windows)
+        return multiprocessing.get_context("spawn")
+    ctx.set_forkserver_preload(PRELOAD)
+    return ctx
+
+
 def default_executor(max_workers: int | None = None) -> cf.Executor:
-    """A process pool with one worker per core (``IROD_WORKERS`` overrides).
+    """A process pool with one worker per core (``IROD_WORKERS`` overrides), started by :func:`process_context`.
+
+    Workers import what they run from its module (a function or monkeypatch made at run time in the
+    calling process is not seen by them: pass :class:`SerialExecutor` for such work).
 
     Parameters
     ----------
@@ -62,7 +91,7 @@ def default_executor(max_workers: int | None = None) -> cf.Executor:
         The pool.
     """
     n = max_workers or int(os.environ.get("IROD_WORKERS", "0")) or (os.cpu_count() or 1)
-    return cf.ProcessPoolExecutor(max_workers=n)
+    return cf.ProcessPoolExecutor(max_workers=n, mp_context=process_context())
 
 
 def map_ordered(fn: Callable[[T], R], items: Iterable[T],

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
-import multiprocessing
 import os
 
 import numpy as np
@@ -24,7 +23,7 @@ from irod_mb.control.synthesis.lmi import full_order_lmi, output_feedback_lmi, s
 from irod_mb.control.synthesis.local import LocalSettings, local_job, worst_norm
 from irod_mb.control.synthesis.starts import stabilize
 from irod_mb.errors import SolverError
-from irod_mb.parallel import map_ordered
+from irod_mb.parallel import default_executor, map_ordered
 
 __all__ = ["augmented_bounds", "lmi_starts_for", "nominal_phase", "relaxed_bound_for", "run_jobs",
            "stabilized_start"]
@@ -208,10 +207,8 @@ def _map_jobs(jobs, executor: cf.Executor | None) -> list:
         return [local_job(jobs[0])]
     if executor is not None:
         return map_ordered(local_job, jobs, executor)
-    # forkserver, not fork: a child forked after Clarabel ran (the LMIs) inherits its idle thread
-    # pool without the threads and waits forever in its next solve (seen in the benchmark)
     n = min(len(jobs), int(os.environ.get("IROD_WORKERS", "0")) or os.cpu_count() or 1)
-    ex = cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("forkserver"))
+    ex = default_executor(n)     # forkserver: see irod_mb.parallel.process_context
     try:
         return map_ordered(local_job, jobs, ex)
     except cf.process.BrokenProcessPool:  # e.g. a script without a __main__ guard: run them here

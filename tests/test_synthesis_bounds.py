@@ -136,10 +136,7 @@ def _hinfsyn_case(name):
     return lb, gK, ref, status
 
 
-@pytest.mark.parametrize("name", ["NN13", pytest.param("AC4", marks=pytest.mark.xfail(
-    strict=True, reason="S-side recession (stable zeros of the measurement channel): only the one-sided "
-                        "certificate checks, 0.994 of the optimum")), pytest.param("AC8", marks=pytest.mark.xfail(
-                            strict=True, reason="R-side recession: S-side certificate 0.31, frequency-wise bound 0.42 of it"))])
+@pytest.mark.parametrize("name", ["NN13", "AC4", "AC8", "HE5"])   # AC4/AC8: tight by the Riccati test
 def test_full_order_bound_against_hinfsyn(name):
     """Valid (<= SB10AD's closed loop and <= the certified LMI design) and tight (>= (1 - 2e-3) x SB10AD)."""
     lb, gK, ref, status = _hinfsyn_case(name)

@@ -5,7 +5,8 @@
   (Farkas) certificate rebuilt and checked in numpy
   (:mod:`~irod_mb.control.synthesis.elimination`), so the bound is valid
   for every controller of every order whatever the solver's accuracy;
-  it starts from :func:`frequency_bound`.
+  it starts from :func:`frequency_bound`, and is raised to the Riccati (DGKF) test's bound
+  (:mod:`~irod_mb.control.synthesis.riccati_bound`) where that test's assumptions hold.
 * :func:`frequency_bound` -- the frequency-wise Parrott bound (the part of
   G11 that no controller reaches), with its rounding error subtracted.
 * :func:`relaxed_lower_bound` -- eq. (3.21): the BMI with every product
@@ -24,6 +25,7 @@ from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.synthesis.elimination import _Elimination
 from irod_mb.control.synthesis.lmi import solve_named
 from irod_mb.control.synthesis.objective import HINF
+from irod_mb.control.synthesis.riccati_bound import riccati_bound
 from irod_mb.errors import InputError
 
 _EliminationLMIs = _Elimination  # the old name (tests)
@@ -184,12 +186,21 @@ def full_order_bound(plant: GeneralizedPlant, *, upper: float, rtol: float = 1e-
     modes = ["RS"] if len(usable) == 2 else usable
     if not modes or not np.isfinite(upper) or not upper > 0:
         notes.append("LMIs: no certificate possible (no strictly positive dual point: recession directions)")
-        return fb, "; ".join(notes)
+        return _with_riccati(plant, upper, fb, rtol, notes)
     best = fb
     for sides in modes:
         lb, hi, steps = _bisect(lm, sides, upper, rtol, max_steps, lo=fb if fb < upper else 0.0)
         notes.append(f"LMIs {sides}: {steps} levels, refuted {lb:.6g}, not refuted {hi:.6g}")
         best = max(best, lb)
+    return _with_riccati(plant, upper, best, rtol, notes)
+
+
+def _with_riccati(plant, upper, best, rtol, notes) -> tuple[float, str]:
+    """``best`` raised to the Riccati test's bound where the DGKF assumptions hold (tight there)."""
+    if np.isfinite(upper) and upper > 0:
+        rb, note = riccati_bound(plant, upper=upper, lower=best, rtol=min(rtol, 1e-4))
+        notes.append(note)
+        best = max(best, rb)
     return best, "; ".join(notes)
 
 

@@ -11,7 +11,7 @@ import pytest
 
 from irod_mb.cases.casestudy import CaseStudy
 from irod_mb.cases.pipeline_spec import read_pipeline
-from irod_mb.cases.run_diagnostics import open_loop_stability, outer_search_report, run_diagnostics
+from irod_mb.cases.run_diagnostics import SENSITIVITY_GAP, open_loop_stability, outer_search_report, run_diagnostics
 from irod_mb.control.design import DesignPoint
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller
@@ -83,6 +83,27 @@ def test_large_weight_is_active_and_quiet():
     assert irod["augmented"]["value"] == pytest.approx(math.sqrt(0.25 + 100 / 16), rel=1e-6)
     assert out["warnings"] == [] and out["outer_search"]["warnings"] == []
     assert out["outer_search"]["evaluations"] == 5 and not out["outer_search"]["at_limit"]
+
+
+@pytest.mark.parametrize("weight", [0.28, 0.29])
+def test_a_gap_near_one_percent_is_borderline_on_both_sides(weight):
+    """Gap sqrt(1 + W^2/4) - 1 = 0.98 % and 1.04 %: the old 1 % rule flipped, the band says borderline."""
+    out = run_diagnostics(_designs(), _study(weight), CONVERGED, SETTINGS)
+    irod = out["designs"]["irod"]
+    gap = math.sqrt(1 + weight**2 / 4) - 1                    # closed form: parts 1/2 and W/4 at steady state
+    assert irod["augmented_gap"] == pytest.approx(gap, rel=1e-5)
+    assert SENSITIVITY_GAP[0] < gap < SENSITIVITY_GAP[1]
+    assert irod["sensitivity_term"] == "borderline" and "borderline" in irod["verdict"]
+    assert len(out["warnings"]) == 1 and "borderline" in out["warnings"][0] and "inactive" not in out["warnings"][0]
+    # the factor that balances the parts: performance / sensitivity = (1/2) / (W/4)
+    assert f"about {2 / weight:.3g}" in out["warnings"][0]
+    assert out["designs"]["nominal"]["sensitivity_term"] == "borderline" and out["designs"]["nominal"]["warnings"] == []
+
+
+def test_the_gap_band_classifies_each_side():
+    terms = {w: run_diagnostics(_designs(), _study(w), CONVERGED, SETTINGS)["designs"]["irod"]["sensitivity_term"]
+             for w in (0.1, 0.28, 10.0)}
+    assert terms == {0.1: "inactive", 0.28: "borderline", 10.0: "active"}
 
 
 def test_designs_at_the_same_parameters_share_one_model():

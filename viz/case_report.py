@@ -73,7 +73,7 @@ def _diagnostics_sections(res: dict) -> list:
         rows[_LABELS.get(key, key)] = {
             "performance part": g["performance"]["value"], "performance peak": _part_cell(g["performance"]),
             "sensitivity part": g["sensitivity"]["value"], "sensitivity peak": _part_cell(g["sensitivity"]),
-            "sensitivity term active": "yes" if g["sensitivity_active"] else "no",
+            "sensitivity term": g.get("sensitivity_term", "active" if g["sensitivity_active"] else "inactive"),
             "open loop": "stable" if ol["stable"] else f"unstable ({ol['max_real_part']:.3g} 1/s)"}
         verdicts.append(f"{_LABELS.get(key, key)}: {g['verdict']}.")
     if not rows:

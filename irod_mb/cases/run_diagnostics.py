@@ -12,10 +12,11 @@ For every design of a run (:func:`run_diagnostics`):
 
 And for the run as a whole, warnings when
 
-* the sensitivity term of a design whose objective contains it (IROD) is inactive: the
-  augmented norm equals the performance part to
-  :data:`~irod_mb.control.diagnostics.INACTIVE_RTOL`, so the weight did nothing (the
-  message gives the factor on ``sensitivity_weight`` that would balance the parts);
+* the sensitivity term of a design whose objective contains it (IROD) is inactive or borderline:
+  from the gap ``augmented / performance part - 1`` and the band :data:`SENSITIVITY_GAP`
+  (the one place the rule's factors are stated), below the band the weight did nothing, inside
+  it the term changes gamma by at most 2 % (both messages give the factor on
+  ``sensitivity_weight`` that would balance the parts);
 * IROD's outer search ended at a bound of the design parameter, at its iteration limit while
   gamma still fell (:func:`~irod_mb.control.diagnostics.outer_search_warnings`), or with its
   best point next to a bound with no evaluation between the two (the minimum is not
@@ -37,10 +38,16 @@ import numpy as np
 from irod_mb.control.diagnostics import NormPart, diagnose, outer_search_warnings
 from irod_mb.multibody.linearize import instability_threshold
 
-__all__ = ["open_loop_stability", "outer_search_report", "run_diagnostics"]
+__all__ = ["SENSITIVITY_GAP", "open_loop_stability", "outer_search_report", "run_diagnostics"]
 
 #: The objective label of designs that minimize the sensitivity-augmented loop.
 AUGMENTED_OBJECTIVE = "sensitivity-augmented loop"
+#: The sensitivity term's verdict from the gap ``g = augmented / performance part - 1`` (``g >= 0``):
+#: ``g < SENSITIVITY_GAP[0]`` inactive, ``g >= SENSITIVITY_GAP[1]`` active, in between "borderline".
+#: A band, not one threshold: a design whose gap sits near one value (the harvester's IROD design has
+#: g = 0.0099 in one run, 0.0102 in another) stays on one side, so the verdict and the warnings do not
+#: flip with a 1e-3 change of the run.
+SENSITIVITY_GAP = (0.005, 0.02)
 
 _log = logging.getLogger(__name__)
 
@@ -143,8 +150,10 @@ def outer_search_report(history: Sequence, b_star: float, bounds: Sequence[float
 
 def _design_entry(design, cm, weights: Sequence[float], uncertain: Sequence[str]) -> dict:
     """The ``diagnostics`` entry of one design (parts, verdict, open-loop pose), one block per parameter."""
-    d = diagnose(cm.plant, list(cm.dplants), design.controller, weights=list(weights))
+    d = diagnose(cm.plant, list(cm.dplants), design.controller, weights=list(weights),
+                 inactive_rtol=SENSITIVITY_GAP[0])
     has_term = design.objective == AUGMENTED_OBJECTIVE
+    term, verdict, warns = _sensitivity_term(d)
 
     def named(text: str) -> str:         # the sensitivity outputs dz/db<i> are d z / d <uncertain parameter i>
         for i in reversed(range(len(uncertain))):     # db10 before db1
@@ -153,12 +162,32 @@ def _design_entry(design, cm, weights: Sequence[float], uncertain: Sequence[str]
 
     parts = {k: {f: named(v) if isinstance(v, str) else v for f, v in _part_dict(getattr(d, k)).items()}
              for k in ("augmented", "performance", "sensitivity")}
-    return {"verdict": named(d.verdict), "sensitivity_term_in_objective": has_term,
-            "sensitivity_active": d.active, "sensitivity_weight": float(weights[0]),
+    return {"verdict": named(verdict), "sensitivity_term_in_objective": has_term,
+            "sensitivity_active": d.active, "sensitivity_term": term,
+            "augmented_gap": _num(d.augmented.value / d.performance.value - 1.0 if d.performance.value > 0
+                                  else math.inf),
+            "sensitivity_weight": float(weights[0]),
             "sensitivity_weights": [float(w) for w in weights],
             "balancing_weight_factor": _num(d.balancing_weight_factor), **parts,
             "open_loop": open_loop_stability(cm.lm.A, cm.lm.state_names),
-            "warnings": list(d.warnings) if has_term else []}
+            "warnings": warns if has_term else []}
+
+
+def _sensitivity_term(d) -> tuple[str, str, list[str]]:
+    """``("inactive" | "borderline" | "active", verdict, warnings)`` by the band :data:`SENSITIVITY_GAP`."""
+    if not d.active:                     # below the band: diagnose's verdict and warning (its rtol is the band's)
+        return "inactive", d.verdict, list(d.warnings)
+    gap = d.augmented.value / d.performance.value - 1.0 if d.performance.value > 0 else math.inf
+    if gap >= SENSITIVITY_GAP[1]:
+        return "active", d.verdict, []
+    lo, hi = (100 * g for g in SENSITIVITY_GAP)
+    factor = d.balancing_weight_factor
+    verdict = (f"{d.verdict}; borderline: the sensitivity term raises gamma by only {100 * gap:.2g} % "
+               f"over the performance part (between {lo:g} % and {hi:g} %)")
+    warn = (f"the sensitivity term is borderline: the augmented norm exceeds the performance part by "
+            f"{100 * gap:.2g} % (between {lo:g} % and {hi:g} %), so the weight barely shapes this design; "
+            f"to make the parts equal, multiply sensitivity_weight by about {factor:.3g}")
+    return "borderline", verdict, [warn]
 
 
 def _pose_warnings(entries: dict, designs: Mapping) -> list[str]:
@@ -201,6 +230,8 @@ def run_diagnostics(designs: Mapping, study, history: Sequence, settings: Mappin
     dict
         ``designs``: per label the verdict, the three parts (``value``, ``omega_rad_s``,
         ``frequency_hz``, ``input``, ``output``, ``share``), ``sensitivity_active``,
+        ``sensitivity_term`` (``"inactive"``, ``"borderline"`` or ``"active"``, :data:`SENSITIVITY_GAP`),
+        ``augmented_gap``,
         ``balancing_weight_factor``, ``open_loop`` and the design's warnings; ``outer_search``
         (or ``None``); ``warnings``: every warning of the run, each prefixed by the design.
     """

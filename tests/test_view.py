@@ -67,6 +67,24 @@ def test_loop_anchor_follows_the_design_parameter(root):
     np.testing.assert_allclose(loop.points, [_along_boom(1.2)] * 2, atol=1e-8)
 
 
+def test_loop_anchor_accessor_off_the_assembled_pose(liftarm):
+    """Mechanism.loop_anchor_positions at a pose that does not close the loop: a (rod end) and b (LB on
+    the boom) where the geometry puts them, and their difference is the loop's closure residual."""
+    mech, op = liftarm
+    assert mech.loop_anchor_frames() == {"B": ("B__a", "B__b")}
+    q = np.array(op.q, dtype=float)
+    th, phi, s = 0.2, 1.1, 1.3                      # boom angle, barrel angle, rod length: not assembled
+    for joint, v in (("boom", th), ("cyl_barrel", phi), ("cyl_rod", s)):
+        q[mech.joint_index(joint)] = v
+    pts = mech.loop_anchor_positions(q)["B"]
+    b = O_PIVOT + 0.8 * np.array([math.cos(th), 0.0, math.sin(th)])
+    np.testing.assert_allclose(pts[1], b, atol=1e-12)
+    # the rod end lies on the cylinder's line from A at distance s (its direction is the barrel's angle)
+    assert math.isclose(np.linalg.norm(pts[0] - A_PIN), s, rel_tol=1e-12) and abs(pts[0][1]) < 1e-12
+    assert np.linalg.norm(pts[0] - pts[1]) > 0.1
+    np.testing.assert_allclose(mech.constraint_residual(q), (pts[0] - pts[1])[[0, 2]], atol=1e-12)
+
+
 def test_side_view_projects_onto_the_x_z_plane(liftarm):
     mech, op = liftarm
     d, how = view_plane(mech.model, op.q, mech.spec.plane_rows)

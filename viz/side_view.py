@@ -97,8 +97,8 @@ def pose_markers(mech, q: np.ndarray) -> list[PoseMarker]:
         return np.asarray(data.oMf[mech.frame_id(name)].translation)[None, :]
 
     out = [PoseMarker(_joint_kind(model, model.getJointId(j)), j, at_joint(j)) for j in mech.joint_names]
-    for lp in mech.spec.loops:   # the anchor frames the mechanism adds for each loop
-        out.append(PoseMarker("loop", lp.name, np.vstack([at_frame(f"{lp.name}__a"), at_frame(f"{lp.name}__b")])))
+    for name, pts in mech.loop_anchor_positions(q).items():   # the two anchor points of each loop
+        out.append(PoseMarker("loop", name, pts))
     for s in mech.spec.sensors:
         if s.type == "joint":
             pts = at_joint(s.joint)

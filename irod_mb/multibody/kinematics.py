@@ -201,6 +201,37 @@ class KinematicsMixin:
         """Names of the loop closures, in constraint-row order."""
         return tuple(name for name, _, _ in self._loops)
 
+    def loop_anchor_frames(self) -> dict[str, tuple[str, str]]:
+        """The two anchor frames the mechanism adds for each loop closure.
+
+        Returns
+        -------
+        dict
+            ``loop name -> (frame a, frame b)``: names of the model's frames at the spec's
+            ``anchor_a`` on ``frame_a`` and ``anchor_b`` on ``frame_b`` (they coincide on an
+            assembled pose), in :attr:`loop_names` order.
+        """
+        names = self.model.frames
+        return {name: (names[ia].name, names[ib].name) for name, ia, ib in self._loops}
+
+    def loop_anchor_positions(self, q: np.ndarray) -> dict[str, np.ndarray]:
+        """World positions of each loop's two anchor points at ``q``.
+
+        Parameters
+        ----------
+        q : ndarray, shape (nq,)
+            Configuration (m, rad).
+
+        Returns
+        -------
+        dict
+            ``loop name -> ndarray, shape (2, 3)``: anchor a then anchor b (m), in
+            :attr:`loop_names` order; their difference is the loop's closure residual.
+        """
+        q = self._check_q(q)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return {name: np.vstack([np.array(self._p(ia)), np.array(self._p(ib))]) for name, ia, ib in self._loops}
+
     @property
     def rows_per_loop(self) -> int:
         """Constraint rows per loop: 2 for a planar spec, 3 otherwise."""

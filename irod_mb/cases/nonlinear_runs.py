@@ -3,15 +3,18 @@
 * :func:`simulation_job` / :func:`simulate_job` -- one nonlinear closed-loop run of the
   Pinocchio model as a picklable task, so any :class:`concurrent.futures.Executor` can run it;
 * :func:`simulate_designs` -- each design, and the same at each uncertain parameter +- its step,
-  plus the small-input run (scenario scaled by 1e-3);
+  on every scenario of the spec, plus the small-input run (first scenario scaled by 1e-3);
 * :func:`design_metrics` -- steady-state RMS tracking error, max |sensitivity| (per uncertain
-  parameter), control energy;
+  parameter), control energy; :func:`scenario_metrics` -- the same on every scenario, each over
+  its own metric window, with :func:`rank_designs`;
 * :func:`linear_response` -- the linear model's tracked-output response, for the small-input check.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
+import logging
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -28,8 +31,12 @@ from irod_mb.multibody.operating import find_operating_point
 from irod_mb.parallel import default_executor
 from irod_mb.progress import Progress
 
-__all__ = ["design_metrics", "linear_response", "sensitivity_tags", "simulate_designs", "simulate_job",
-           "simulation_job"]
+__all__ = ["RANKED_METRICS", "design_metrics", "linear_response", "rank_designs", "scenario_metrics",
+           "scenario_steps", "sensitivity_tags", "simulate_designs", "simulate_job", "simulation_job"]
+
+#: The metrics :func:`rank_designs` orders the designs by (smaller is better for each).
+RANKED_METRICS = ("rms_tracking_error", "max_abs_sensitivity", "control_energy")
+_log = logging.getLogger(__name__)
 
 
 def sensitivity_tags(names) -> dict:
@@ -51,7 +58,8 @@ def sensitivity_tags(names) -> dict:
     return {n: ("+", "-") if i == 0 else (f"+{n}", f"-{n}") for i, n in enumerate(names)}
 
 
-def simulation_job(spec: PipelineSpec, params: dict, K: Controller, duration: float) -> dict:
+def simulation_job(spec: PipelineSpec, params: dict, K: Controller, duration: float,
+                   scenario: str | None = None) -> dict:
     """A picklable simulation task for :func:`simulate_job`.
 
     Parameters
@@ -64,15 +72,20 @@ def simulation_job(spec: PipelineSpec, params: dict, K: Controller, duration: fl
         Controller in SI units (``controller_si`` of a design).
     duration : float
         Simulated time, s.
+    scenario : str, optional
+        The scenario's name (default the spec's first).
 
     Returns
     -------
     dict
         Plain data (paths, floats, arrays) that pickles to any executor.
     """
-    return {"pipeline": str(spec.path), "params": dict(params),
-            "controller": {k: getattr(K, k) for k in ("Ac", "Bc", "Cc", "Dc")},
-            "duration": float(duration), "n_out": int(duration * 50) + 1}
+    job = {"pipeline": str(spec.path), "params": dict(params),
+           "controller": {k: getattr(K, k) for k in ("Ac", "Bc", "Cc", "Dc")},
+           "duration": float(duration), "n_out": int(duration * 50) + 1}
+    if scenario is not None:
+        job["scenario"] = str(scenario)
+    return job
 
 
 def simulate_job(job: dict) -> dict:
@@ -81,7 +94,8 @@ def simulate_job(job: dict) -> dict:
     Parameters
     ----------
     job : dict
-        From :func:`simulation_job`; optional ``amplitude_scale`` scales the scenario.
+        From :func:`simulation_job` (optional ``scenario``: its name); optional ``amplitude_scale``
+        scales the scenario.
 
     Returns
     -------
@@ -98,23 +112,25 @@ def simulate_job(job: dict) -> dict:
     spec = read_pipeline(job["pipeline"])
     mech = with_parameters(load_mechanism(spec.mechanism_path), job["params"])
     op = find_operating_point(mech)
-    exo, ref, _ = scenario_inputs(spec, mech.exogenous, job.get("amplitude_scale", 1.0))
+    sc = spec.scenario_named(job.get("scenario"))
+    which = f" {sc['name']!r}" if len(spec.scenarios) > 1 else ""
+    exo, ref, _ = scenario_inputs(spec, mech.exogenous, job.get("amplitude_scale", 1.0), scenario=sc)
     measured = [m.sensor for m in spec.measurements]
     K = Controller(**job["controller"])
     try:
         res = simulate_closed_loop(mech, op, K, measured, list(spec.controls), exo, job["duration"],
                                    reference=ref, n_out=job["n_out"])
     except (SimulationError, NumericalError) as exc:
-        raise ScenarioError(f"{spec.path}: the scenario cannot be simulated ({exc}); the mechanism "
+        raise ScenarioError(f"{spec.path}: the scenario{which} cannot be simulated ({exc}); the mechanism "
                             "probably leaves its assembly range: reduce [scenario] amplitude") from None
-    limits = spec.scenario.get("limits", {})
+    limits = sc.get("limits", {})
     for joint, (lo, hi) in limits.items():
         qj = res.q[:, mech.joint_index(joint)]
         if qj.min() < lo or qj.max() > hi:
-            raise ScenarioError(f"{spec.path}: the scenario drives joint {joint!r} to "
+            raise ScenarioError(f"{spec.path}: the scenario{which} drives joint {joint!r} to "
                                 f"[{qj.min():.4g}, {qj.max():.4g}], outside its range [{lo}, {hi}]; "
                                 "reduce [scenario] amplitude")
-    tracked = [m.name for m in spec.measurements].index(spec.scenario["tracked"])
+    tracked = [m.name for m in spec.measurements].index(sc["tracked"])
     return {"t": res.t, "dy": res.dy, "q": res.q, "u": res.u, "av": res.actuator_velocity,
             "tracked": res.dy[:, tracked], "drift": res.drift, "seconds": res.seconds, "nfev": res.nfev}
 
@@ -178,9 +194,55 @@ def linear_response(cm: CaseModel, spec: PipelineSpec, K: Controller, t: np.ndar
 
 
 
+def scenario_steps(spec: PipelineSpec, nominal: dict, scenario: dict) -> dict:
+    """The step of each uncertain parameter's +- runs in one scenario.
+
+    With one ``[uncertain]`` table the step is the scenario's ``sensitivity_step`` (default
+    ``1e-3 |nominal|``); with the ``[[uncertain]]`` list, each entry's own.
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+        The run's pipeline.
+    nominal : dict
+        Nominal parameter values (``name -> value``, SI units).
+    scenario : dict
+        One of ``spec.scenarios``.
+
+    Returns
+    -------
+    dict
+        ``name -> step`` in the parameter's units, in the spec's order.
+    """
+    us = spec.uncertain
+    if len(us) == 1:
+        us = (dataclasses.replace(us[0], step=scenario.get("sensitivity_step")),)
+    return {u.parameter: u.sensitivity_step(nominal[u.parameter]) for u in us}
+
+
+def _design_jobs(spec: PipelineSpec, nominal: dict, designs: dict, duration: float, steps: dict,
+                 scenario: str | None, prefix: str) -> dict:
+    """Each design's run and its +- runs in one scenario, keyed ``prefix + KEY[+-...]``."""
+    tags = sensitivity_tags(spec.uncertain_parameters)
+    jobs = {}
+    for key, d in designs.items():
+        # every uncertain parameter set explicitly, as in the +- runs
+        base = dict(d.params)
+        for n in tags:
+            base.setdefault(n, nominal[n])
+        jobs[prefix + key] = simulation_job(spec, base, d.controller_si, duration, scenario)
+        for p_unc, (plus, minus) in tags.items():
+            for tag, dp in ((plus, steps[p_unc]), (minus, -steps[p_unc])):
+                params = dict(base)
+                params[p_unc] = base[p_unc] + dp
+                jobs[prefix + key + tag] = simulation_job(spec, params, d.controller_si, duration, scenario)
+    return jobs
+
+
 def simulate_designs(spec: PipelineSpec, study: CaseStudy, designs: dict, settings: dict, h: float,
                  executor: cf.Executor | None) -> dict:
-    """Nonlinear runs of each design, at each uncertain parameter +- its step, and the small-input run.
+    """Nonlinear runs of each design, at each uncertain parameter +- its step, on every scenario,
+    and the small-input run.
 
     Parameters
     ----------
@@ -191,37 +253,31 @@ def simulate_designs(spec: PipelineSpec, study: CaseStudy, designs: dict, settin
     designs : dict
         ``DesignOutcome`` per design key.
     settings : dict
-        The run's settings (``duration``).
+        The run's settings (``duration``; with several scenarios ``scenarios``: each one's).
     h : float or dict
-        Step of each uncertain parameter for the sensitivity (``name -> step``, in its units;
-        a float: the one uncertain parameter's).
+        Step of each uncertain parameter for the sensitivity in the first scenario (``name ->
+        step``, in its units; a float: the one uncertain parameter's); the other scenarios'
+        come from :func:`scenario_steps`.
     executor : concurrent.futures.Executor or None
         Where the runs go (None: a process pool, shut down afterwards).
 
     Returns
     -------
     dict
-        :func:`simulate_job` results keyed ``KEY``, ``KEY+``, ``KEY-`` (first uncertain parameter),
-        ``KEY+NAME``, ``KEY-NAME`` (the others, :func:`sensitivity_tags`) and ``irod_small``.
+        :func:`simulate_job` results of the first scenario keyed ``KEY``, ``KEY+``, ``KEY-`` (first
+        uncertain parameter), ``KEY+NAME``, ``KEY-NAME`` (the others, :func:`sensitivity_tags`) and
+        ``irod_small``; those of each further scenario ``S`` keyed ``S/KEY``, ``S/KEY+``...
     """
     nominal = study.nominal
     steps = h if isinstance(h, dict) else {spec.uncertain_parameter: float(h)}
-    tags = sensitivity_tags(spec.uncertain_parameters)
-    jobs = {}
-    for key, d in designs.items():
-        # every uncertain parameter set explicitly, as in the +- runs
-        base = dict(d.params)
-        for n in tags:
-            base.setdefault(n, nominal[n])
-        jobs[key] = simulation_job(spec, base, d.controller_si, settings["duration"])
-        for p_unc, (plus, minus) in tags.items():
-            for tag, dp in ((plus, steps[p_unc]), (minus, -steps[p_unc])):
-                params = dict(base)
-                params[p_unc] = base[p_unc] + dp
-                jobs[key + tag] = simulation_job(spec, params, d.controller_si, settings["duration"])
+    jobs = _design_jobs(spec, nominal, designs, settings["duration"], steps, None, "")
     small = dict(jobs["irod"])
     small["amplitude_scale"] = 1e-3
     jobs["irod_small"] = small
+    for sc in spec.scenarios[1:]:
+        name = sc["name"]
+        jobs.update(_design_jobs(spec, nominal, designs, settings["scenarios"][name]["duration"],
+                                 scenario_steps(spec, nominal, sc), name, f"{name}/"))
     own = executor is None
     ex = (default_executor() if own else executor)
     sims: dict[str, dict] = {}
@@ -236,6 +292,62 @@ def simulate_designs(spec: PipelineSpec, study: CaseStudy, designs: dict, settin
         if own:
             ex.shutdown(cancel_futures=True)
     return sims
+
+
+def scenario_metrics(spec: PipelineSpec, designs: dict, sims: dict, settings: dict, h, nominal: dict) -> dict:
+    """:func:`design_metrics` of every scenario, each over its own metric window, logged.
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+        The run's pipeline.
+    designs : dict
+        Design keys (values unused).
+    sims : dict
+        From :func:`simulate_designs`.
+    settings : dict
+        The run's settings (``metric_window`` of the first scenario; ``scenarios`` of the others).
+    h : float or dict
+        The first scenario's sensitivity steps (as :func:`design_metrics`).
+    nominal : dict
+        Nominal parameter values (the other scenarios' steps, :func:`scenario_steps`).
+
+    Returns
+    -------
+    dict
+        ``scenario name -> design key -> metrics`` (:func:`design_metrics`), in file order.
+    """
+    out = {}
+    for k, sc in enumerate(spec.scenarios or (spec.scenario,)):
+        name = spec.scenario_names[k]
+        if k == 0:
+            out[name] = design_metrics(designs, sims, settings["metric_window"][0], h)
+        else:
+            prefix = f"{name}/"
+            own = {key[len(prefix):]: v for key, v in sims.items() if key.startswith(prefix)}
+            steps = scenario_steps(spec, nominal, sc)
+            out[name] = design_metrics(designs, own, settings["scenarios"][name]["metric_window"][0],
+                                       steps if isinstance(h, dict) else next(iter(steps.values())))
+        for key, m in out[name].items():
+            _log.info("scenario %s: %s rms=%.4g max|sens|=%.4g energy=%.4g J", name, key,
+                      m["rms_tracking_error"], m["max_abs_sensitivity"], m["control_energy"])
+    return out
+
+
+def rank_designs(metrics: dict) -> dict:
+    """The designs from best (smallest) to worst by each of :data:`RANKED_METRICS`.
+
+    Parameters
+    ----------
+    metrics : dict
+        ``design key -> metrics`` (one scenario of :func:`scenario_metrics`).
+
+    Returns
+    -------
+    dict
+        ``metric -> list of design keys``, best first (ties keep the designs' order).
+    """
+    return {m: sorted(metrics, key=lambda k: metrics[k][m]) for m in RANKED_METRICS}
 
 
 def design_metrics(designs: dict, sims: dict, ts: float, h: float) -> dict:

@@ -42,6 +42,7 @@ from irod_mb.cases.machine_plant import unscale_controller
 from irod_mb.cases.nonlinear_runs import (
     design_metrics,
     linear_response,
+    scenario_metrics,
     simulate_designs,
     simulate_job,
     simulation_job,
@@ -273,6 +274,7 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
     sims = simulate_designs(spec, study, designs, settings, h, executor)
     timing["nonlinear simulations"] = time.perf_counter() - t0
     metrics = design_metrics(designs, sims, settings["metric_window"][0], h)
+    by_scenario = scenario_metrics(spec, designs, sims, settings, h, study.nominal)   # every [[scenario]]
     t = sims["irod_small"]["t"]
     y_lin = linear_response(models["irod"], spec, designs["irod"].controller_si, t, 1e-3)
     y_nl = sims["irod_small"]["tracked"]
@@ -284,7 +286,7 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
     timing["total"] = time.perf_counter() - t_start
     timing["linearizations"] = study.timing["linearize"]
     results = results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h,
-                           diagnostics=diagnostics)
+                           diagnostics=diagnostics, scenarios=by_scenario)
     return CaseResult(spec=spec, results=results, designs=designs, simulations=sims,
                       models=models, history=list(irod_history), study=study)
 

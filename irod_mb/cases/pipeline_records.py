@@ -240,12 +240,16 @@ class PipelineSpec:
     sensitivity_weight : float
         Sensitivity weight ``W`` of the first uncertain parameter (all: :attr:`sensitivity_weights`).
     scenario, quick, raw, design_settings, objective : dict
-        Simulation scenario, ``[quick]`` overrides, parsed TOML, design settings, objective (``kind``...).
+        The first (or only) test scenario, ``[quick]`` overrides, parsed TOML, design settings,
+        objective (``kind``...).
     uncertain_list : tuple of Uncertain
         Every uncertain parameter (``[uncertain]`` gives one, ``[[uncertain]]`` several); the
         first one's name, range, grids and weight are also the fields above.
     uncertain_seed : int
         Seed of the sampled uncertainty set (more than two uncertain parameters).
+    scenarios : tuple of dict
+        Every test scenario in file order (``[scenario]`` gives one, ``[[scenario]]`` several,
+        :func:`irod_mb.cases.scenario_spec.read_scenarios`); the first is :attr:`scenario`.
     """
 
     path: pathlib.Path
@@ -274,6 +278,37 @@ class PipelineSpec:
     objective: dict = dataclasses.field(default_factory=lambda: {"kind": "hinf"})
     uncertain_list: tuple = ()
     uncertain_seed: int = 0
+    scenarios: tuple = ()
+
+    @property
+    def scenario_names(self) -> tuple:
+        """Names of the test scenarios, in file order (the first is :attr:`scenario`)."""
+        return tuple(sc.get("name", "scenario") for sc in self.scenarios or (self.scenario,))
+
+    def scenario_named(self, name: str | None) -> dict:
+        """The test scenario called ``name`` (None: the first, :attr:`scenario`).
+
+        Parameters
+        ----------
+        name : str or None
+            A name of :attr:`scenario_names`.
+
+        Returns
+        -------
+        dict
+            The scenario as read.
+
+        Raises
+        ------
+        PipelineError
+            No scenario has that name.
+        """
+        if name is None:
+            return self.scenario
+        for sc in self.scenarios:
+            if sc["name"] == name:
+                return sc
+        raise PipelineError(f"{self.path}: no scenario named {name!r}; the scenarios are {list(self.scenario_names)}")
 
     @property
     def uncertain(self) -> tuple:
@@ -379,4 +414,14 @@ class PipelineSpec:
         if len(self.uncertain_list) > 1:    # several uncertain parameters: a count per parameter
             s.update({k: list(v) for k, v in self.grid_counts(quick).items()})
             s["uncertain_seed"] = self.uncertain_seed
+        if len(self.scenarios) > 1:         # several scenarios: each one's duration and metric window
+            s["scenarios"] = {sc["name"]: self._scenario_settings(sc, quick) for sc in self.scenarios}
         return s
+
+    def _scenario_settings(self, sc: dict, quick: bool) -> dict:
+        from irod_mb.cases.scenario import fade_in_end   # scenario.py imports this module
+
+        over = self.quick if quick else {}
+        d = float(over.get("duration", sc["duration"]))
+        s = float(over.get("steady_after", sc["steady_after"]))
+        return {"duration": d, "steady_after": s, "metric_window": [max(s, fade_in_end(sc, self.feeds)), d]}

@@ -11,6 +11,7 @@ format is documented in docs/formats.md; the records are in
 
 from __future__ import annotations
 
+import dataclasses
 import pathlib
 
 import numpy as np
@@ -25,7 +26,7 @@ from irod_mb.cases.pipeline_records import (
     Uncertain,
     Weight,
 )
-from irod_mb.cases.scenario import fade_in_end
+from irod_mb.cases.scenario_spec import MAX_DURATION, read_quick_overrides, read_scenarios
 from irod_mb.multibody.mechanism import Mechanism, load_mechanism
 from irod_mb.tomltable import Table, read_toml
 
@@ -48,7 +49,6 @@ TABLES = ("pipeline", "signal", "feed", "channels", "measurement", "performance"
 #: Caps that keep a run bounded on one machine (a larger value is refused with this reason).
 MAX_GRID = 401              # plants per uncertain grid (each is a linearization and a norm)
 MAX_ITERATIONS = 10_000     # outer-loop, BFGS and bisection iteration counts
-MAX_DURATION = 3600.0       # s of simulated time per nonlinear run
 MAX_PADE_ORDER = 10         # higher Pade orders are numerically meaningless
 #: ``[designs]`` settings (and the ``[quick]`` overrides): key -> (kind, range, default).
 DESIGN_SETTINGS = {
@@ -62,7 +62,6 @@ DESIGN_SETTINGS = {
     "robust_bmi": (bool, None, False),
     "lower_bound": ("lower_bound", None, "nominal"),
 }
-_QUICK_GRIDS = ("grid_design", "grid_check")
 
 
 def _fail(path, msg: str):
@@ -200,15 +199,18 @@ def read_pipeline(path: str | pathlib.Path, mech: Mechanism | None = None) -> Pi
 
     objective = read_objective(dt, sig_names, [q.name for q in perf])
     dt.finish()
-    scen = _read_scenario(data, path, mech, sig_names, [m.name for m in measurements], feeds)
-    quick = _read_quick(data, path, scen, order, feeds)
-    records = _uncertain_records(path, mech, entries, sweight, scen)
+    scens = read_scenarios(data, path, mech, sig_names, [m.name for m in measurements], feeds)
+    scen = scens[0]
+    quick = _read_quick(data, path, scens, order, feeds)
+    records = _uncertain_records(path, mech, entries, sweight, scens)
     _check_grid_sizes(path, records, quick)
     if len(records) > 1 and objective["kind"] != "hinf":
         _fail(path, f"[designs] objective = {objective['kind']!r} takes one uncertain parameter; "
                     f"this file lists {len(records)}")
     for u in records:
-        _check_uncertain_range(path, mech, par, u)
+        for sc in scens:          # each scenario's sensitivity runs (one [uncertain] table: its own step)
+            _check_uncertain_range(path, mech, par, u if len(records) > 1 else
+                                   dataclasses.replace(u, step=sc.get("sensitivity_step")))
     first = records[0]
     par.update(uncertain_parameter=first.parameter, uncertain_half_range=first.half_range,
                uncertain_relative=first.relative, grid_design=first.grid_design, grid_check=first.grid_check)
@@ -218,7 +220,7 @@ def read_pipeline(path: str | pathlib.Path, mech: Mechanism | None = None) -> Pi
     return PipelineSpec(path=path, name=name, title=title, mechanism_path=mech_path,
                         signals=tuple(signals), feeds=tuple(feeds), controls=tuple(controls),
                         measurements=tuple(measurements), performance=tuple(perf), rate_filter_tau=tau,
-                        order=order, sensitivity_weight=first.weight, scenario=scen, quick=quick, raw=data,
+                        order=order, sensitivity_weight=first.weight, scenario=scen, scenarios=scens, quick=quick, raw=data,
                         design_settings=design_settings, objective=objective, uncertain_list=records,
                         uncertain_seed=seed, **par)
 
@@ -350,13 +352,13 @@ def _read_uncertain(data: dict, path, mech: Mechanism, dpar: str) -> list[dict]:
     return entries
 
 
-def _uncertain_records(path, mech: Mechanism, entries: list[dict], sweight, scen: dict) -> tuple:
+def _uncertain_records(path, mech: Mechanism, entries: list[dict], sweight, scens: tuple) -> tuple:
     """The :class:`Uncertain` records, with the default weights (half range at the nominal value)."""
-    listed = "weight" in entries[0]
+    listed, scen = "weight" in entries[0], scens[0]
     if listed and sweight is not None:
         _fail(path, "[designs] sensitivity_weight is for a single [uncertain] table; with the [[uncertain]] "
                     "list give each parameter's 'weight' in its entry")
-    if listed and "sensitivity_step" in scen:
+    if listed and any("sensitivity_step" in sc for sc in scens):
         _fail(path, "[scenario] sensitivity_step is for a single [uncertain] table; with the [[uncertain]] "
                     "list give each parameter's 'sensitivity_step' in its entry")
     out = []
@@ -383,69 +385,15 @@ def _check_grid_sizes(path, records: tuple, quick: dict) -> None:
                             f"exceeds {MAX_GRID}; use fewer points per parameter")
 
 
-def _read_scenario(data: dict, path, mech: Mechanism, sig_names, meas_names, feeds=()) -> dict:
-    if "scenario" not in data:
-        _fail(path, "missing [scenario] section")
-    t = _tab(data["scenario"], "[scenario]", path)
-    sc = {"signal": t.get("signal", str, required=True, choices=tuple(sig_names)),
-          "amplitude": t.get("amplitude", float, required=True),
-          "frequency_hz": t.get("frequency_hz", float, required=True, lo=0.0, lo_open=True, hi=1e4),
-          "duration": t.get("duration", float, required=True, lo=0.0, lo_open=True, hi=MAX_DURATION),
-          "steady_after": t.get("steady_after", float, default=None, lo=0.0),
-          "tracked": t.get("tracked", str, required=True, choices=tuple(meas_names))}
-    if sc["amplitude"] == 0:
-        raise t.err("'amplitude' must be nonzero (the metrics divide by the response)")
-    for key in ("fade", "sensitivity_step"):
-        if t.has(key):
-            sc[key] = t.get(key, float, lo=0.0, lo_open=True)
-    if sc["steady_after"] is None:                # default: the metrics start when the fade-in ends
-        sc["steady_after"] = fade_in_end(sc, feeds)
-    _check_window(t, sc["duration"], sc, feeds, "")
-    if not sc["steady_after"] < sc["duration"]:
-        raise t.err(f"'steady_after' = {sc['steady_after']} must be < 'duration' = {sc['duration']}")
-    lt = t.sub("limits", "[scenario] limits")
-    limits = {}
-    for joint in list(lt.data):
-        if joint not in mech.joint_names:
-            raise lt.err(f"unknown joint {joint!r}; {mech.name} has {list(mech.joint_names)}")
-        lim = lt.get(joint, "numlist")
-        if len(lim) != 2 or not lim[0] < lim[1]:
-            raise lt.err(f"'{joint}' must be [lo, hi] with lo < hi, found {list(lim)}")
-        limits[joint] = lim
-    lt.finish()
-    if limits:
-        sc["limits"] = limits
-    t.finish()
-    return sc
-
-
-def _check_window(t, duration: float, scen: dict, feeds, what: str) -> None:
-    """The metric window (after the fade-in at the last feed) is not empty."""
-    end = fade_in_end(scen, feeds)
-    if not end < duration:
-        raise t.err(f"'duration' = {duration} must exceed the end of the fade-in, {end:.6g} s (fade plus the "
-                    f"longest feed delay){what}: the metrics are taken after it")
-
-
-def _read_quick(data: dict, path, scen: dict, order, feeds=()) -> dict:
+def _read_quick(data: dict, path, scens: tuple, order, feeds=()) -> dict:
     qt = _tab(data.get("quick", {}), "[quick]", path)
-    quick = {}
-    for key in list(qt.data):
-        if key in _QUICK_GRIDS:
-            quick[key] = qt.get(key, int, lo=2, hi=MAX_GRID)
-        elif key == "duration":
-            quick[key] = qt.get(key, float, lo=0.0, lo_open=True, hi=MAX_DURATION)
-        elif key == "steady_after":
-            quick[key] = qt.get(key, float, lo=0.0)
-        elif key in DESIGN_SETTINGS:
-            quick[key] = _setting(qt, key, order)
-    qt.finish()
-    d = quick.get("duration", scen["duration"])
-    s = quick.get("steady_after", scen["steady_after"])
-    if not s < d:
-        raise qt.err(f"'steady_after' = {s} must be < 'duration' = {d} (with the [quick] overrides)")
-    _check_window(qt, d, scen, feeds, " (with the [quick] overrides)")
-    return quick
+
+    def design_setting(t: Table, key: str):
+        if key in ("grid_design", "grid_check"):
+            return t.get(key, int, lo=2, hi=MAX_GRID)
+        return _setting(t, key, order) if key in DESIGN_SETTINGS else None
+
+    return read_quick_overrides(qt, scens, feeds, design_setting)
 
 
 def _check_uncertain_range(path, mech: Mechanism, par: dict, u: Uncertain) -> None:

@@ -9,13 +9,15 @@ minus signals``, solved for the controls, the other actuators at their
 operating inputs) with the exogenous inputs of the scenario. A scenario
 the mechanism cannot follow even so (the loops do not close, no
 equilibrium, a joint leaves the ``[scenario] limits`` or its URDF limits)
-cannot be followed by any controller, and is refused before the designs.
+cannot be followed by any controller, and is refused before the designs. Every scenario
+of the file (``[[scenario]]``) is checked.
 The dynamic check with the first design
 (:func:`irod_mb.cases.nonlinear_runs.simulate_job`) follows later.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import pathlib
 import warnings
@@ -23,7 +25,7 @@ import warnings
 import numpy as np
 
 from irod_mb.cases.pipeline_spec import PipelineError, PipelineSpec, read_pipeline
-from irod_mb.cases.scenario import scenario_inputs
+from irod_mb.cases.scenario import scenario_inputs, scenario_signals
 from irod_mb.errors import IrodError
 from irod_mb.multibody.operating import find_operating_point
 
@@ -37,13 +39,22 @@ class ScenarioError(PipelineError):
     """The test scenario drives the mechanism out of its range (assembly or joint limits)."""
 
 
+def _what(spec: PipelineSpec) -> str:
+    """``[scenario] amplitude A`` (or the named scenario's amplitudes) for the messages."""
+    sigs = scenario_signals(spec.scenario)
+    amps = ", ".join(f"{g['amplitude']:g}" for g in sigs)
+    where = "[scenario]" if len(spec.scenarios) <= 1 else f"[[scenario]] {spec.scenario['name']!r}"
+    return f"{where} amplitude{'s' if len(sigs) > 1 else ''} {amps}"
+
+
 def _sample_times(spec: PipelineSpec, duration: float) -> np.ndarray:
-    sc = spec.scenario
-    periods = duration * float(sc["frequency_hz"])
+    sigs = scenario_signals(spec.scenario)
+    f_hz = min(float(g["frequency_hz"]) for g in sigs)           # the slowest driven signal
+    periods = duration * f_hz
     delays = max([f.delay for f in spec.feeds], default=0.0)
     n = int(min(max(periods, 1.0), 2.0) * SAMPLES_PER_PERIOD)      # one or two periods are representative
-    fade = float(sc.get("fade", 1.0 / float(sc["frequency_hz"])))
-    t_end = min(duration, fade + delays + 2.0 / float(sc["frequency_hz"]))
+    fade = max(float(g.get("delay", 0.0)) + float(g.get("fade", 1.0 / float(g["frequency_hz"]))) for g in sigs)
+    t_end = min(duration, fade + delays + 2.0 / f_hz)
     return np.linspace(0.0, t_end, max(n, 2 * SAMPLES_PER_PERIOD) + 1)[1:]
 
 
@@ -93,7 +104,7 @@ def quasi_static_path(spec: PipelineSpec, mech, duration: float) -> tuple[np.nda
                 op = find_operating_point(mech, w=wd, q_guess=q, **kw)
         except IrodError as exc:
             raise ScenarioError(
-                f"{spec.path}: [scenario] amplitude {spec.scenario['amplitude']:g}: at t = {tk:.3g} s even a "
+                f"{spec.path}: {_what(spec)}: at t = {tk:.3g} s even a "
                 f"perfectly tracking controller has no assembled equilibrium ({' '.join(str(exc).split())[:160]}); "
                 "reduce [scenario] amplitude") from None
         q = op.q
@@ -121,7 +132,7 @@ def _check_limits(spec: PipelineSpec, mech, t: np.ndarray, q: np.ndarray) -> Non
         bad = np.flatnonzero((qj < lo) | (qj > hi))
         if bad.size:
             raise ScenarioError(
-                f"{spec.path}: [scenario] amplitude {spec.scenario['amplitude']:g} drives joint {joint!r} to "
+                f"{spec.path}: {_what(spec)} drives joint {joint!r} to "
                 f"{qj[bad[0]]:.4g} at t = {t[bad[0]]:.3g} s (with perfect tracking), outside {source} "
                 f"[{lo:.4g}, {hi:.4g}]; reduce [scenario] amplitude")
 
@@ -150,7 +161,10 @@ def preflight(path: str | pathlib.Path, quick: bool = False) -> PipelineSpec:
 
     spec = read_pipeline(path)
     mech = load_mechanism(spec.mechanism_path)
-    duration = spec.settings(quick)["duration"]
-    t, q = quasi_static_path(spec, mech, duration)
-    _check_limits(spec, mech, t, q)
+    settings = spec.settings(quick)
+    for sc in spec.scenarios or (spec.scenario,):    # each scenario as the spec's first
+        one = spec if sc is spec.scenario else dataclasses.replace(spec, scenario=sc)
+        duration = settings["scenarios"][sc["name"]]["duration"] if "scenarios" in settings else settings["duration"]
+        t, q = quasi_static_path(one, mech, duration)
+        _check_limits(one, mech, t, q)
     return spec

@@ -12,6 +12,10 @@ def _num(x):
     return None if x is None or not math.isfinite(float(x)) else float(x)
 
 
+def _metrics(metrics: dict) -> dict:
+    return {k: {n: _num(x) for n, x in v.items()} if isinstance(v, dict) else _num(v) for k, v in metrics.items()}
+
+
 def _design_entry(d, metrics: dict) -> dict:
     """One design's ``designs.<key>`` entry (certified figures, controllers, nonlinear metrics)."""
     return {
@@ -31,13 +35,12 @@ def _design_entry(d, metrics: dict) -> dict:
         "synthesis_seconds": d.seconds,
         # from the certificate: stable, and gamma (1 - 1e-3) refused by the Hamiltonian test
         "certified": bool(d.spectral_abscissa < 0 and d.tightness_refused),
-        "metrics": {k: {n: _num(x) for n, x in v.items()} if isinstance(v, dict) else _num(v)
-                    for k, v in metrics.items()},
+        "metrics": _metrics(metrics),
     }
 
 
 def results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h,
-                 diagnostics: dict | None = None) -> dict:
+                 diagnostics: dict | None = None, scenarios: dict | None = None) -> dict:
     """The ``results.json`` dictionary of a run (JSON-safe: non-finite numbers become ``null``).
 
     Parameters
@@ -65,6 +68,10 @@ def results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err,
     diagnostics : dict, optional
         From :func:`~irod_mb.cases.run_diagnostics.run_diagnostics`: each design's
         ``diagnostics`` entry, the top-level ``outer_search`` and ``warnings``.
+    scenarios : dict, optional
+        From :func:`~irod_mb.cases.nonlinear_runs.scenario_metrics` (``name -> design -> metrics``):
+        written as ``scenarios``, with ``scenario_rankings`` (``name -> metric -> designs``, best
+        first); each design's ``metrics`` stays the first scenario's.
 
     Returns
     -------
@@ -93,6 +100,11 @@ def results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err,
          "gamma_lower": _num(pt.gamma_lower) if pt.gamma_lower > 0 else None,
          "seconds": round(pt.seconds, 3), "error": pt.error}
         for pt in irod_history]
+    if scenarios is not None:
+        from irod_mb.cases.nonlinear_runs import rank_designs
+
+        out["scenarios"] = {name: {key: _metrics(m) for key, m in by.items()} for name, by in scenarios.items()}
+        out["scenario_rankings"] = {name: rank_designs(by) for name, by in scenarios.items()}
     out["linear_check"] = {"amplitude_scale": 1e-3, "max_relative_error": lin_err}
     if diagnostics is not None:
         out["outer_search"], out["warnings"] = diagnostics["outer_search"], list(diagnostics["warnings"])

@@ -91,6 +91,47 @@ def _diagnostics_sections(res: dict) -> list:
     return [R.Section("Diagnostics", items)]
 
 
+def _signals_text(sc: dict) -> str:
+    """``signal a @ f Hz`` of each driven signal of a scenario, with its phase and delay if any."""
+    from irod_mb.cases.scenario import scenario_signals
+
+    parts = []
+    for g in scenario_signals(sc):
+        extra = "".join(f", {k} {g[k]:g}" for k in ("phase_deg", "delay", "fade") if k in g)
+        parts.append(f"{g['signal']} {g['amplitude']:g} at {g['frequency_hz']:g} Hz{extra}")
+    return "; ".join(parts)
+
+
+def _scenario_sections(result) -> list:
+    """One metrics table (and the tracking errors) per scenario, when the pipeline lists several."""
+    res, spec, sims = result.results, result.spec, result.simulations
+    scen = res.get("scenarios") or {}
+    if len(scen) < 2:
+        return []
+    items: list = ["Every design runs on every scenario of the pipeline ([[scenario]]); each design's metrics in "
+                   "the tables above are the first scenario's. Metrics over each scenario's own window (after "
+                   "its fade-in); the ranking lists the designs from best (smallest) to worst."]
+    for k, (name, by) in enumerate(scen.items()):
+        sc = spec.scenario_named(name)
+        window = res["settings"]["metric_window"] if k == 0 else res["settings"]["scenarios"][name]["metric_window"]
+        rows = {_LABELS.get(key, key): {"RMS tracking error": m["rms_tracking_error"],
+                                         "max |sensitivity|": m["max_abs_sensitivity"],
+                                         "control energy [J]": m["control_energy"]} for key, m in by.items()}
+        ranks = res.get("scenario_rankings", {}).get(name, {})
+        order = "; ".join(f"{metric}: {' < '.join(_LABELS.get(d, d) for d in keys)}" for metric, keys in ranks.items())
+        items.append(R.Table(rows, caption=f"scenario {name}: {_signals_text(sc)}; tracked {sc['tracked']}, metrics "
+                                           f"over [{window[0]:g}, {window[1]:g}] s", index_name="design"))
+        if order:
+            items.append(f"Ranking in scenario {name}: {order}.")
+        prefix = "" if k == 0 else f"{name}/"
+        if k > 0 and all(prefix + key in sims for key in by):
+            items.append(R.time_plot(sims[prefix + "irod"]["t"],
+                                     {_LABELS.get(key, key): (sims[prefix + key]["t"], sims[prefix + key]["tracked"])
+                                      for key in by},
+                                     ylabel=f"{sc['tracked']} (deviation)", title=f"tracking error, scenario {name}"))
+    return [R.Section("Scenarios", items)]
+
+
 def _report_sections(result) -> list:
     from irod_mb.cases.objectives import objective_summary
     from irod_mb.control.sensitivity import closed_loop
@@ -114,6 +155,7 @@ def _report_sections(result) -> list:
             R.Table(_design_table(res), caption="Designs, certificates and nonlinear metrics", index_name="design"),
             *([summary] if (summary := objective_summary(res)) else []),
         ]),
+        *_scenario_sections(result),
         *_diagnostics_sections(res),
         *_thesis_sections(res, ours),
         R.Section("Time responses", [

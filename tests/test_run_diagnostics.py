@@ -11,7 +11,12 @@ import pytest
 
 from irod_mb.cases.casestudy import CaseStudy
 from irod_mb.cases.pipeline_spec import read_pipeline
-from irod_mb.cases.run_diagnostics import SENSITIVITY_GAP, open_loop_stability, outer_search_report, run_diagnostics
+from irod_mb.cases.run_diagnostics import (
+    SENSITIVITY_GAP,
+    open_loop_stability,
+    outer_search_report,
+    run_diagnostics,
+)
 from irod_mb.control.design import DesignPoint
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller

@@ -419,7 +419,7 @@ class PipelineSpec:
         return s
 
     def _scenario_settings(self, sc: dict, quick: bool) -> dict:
-        from irod_mb.cases.scenario import fade_in_end   # scenario.py imports this module
+        from irod_mb.cases.scenario import fade_in_end  # scenario.py imports this module
 
         over = self.quick if quick else {}
         d = float(over.get("duration", sc["duration"]))

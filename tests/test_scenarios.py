@@ -155,6 +155,7 @@ _SMALL_QUICK = """[quick]
 grid_design = 2
 grid_check = 3
 duration = 10.0
+steady_after = 4.0
 outer_iterations = 2
 outer_xatol = 0.05
 irod_bmi = "none"
@@ -184,7 +185,7 @@ def test_two_scenarios_end_to_end(root, tmp_path):
         for metric, keys in ranks.items():
             vals = [res["scenarios"][name][k][metric] for k in keys]
             assert vals == sorted(vals) and sorted(keys) == sorted(res["designs"])
-    assert res["settings"]["scenarios"]["lift_and_push"]["metric_window"] == [pytest.approx(3.0), 10.0]
+    assert res["settings"]["scenarios"]["lift_and_push"]["metric_window"] == [4.0, 10.0]
     page = (out / "report.html").read_text()
     assert "scenario lift:" in page and "scenario lift_and_push:" in page and "Ranking in scenario lift_and_push" in page
     log = (out / "log.txt").read_text()

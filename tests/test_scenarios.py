@@ -176,7 +176,8 @@ def test_two_scenarios_end_to_end(root, tmp_path):
     out = tmp_path / "out"
     assert main(["run", str(p), "--quick", "--out", str(out)]) == 0
     res = json.loads((out / "results.json").read_text())
-    assert list(res["scenarios"]) == ["lift", "lift_and_push"] and set(res["scenario_rankings"]) == set(res["scenarios"])
+    assert list(res["scenarios"]) == ["lift", "lift_and_push"]
+    assert set(res["scenario_rankings"]) == set(res["scenarios"])
     for key, d in res["designs"].items():       # the top-level metrics stay the first scenario's
         assert res["scenarios"]["lift"][key] == d["metrics"]
         a, b = res["scenarios"]["lift"][key], res["scenarios"]["lift_and_push"][key]
@@ -185,9 +186,11 @@ def test_two_scenarios_end_to_end(root, tmp_path):
         for metric, keys in ranks.items():
             vals = [res["scenarios"][name][k][metric] for k in keys]
             assert vals == sorted(vals) and sorted(keys) == sorted(res["designs"])
-    assert res["settings"]["scenarios"]["lift_and_push"]["metric_window"] == [4.0, 10.0]
+    # the window starts when the reference's 5 s fade-in ends (the push's ends at 1 + 2 s)
+    assert res["settings"]["scenarios"]["lift_and_push"]["metric_window"] == [5.0, 10.0]
     page = (out / "report.html").read_text()
-    assert "scenario lift:" in page and "scenario lift_and_push:" in page and "Ranking in scenario lift_and_push" in page
+    assert "scenario lift:" in page and "scenario lift_and_push:" in page
+    assert "Ranking in scenario lift_and_push" in page
     log = (out / "log.txt").read_text()
     assert "scenario lift_and_push: irod rms=" in log and "scenario lift: nominal rms=" in log
     # independent recomputation of a second-scenario metric from its own runs (in-process, serial)

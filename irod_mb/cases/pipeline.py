@@ -37,6 +37,7 @@ import time
 
 import numpy as np
 
+from irod_mb.blas_threads import single_blas_thread
 from irod_mb.cases.casestudy import CaseModel, CaseStudy
 from irod_mb.cases.machine_plant import unscale_controller
 from irod_mb.cases.nonlinear_runs import (
@@ -261,6 +262,12 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
         Bad pipeline file, scenario out of range (:func:`~irod_mb.cases.preflight.preflight`,
         before any design), failed synthesis or simulation.
     """
+    with single_blas_thread():      # small matrices: BLAS threads only cost time (irod_mb.blas_threads)
+        return _run_case(case, quick, executor, checked)
+
+
+def _run_case(case, quick: bool, executor: cf.Executor | None, checked: PipelineSpec | None) -> CaseResult:
+    """:func:`run_case` with the BLAS threads limited."""
     t_start = time.perf_counter()
     spec = checked if checked is not None else preflight(pipeline_path(str(case)), quick=quick)
     settings = spec.settings(quick)

@@ -168,19 +168,44 @@ def _refine(A, B, C, D, w_lo, w_hi, g, w):
     return g, w
 
 
+def _schur_scan(A, B, C, D, omegas) -> np.ndarray:
+    """sigma_max on a grid through the complex Schur form ``A = Z T Z^H`` (any A, defective included).
+
+    ``(jw I - T) X = Z^H B`` is triangular: one back substitution, vectorized over the
+    frequencies, costs ``O(n^2 m)`` a frequency instead of a dense ``O(n^3)`` solve. The
+    unitary similarity keeps the response; the back substitution is backward stable.
+    """
+    T, Z = sla.schur(A, output="complex")
+    Bt = Z.conj().T @ B
+    Ct = C @ Z
+    n, m = B.shape
+    d = np.diag(T)
+    out = np.empty(omegas.size)
+    for k in range(0, omegas.size, 512):
+        jw = 1j * omegas[k:k + 512]
+        f = jw.size
+        X = np.empty((n, f * m), dtype=complex)     # row i: x_i at every frequency, (f, m) flattened
+        for i in range(n - 1, -1, -1):
+            r = np.tile(Bt[i], f) + T[i, i + 1:] @ X[i + 1:]
+            X[i] = r / np.repeat(jw - d[i], m)
+        G = np.einsum("pn,nfm->fpm", Ct, X.reshape(n, f, m)) + D[None]
+        out[k:k + 512] = np.linalg.svd(G, compute_uv=False)[:, 0]
+    return out
+
+
 def _scan(A, B, C, D, omegas, max_cond: float = 1e6) -> np.ndarray:
     """sigma_max on a grid, through the modal form when the eigenvectors are well conditioned.
 
     ``G(jw) = (C V) diag(1 / (jw - lambda)) (V^-1 B) + D`` costs no solve per
     frequency; the scan only locates peaks (the values that count are
-    re-evaluated exactly), so an ill-conditioned V falls back to exact solves.
+    re-evaluated exactly), so an ill-conditioned V falls back to the Schur form (:func:`_schur_scan`).
     """
     n = A.shape[0]
     if n == 0 or B.size == 0 or C.size == 0:
         return sigma_max_grid(A, B, C, D, omegas)
     lam, V = np.linalg.eig(A)
-    if np.linalg.cond(V) > max_cond:
-        return sigma_max_grid(A, B, C, D, omegas)
+    if np.linalg.cond(V) > max_cond:   # defective or nearly so (e.g. a sensitivity-augmented loop)
+        return _schur_scan(A, B, C, D, omegas)
     Bm = np.linalg.solve(V, B)
     Cm = C @ V
     out = np.empty(omegas.size)

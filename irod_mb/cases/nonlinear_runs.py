@@ -219,9 +219,7 @@ def simulate_designs(spec: PipelineSpec, study: CaseStudy, designs: dict, settin
                 params = dict(base)
                 params[p_unc] = base[p_unc] + dp
                 jobs[key + tag] = simulation_job(spec, params, d.controller_si, settings["duration"])
-    small = dict(jobs["irod"])
-    small["amplitude_scale"] = 1e-3
-    jobs["irod_small"] = small
+    jobs.update({"irod_small": dict(jobs["irod"], amplitude_scale=1e-3)} if "irod" in jobs else {})
     own = executor is None
     ex = (default_executor() if own else executor)
     sims: dict[str, dict] = {}

@@ -57,7 +57,8 @@ from irod_mb.control.design import integrated_design
 from irod_mb.control.sensitivity import Controller
 from irod_mb.control.synthesis import certify, certify_models, synthesize
 from irod_mb.control.synthesis.comparators import nominal_hinf, robust_hinf
-from irod_mb.parallel import SerialExecutor
+from irod_mb.control.synthesis.phases import PHASE_SECONDS
+from irod_mb.parallel import SerialExecutor, default_executor
 from irod_mb.progress import Progress
 from irod_mb.resources import pipeline_file
 
@@ -263,22 +264,32 @@ def run_case(case: str | pathlib.Path, quick: bool = False, executor: cf.Executo
         before any design), failed synthesis or simulation.
     """
     with single_blas_thread():      # small matrices: BLAS threads only cost time (irod_mb.blas_threads)
-        return _run_case(case, quick, executor, checked)
+        own = executor is None
+        ex = default_executor() if own else executor
+        try:
+            return _run_case(case, quick, ex, checked)
+        finally:
+            if own:
+                ex.shutdown(cancel_futures=True)
 
 
-def _run_case(case, quick: bool, executor: cf.Executor | None, checked: PipelineSpec | None) -> CaseResult:
-    """:func:`run_case` with the BLAS threads limited."""
-    t_start = time.perf_counter()
+def _run_case(case, quick: bool, ex: cf.Executor, checked: PipelineSpec | None) -> CaseResult:
+    """:func:`run_case` with the BLAS threads limited and the simulations' executor ``ex``."""
+    t_start, phases0 = time.perf_counter(), dict(PHASE_SECONDS)
     spec = checked if checked is not None else preflight(pipeline_path(str(case)), quick=quick)
     settings = spec.settings(quick)
     settings["metric_window"] = list(metric_window(spec, settings))   # after the fade-in, quick or full
     study = CaseStudy(spec)
-    timing: dict[str, float] = {"pre-flight checks": time.perf_counter() - t_start}
-    designs, models, irod_history = _designs(study, settings, timing)
     h = {u.parameter: u.sensitivity_step(study.nominal[u.parameter]) for u in spec.uncertain}
-    t0 = time.perf_counter()
-    sims = simulate_designs(spec, study, designs, settings, h, executor)
-    timing["nonlinear simulations"] = time.perf_counter() - t0
+    timing: dict[str, float] = {"pre-flight checks": time.perf_counter() - t_start}
+    with cf.ThreadPoolExecutor(max_workers=1) as waiter:   # waits for the runs started before the IROD search
+        designs, models, irod_history, early = _designs(study, settings, timing, ex, waiter, h)
+        t0 = time.perf_counter()
+        later = {k: d for k, d in designs.items() if k not in ("nominal", "robust")}
+        sims = simulate_designs(spec, study, later, settings, h, ex)
+        sims_early, timing["nonlinear simulations (nominal, robust; during the IROD search)"] = early.result()
+        sims.update(sims_early)
+        timing["nonlinear simulations (the rest, after the designs)"] = time.perf_counter() - t0
     metrics = design_metrics(designs, sims, settings["metric_window"][0], h)
     t = sims["irod_small"]["t"]
     y_lin = linear_response(models["irod"], spec, designs["irod"].controller_si, t, 1e-3)
@@ -290,54 +301,76 @@ def _run_case(case, quick: bool, executor: cf.Executor | None, checked: Pipeline
     timing["diagnostics"] = time.perf_counter() - t0
     timing["total"] = time.perf_counter() - t_start
     timing["linearizations"] = study.timing["linearize"]
+    for kind in ("LMI", "local phase"):       # of every synthesis above (the split of the design stages)
+        timing[f"{kind} (all designs)"] = PHASE_SECONDS[kind] - phases0.get(kind, 0.0)
     results = results_dict(spec, quick, settings, designs, metrics, irod_history, lin_err, timing, study, h,
                            diagnostics=diagnostics)
     return CaseResult(spec=spec, results=results, designs=designs, simulations=sims,
                       models=models, history=list(irod_history), study=study)
 
 
-def _designs(study: CaseStudy, settings: dict, timing: dict):
-    """The three designs (nominal, robust, IROD) with the dynamic pre-flight run after the first."""
+def _timed_simulations(spec, study, designs, settings, h, ex) -> tuple[dict, float]:
+    """:func:`~irod_mb.cases.nonlinear_runs.simulate_designs` and its wall time, s."""
+    t0 = time.perf_counter()
+    return simulate_designs(spec, study, designs, settings, h, ex), time.perf_counter() - t0
+
+
+def _standard_designs(study: CaseStudy, settings: dict, timing: dict, ex: cf.Executor, cm0: CaseModel,
+                      grid_design: list, grid_check: list):
+    """The nominal and robust designs; the dynamic pre-flight simulation runs on ``ex`` meanwhile."""
     spec = study.spec
     p_des, p_unc = spec.design_parameter, " x ".join(spec.uncertain_parameters)
-    nominal = dict(study.nominal)
     order = spec.order
-    # no wall-clock limits anywhere: iteration counts only, so a run is reproducible
-    synth_kw = {"order": order, "polish_iter": settings["polish_iter"], "max_steps": settings["bmi_steps"]}
+    t0 = time.perf_counter()
+    # The full-order LMI's controller reconstruction is inaccurate on these plants, so the
+    # nominal design is also polished from the robust controller (any start is fair: the
+    # objective is the nominal loop's norm) and the better certified design is kept.
+    res_nom0 = nominal_hinf(cm0.plant, bmi=False, lmi_starts=False, polish_iter=settings["polish_iter"],
+                            lower_bound=settings["lower_bound"] is not False)
+    # dynamic pre-flight: the scenario under the first design must stay in the mechanism's range (the
+    # quasi-static check ran before any design); on the executor while the robust design runs
+    pre = ex.submit(simulate_job, simulation_job(spec, {}, unscale_controller(spec, res_nom0.controller),
+                                                 settings["duration"]))
+    res_rob = robust_hinf([g.plant for g in grid_design], order=order, warm_start=res_nom0.controller,
+                          polish_iter=settings["polish_iter"], max_steps=settings["bmi_steps"],
+                          bmi=settings["robust_bmi"], lower_bound=settings["lower_bound"] is not False)
+    t1 = time.perf_counter()
+    pre.result()                                  # raises ScenarioError before the IROD search
+    timing["pre-flight simulation (waited for, after the robust design)"] = preflight_s = time.perf_counter() - t1
+    res_nom1 = synthesize(cm0.plant, (), order=order, warm_start=res_rob.controller, bmi=False,
+                          lmi_starts=False, polish_iter=settings["polish_iter"], lower_bound=False)
+    res_nom = res_nom0 if res_nom0.gamma <= res_nom1.gamma else dataclasses.replace(
+        res_nom1, gamma_lower=res_nom0.gamma_lower, gamma_lower_method=res_nom0.gamma_lower_method)
+    nom = _outcome(study, "nominal", {p_des: study.nominal[p_des]}, res_nom, "nominal loop", cm0, grid_check)
+    rob = _outcome(study, "robust", {p_des: study.nominal[p_des]}, res_rob,
+                   f"worst nominal loop over {len(grid_design)} {p_unc} values", cm0, grid_check)
+    timing["synthesis (nominal, robust)"] = time.perf_counter() - t0 - preflight_s
+    return nom, rob
+
+
+def _designs(study: CaseStudy, settings: dict, timing: dict, ex: cf.Executor, waiter: cf.Executor, h: dict):
+    """The three designs (nominal, robust, IROD) with the dynamic pre-flight run after the first.
+
+    The nonlinear runs of the nominal and robust designs start on ``ex`` before the IROD search
+    (``waiter`` waits for them): the returned future gives ``(simulations, seconds)``.
+    """
+    spec = study.spec
+    p_des = spec.design_parameter
     with Progress(f"{spec.name}: designs", total=3) as bar:
         cm0 = study.model_at({})
         check_objective(spec, cm0.plant)          # H2 channels without a direct term, before any design
         grid_design = [study.model_at(v, derivatives=False) for v in study.uncertain_grid(settings["grid_design"])]
         grid_check = [study.model_at(v, derivatives=False) for v in study.uncertain_grid(settings["grid_check"])]
-        t0 = time.perf_counter()
-        # The full-order LMI's controller reconstruction is inaccurate on these plants, so the
-        # nominal design is also polished from the robust controller (any start is fair: the
-        # objective is the nominal loop's norm) and the better certified design is kept.
-        res_nom0 = nominal_hinf(cm0.plant, bmi=False, lmi_starts=False, polish_iter=settings["polish_iter"],
-                                lower_bound=settings["lower_bound"] is not False)
-        # dynamic pre-flight: the scenario under the first design must stay in the mechanism's
-        # range (the quasi-static check ran before any design)
-        t1 = time.perf_counter()
-        simulate_job(simulation_job(spec, {}, unscale_controller(spec, res_nom0.controller), settings["duration"]))
-        preflight_s = time.perf_counter() - t1
-        res_rob = robust_hinf([g.plant for g in grid_design], order=order, warm_start=res_nom0.controller,
-                              polish_iter=settings["polish_iter"], max_steps=settings["bmi_steps"],
-                              bmi=settings["robust_bmi"], lower_bound=settings["lower_bound"] is not False)
-        res_nom1 = synthesize(cm0.plant, (), order=order, warm_start=res_rob.controller, bmi=False,
-                              lmi_starts=False, polish_iter=settings["polish_iter"], lower_bound=False)
-        res_nom = res_nom0 if res_nom0.gamma <= res_nom1.gamma else dataclasses.replace(
-            res_nom1, gamma_lower=res_nom0.gamma_lower, gamma_lower_method=res_nom0.gamma_lower_method)
-        nom = _outcome(study, "nominal", {p_des: nominal[p_des]}, res_nom, "nominal loop", cm0, grid_check)
+        nom, rob = _standard_designs(study, settings, timing, ex, cm0, grid_design, grid_check)
         bar.update(note=f"nominal gamma={nom.gamma_objective:.4g}")
-        rob = _outcome(study, "robust", {p_des: nominal[p_des]}, res_rob,
-                       f"worst nominal loop over {len(grid_design)} {p_unc} values", cm0, grid_check)
         bar.update(note=f"robust gamma={rob.gamma_objective:.4g}")
-        timing["synthesis (nominal, robust)"] = time.perf_counter() - t0 - preflight_s
-        timing["pre-flight simulation"] = preflight_s
+        early = waiter.submit(_timed_simulations, spec, study, {"nominal": nom, "robust": rob}, settings, h, ex)
         t0 = time.perf_counter()
         best_aug = min((nom, rob), key=lambda d: d.gamma_augmented)
-        b_star, irod_synth, irod_history = irod_search(study, settings, synth_kw | {"order": settings["irod_order"]},
-                                                        best_aug.controller)
+        # no wall-clock limits anywhere: iteration counts only, so a run is reproducible
+        synth_kw = {"order": settings["irod_order"], "polish_iter": settings["polish_iter"],
+                    "max_steps": settings["bmi_steps"]}
+        b_star, irod_synth, irod_history = irod_search(study, settings, synth_kw, best_aug.controller)
         cm_star = study.model_at({p_des: b_star})
         center = {p_des: b_star}
         grid_star = [study.model_at({**center, **v}, derivatives=False)
@@ -351,7 +384,7 @@ def _designs(study: CaseStudy, settings: dict, timing: dict):
         t0 = time.perf_counter()
         designs[spec.objective["kind"]] = _objective_outcome(study, irod, cm_star, grid_star)
         timing[f"{spec.objective['kind']} design"] = time.perf_counter() - t0
-    return designs, {"nominal": cm0, "irod": cm_star}, irod_history
+    return designs, {"nominal": cm0, "irod": cm_star}, irod_history, early
 
 
 def _objective_outcome(study: CaseStudy, irod: DesignOutcome, cm: CaseModel, grid: list[CaseModel]):

@@ -6,14 +6,21 @@
 * :func:`augmented_bounds` -- the full-order bound of the augmented plant;
 * :func:`run_jobs` -- the local runs on an executor, best kept;
 * :func:`relaxed_bound_for` -- the relaxed LMI (3.21) around the design, with a certifying P.
+
+The time spent in each kind of phase (``"LMI"``: the LMI starts and bounds; ``"local phase"``:
+the nonsmooth BFGS and the BMI) accumulates in :data:`PHASE_SECONDS`, read by the design runs'
+time split.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
+import functools
 import multiprocessing
 import os
+import time
+from collections import defaultdict
 
 import numpy as np
 
@@ -26,10 +33,27 @@ from irod_mb.control.synthesis.starts import stabilize
 from irod_mb.errors import SolverError
 from irod_mb.parallel import map_ordered
 
-__all__ = ["augmented_bounds", "lmi_starts_for", "nominal_phase", "relaxed_bound_for", "run_jobs",
-           "stabilized_start"]
+__all__ = ["PHASE_SECONDS", "augmented_bounds", "lmi_starts_for", "nominal_phase", "relaxed_bound_for",
+           "run_jobs", "stabilized_start"]
+
+PHASE_SECONDS: defaultdict = defaultdict(float)  # wall seconds by phase kind, summed over this process's calls
 
 
+def _timed(kind: str):
+    """Add the wall time of every call of the decorated phase to ``PHASE_SECONDS[kind]``."""
+    def deco(fn):
+        @functools.wraps(fn)
+        def wrapper(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                PHASE_SECONDS[kind] += time.perf_counter() - t0
+        return wrapper
+    return deco
+
+
+@_timed("LMI")
 def nominal_phase(models, lower_bound, solver_opts, statuses, st: LocalSettings):
     """Nominal full-order LMI controller per model and, if asked, the certified nominal bound.
 
@@ -71,6 +95,7 @@ def nominal_phase(models, lower_bound, solver_opts, statuses, st: LocalSettings)
     return controllers, lower
 
 
+@_timed("LMI")
 def lmi_starts_for(models, use, nominal_full, solver_opts, statuses, st: LocalSettings):
     """The LMI starts: (3.31) from the (3.25) gain, and the nominal full-order controllers.
 
@@ -168,6 +193,7 @@ def stabilized_start(scored, lfts, nc, st: LocalSettings, statuses):
                       "or a warm_start")
 
 
+@_timed("LMI")
 def augmented_bounds(models, K0, g0, nc, lower, solver_opts, statuses):
     """The certified full-order bound of each augmented plant (free controller), into ``lower``.
 
@@ -220,6 +246,7 @@ def _map_jobs(jobs, executor: cf.Executor | None) -> list:
         ex.shutdown()
 
 
+@_timed("local phase")
 def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None, statuses, n_random: int = 0):
     """Local runs from every start of ``pool`` (on ``executor`` when there are several); best kept.
 
@@ -276,6 +303,7 @@ def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None
     return best, hist, len(outs)
 
 
+@_timed("LMI")
 def relaxed_bound_for(relaxed_bound, lfts, K, gamma, lower, solver_opts, statuses):
     """The relaxed LMI (3.21) in a box holding the design and a Lyapunov matrix that certifies it.
 

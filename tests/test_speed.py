@@ -1,0 +1,82 @@
+"""The speed work of issue 14: the Schur peak scan and the BLAS thread limit."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from irod_mb.blas_threads import _loaded_openblas, single_blas_thread
+from irod_mb.control.norms import hinf_norm_certified
+from irod_mb.control.peaks import _scan, _schur_scan, frequency_grid, sigma_max_grid
+
+
+def _defective(seed: int, n: int = 6):
+    """A sensitivity-augmented-like system: ``[[A, 0], [dA, A]]`` repeats every pole (Jordan pairs)."""
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((n, n)) - 3.0 * np.eye(n)
+    A -= (max(np.linalg.eigvals(A).real) + 0.5) * np.eye(n)
+    dA = rng.standard_normal((n, n))
+    Aa = np.block([[A, np.zeros((n, n))], [dA, A]])
+    B = rng.standard_normal((2 * n, 3))
+    C = rng.standard_normal((2, 2 * n))
+    D = 0.1 * rng.standard_normal((2, 3))
+    return Aa, B, C, D
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_schur_scan_matches_exact_solves_on_defective_systems(seed):
+    A, B, C, D = _defective(seed)
+    w = frequency_grid(A, per_decade=6, local=3)
+    exact = sigma_max_grid(A, B, C, D, w)
+    np.testing.assert_allclose(_schur_scan(A, B, C, D, w), exact, rtol=1e-9)
+
+
+def test_schur_scan_known_answer_first_order():
+    # G(s) = 2 / (s + 1): |G(jw)| = 2 / sqrt(1 + w^2)
+    w = np.array([0.0, 0.5, 1.0, 10.0, 1e3])
+    s = _schur_scan(np.array([[-1.0]]), np.array([[2.0]]), np.array([[1.0]]), np.zeros((1, 1)), w)
+    np.testing.assert_allclose(s, 2.0 / np.sqrt(1.0 + w ** 2), rtol=1e-14)
+
+
+def test_scan_uses_schur_form_when_eigenvectors_are_ill_conditioned():
+    A, B, C, D = _defective(7)
+    assert np.linalg.cond(np.linalg.eig(A)[1]) > 1e6      # the fallback branch is the one tested
+    w = np.logspace(-2, 2, 300)
+    np.testing.assert_allclose(_scan(A, B, C, D, w), sigma_max_grid(A, B, C, D, w), rtol=1e-9)
+
+
+def test_certified_norm_of_defective_system_matches_dense_grid():
+    A, B, C, D = _defective(3)
+    r = hinf_norm_certified((A, B, C, D), fast=True)
+    w = np.unique(np.r_[np.logspace(-3, 3, 20000), r.omega])
+    dense = sigma_max_grid(A, B, C, D, w).max()
+    assert dense <= r.value * (1 + 1e-9)
+    assert r.value <= dense * (1 + 1e-6)
+    # the scan through the Schur form changes no certified value
+    H = sla.block_diag(np.eye(6), 2.0 * np.eye(6))       # a diagonal similarity: same system
+    r2 = hinf_norm_certified((H @ A @ np.linalg.inv(H), H @ B, C @ np.linalg.inv(H), D), fast=True)
+    assert abs(r2.value - r.value) <= 1e-7 * r.value
+
+
+def test_single_blas_thread_limits_and_restores():
+    libs = _loaded_openblas()
+    if not libs:
+        pytest.skip("no OpenBLAS loaded (another BLAS): nothing to limit")
+    before = [get() for _, get in libs]
+    env = os.environ.get("OPENBLAS_NUM_THREADS")
+    with single_blas_thread():
+        assert [get() for _, get in libs] == [1] * len(libs)
+        assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
+    assert [get() for _, get in libs] == before
+    assert os.environ.get("OPENBLAS_NUM_THREADS") == env
+
+
+def test_single_blas_thread_can_be_switched_off(monkeypatch):
+    libs = _loaded_openblas()
+    monkeypatch.setenv("IROD_BLAS_THREADS", "0")
+    before = [get() for _, get in libs]
+    with single_blas_thread():
+        assert [get() for _, get in libs] == before

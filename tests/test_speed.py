@@ -80,3 +80,14 @@ def test_single_blas_thread_can_be_switched_off(monkeypatch):
     before = [get() for _, get in libs]
     with single_blas_thread():
         assert [get() for _, get in libs] == before
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_grid_peak_through_the_schur_scan_is_the_exact_one(seed, monkeypatch):
+    """The fast scan only chooses where to evaluate; near the top its values are the exact ones."""
+    import irod_mb.control.peaks as P
+
+    A, B, C, D = _defective(seed, n=8)
+    fast = P.grid_peak(A, B, C, D, refine=1, coarse=True)
+    monkeypatch.setattr(P, "_schur_scan", sigma_max_grid)         # the previous path: exact solves
+    assert P.grid_peak(A, B, C, D, refine=1, coarse=True) == fast

@@ -198,14 +198,20 @@ def _scan(A, B, C, D, omegas, max_cond: float = 1e6) -> np.ndarray:
 
     ``G(jw) = (C V) diag(1 / (jw - lambda)) (V^-1 B) + D`` costs no solve per
     frequency; the scan only locates peaks (the values that count are
-    re-evaluated exactly), so an ill-conditioned V falls back to the Schur form (:func:`_schur_scan`).
+    re-evaluated exactly), so an ill-conditioned V falls back to the Schur form (:func:`_schur_scan`),
+    with exact values within 1e-3 of the top and beside them (so the peaks are chosen as by exact solves).
     """
     n = A.shape[0]
     if n == 0 or B.size == 0 or C.size == 0:
         return sigma_max_grid(A, B, C, D, omegas)
     lam, V = np.linalg.eig(A)
     if np.linalg.cond(V) > max_cond:   # defective or nearly so (e.g. a sensitivity-augmented loop)
-        return _schur_scan(A, B, C, D, omegas)
+        s = _schur_scan(A, B, C, D, omegas)
+        # where the search goes is decided near the top: there (and beside) the values are the exact ones
+        near = np.nonzero(s >= (1.0 - 1e-3) * s.max())[0]
+        idx = np.unique(np.clip(np.r_[near - 1, near, near + 1], 0, s.size - 1))
+        s[idx] = sigma_max_grid(A, B, C, D, omegas[idx])
+        return s
     Bm = np.linalg.solve(V, B)
     Cm = C @ V
     out = np.empty(omegas.size)

@@ -1,4 +1,4 @@
-"""One BLAS thread for the design runs: small dense matrices lose time to threading.
+"""One BLAS thread for the design runs, and threads across independent models instead.
 
 The synthesis works on matrices of a few dozen rows (closed loops of 10 to 70
 states): a multi-threaded OpenBLAS only wakes, spins and synchronizes its
@@ -8,16 +8,24 @@ BLAS thread and 160 ms with two when another process keeps the second core busy.
 :func:`single_blas_thread` limits every OpenBLAS that numpy and scipy loaded to
 one thread for the ``with`` block (and sets ``OPENBLAS_NUM_THREADS=1`` for the
 worker processes started in it), then restores the previous settings.
+
+The cores are better used one level up: :func:`thread_map` runs independent
+evaluations (the norms of a robust design's models, the certificates of a check
+grid) on a few threads (``IROD_THREADS``, default ``min(2, cores)``); LAPACK
+releases the GIL, so two such evaluations run at once.
 """
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import contextlib
 import ctypes
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 
-__all__ = ["single_blas_thread"]
+import numpy as np
+
+__all__ = ["single_blas_thread", "thread_map"]
 
 _SETTERS = ("openblas_set_num_threads", "scipy_openblas_set_num_threads", "scipy_openblas_set_num_threads64_",
             "openblas_set_num_threads64_")
@@ -62,8 +70,7 @@ def single_blas_thread() -> Iterator[None]:
     if n <= 0:
         yield
         return
-    import numpy  # noqa: F401 - load the libraries whose threads are limited
-    import scipy.linalg  # noqa: F401
+    import scipy.linalg  # noqa: F401 - load the libraries whose threads are limited (numpy's is loaded)
 
     libs = _loaded_openblas()
     before = [get() for _, get in libs]
@@ -80,3 +87,37 @@ def single_blas_thread() -> Iterator[None]:
             os.environ.pop("OPENBLAS_NUM_THREADS", None)
         else:
             os.environ["OPENBLAS_NUM_THREADS"] = env_before
+
+
+def _with_errstate(fn, err):
+    def run(item):
+        with np.errstate(**err):       # numpy's error state is per thread: the caller's one applies
+            return fn(item)
+    return run
+
+
+def thread_map(fn: Callable, items: Iterable) -> list:
+    """``[fn(item) for item in items]``, on ``IROD_THREADS`` threads when there are several items.
+
+    Threads are started for the call and joined before it returns (no thread outlives it, so a
+    process pool forked later inherits none). Exceptions are raised as by the loop (the first
+    item's first).
+
+    Parameters
+    ----------
+    fn : callable
+        Function of one item; thread-safe (numpy and scipy routines are).
+    items : iterable
+        The items.
+
+    Returns
+    -------
+    list
+        The results, in order.
+    """
+    items = list(items)
+    n = min(len(items), int(os.environ.get("IROD_THREADS", "0")) or min(2, os.cpu_count() or 1))
+    if n <= 1:
+        return [fn(item) for item in items]
+    with cf.ThreadPoolExecutor(max_workers=n) as pool:
+        return list(pool.map(_with_errstate(fn, np.geterr()), items))

@@ -91,3 +91,42 @@ def test_grid_peak_through_the_schur_scan_is_the_exact_one(seed, monkeypatch):
     fast = P.grid_peak(A, B, C, D, refine=1, coarse=True)
     monkeypatch.setattr(P, "_schur_scan", sigma_max_grid)         # the previous path: exact solves
     assert P.grid_peak(A, B, C, D, refine=1, coarse=True) == fast
+
+
+def test_thread_map_keeps_order_errors_and_the_error_state(monkeypatch):
+    from irod_mb.blas_threads import thread_map
+
+    monkeypatch.setenv("IROD_THREADS", "2")
+    assert thread_map(lambda k: k * k, range(7)) == [k * k for k in range(7)]
+    with np.errstate(divide="ignore"):
+        assert thread_map(lambda _: np.geterr()["divide"], range(3)) == ["ignore"] * 3
+
+    def boom(k):
+        raise ValueError(f"item {k}")
+
+    with pytest.raises(ValueError, match="item 0"):
+        thread_map(boom, range(3))
+
+
+def test_multi_model_value_and_gradient_are_the_serial_ones(monkeypatch):
+    """The robust design's models on threads: the same worst norm, the same model's gradient."""
+    from test_synthesis_plants import dc_motor
+
+    from irod_mb.control.norms import hinf_norm
+    from irod_mb.control.synthesis.direct import _value_grad
+    from irod_mb.control.synthesis.lft import LFTModel
+
+    from irod_mb.control.synthesis import synthesize
+
+    K = synthesize(dc_motor()[0], order="full", polish_iter=20, starts=0, bmi=False, lower_bound=False).controller
+    lfts = [LFTModel.build(dc_motor(J=J)[0], [], None, K.nc) for J in (0.008, 0.01, 0.012)]
+    monkeypatch.setenv("IROD_THREADS", "1")
+    f1, g1 = _value_grad(lfts, K.theta)
+    monkeypatch.setenv("IROD_THREADS", "2")
+    f2, g2 = _value_grad(lfts, K.theta)
+    assert np.isfinite(f1) and f1 == f2 and np.array_equal(g1, g2)
+    worst = max(hinf_norm(l.closed_loop(K.theta)) for l in lfts)     # independent: the public norm
+    assert abs(f2 - worst) <= 1e-6 * worst
+    # the gradient is the worst model's own
+    i = int(np.argmax([hinf_norm(l.closed_loop(K.theta)) for l in lfts]))
+    assert np.array_equal(_value_grad([lfts[i]], K.theta)[1], g2)

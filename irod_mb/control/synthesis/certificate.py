@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from irod_mb.blas_threads import thread_map
 from irod_mb.control.norms import NormResult, hamiltonian_test, hinf_norm_certified
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller, closed_loop, sensitivity_closed_loop, spectral_abscissa
@@ -75,6 +76,18 @@ def default_min_decay(plants: Sequence[GeneralizedPlant], rel: float = 1e-6) -> 
     return max(rel * fast, 1e-12)
 
 
+def _certify_one(model, controller: Controller, min_decay: float):
+    """``(closed loop, spectral abscissa, NormResult)`` of one model; CertificateError if not stable."""
+    pl, dps, ws = model
+    T = sensitivity_closed_loop(pl, dps, controller, ws) if len(dps) else closed_loop(pl, controller)
+    a = spectral_abscissa(np.asarray(T.A))
+    if not a < -min_decay:
+        raise CertificateError(f"{pl.name}: closed loop is not stable with the margin (spectral abscissa "
+                               f"{a:.3g} >= -{min_decay:.3g} 1/s); the design is refused")
+    r: NormResult = hinf_norm_certified(T, min_decay=min_decay)
+    return T, a, r
+
+
 def certify_models(models: Sequence[tuple], controller: Controller, *, claimed: float | None = None,
                    claimed_rtol: float = 1e-6, tight: float = 1e-3,
                    min_decay: float | None = None) -> Certificate:
@@ -107,14 +120,9 @@ def certify_models(models: Sequence[tuple], controller: Controller, *, claimed: 
     if min_decay is None:
         min_decay = default_min_decay([m[0] for m in models])
     norms, alphas, sys_worst, gworst = [], [], None, -np.inf
-    for pl, dps, ws in models:
-        T = sensitivity_closed_loop(pl, dps, controller, ws) if len(dps) else closed_loop(pl, controller)
-        a = spectral_abscissa(np.asarray(T.A))
+    # the models are independent: on threads (irod_mb.blas_threads.thread_map), the first failure raised
+    for T, a, r in thread_map(lambda m: _certify_one(m, controller, min_decay), models):
         alphas.append(a)
-        if not a < -min_decay:
-            raise CertificateError(f"{pl.name}: closed loop is not stable with the margin (spectral abscissa "
-                                   f"{a:.3g} >= -{min_decay:.3g} 1/s); the design is refused")
-        r: NormResult = hinf_norm_certified(T, min_decay=min_decay)
         norms.append(r)
         if r.value > gworst:
             gworst, sys_worst = r.value, T

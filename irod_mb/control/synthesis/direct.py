@@ -20,6 +20,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from irod_mb.blas_threads import thread_map
 from irod_mb.control.norms import hinf_norm_certified
 from irod_mb.control.synthesis._bfgs import bfgs
 from irod_mb.control.synthesis.bmi import LFTModel
@@ -28,38 +29,48 @@ from irod_mb.errors import CertificateError
 __all__ = ["direct_hinf"]
 
 
+def _model_norm(l: LFTModel, theta, stiff_limit, min_decay, fast):
+    """``(closed loop, NormResult)`` of one model, or None where the point is infeasible."""
+    Acl, Bcl, Ccl, Dcl = l.closed_loop(theta)
+    if np.linalg.norm(Acl, 1) > stiff_limit or np.max(np.linalg.eigvals(Acl).real) >= -min_decay:
+        return None
+    try:
+        return (Acl, Bcl, Ccl, Dcl), hinf_norm_certified((Acl, Bcl, Ccl, Dcl), fast=fast, min_decay=min_decay)
+    except CertificateError:
+        return None
+
+
+def _peak_grad(l: LFTModel, loop, w: float) -> np.ndarray:
+    """Gradient of the largest singular value of ``T(j w)`` with respect to theta."""
+    Acl, Bcl, Ccl, Dcl = loop
+    N = Acl.shape[0]
+    if np.isfinite(w):
+        R = np.linalg.inv(1j * w * np.eye(N) - Acl)
+        T = Ccl @ R @ Bcl + Dcl
+        Lm = l.E0 + Ccl @ R @ l.B0
+        Rm = l.C0 @ R @ Bcl + l.D0w
+    else:
+        T, Lm, Rm = Dcl.astype(complex), l.E0.astype(complex), l.D0w.astype(complex)
+    U, s, Vh = np.linalg.svd(T)
+    u, v = U[:, 0], Vh[0].conj()
+    a = Lm.conj().T @ u
+    b = Rm @ v
+    G = np.real(np.outer(a.conj(), b))
+    return l.theta_grad(G)
+
+
 def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray, stiff_limit: float = np.inf,
                 min_decay: float = 0.0, max_pole: float = np.inf, fast: bool | str = True):
-    best, grad = -np.inf, None
     nc = lfts[0].nc
     if nc and np.isfinite(max_pole) and np.max(np.abs(np.linalg.eigvals(theta[:nc, :nc]))) > max_pole:
         return np.inf, np.zeros(theta.shape)
-    for l in lfts:
-        Acl, Bcl, Ccl, Dcl = l.closed_loop(theta)
-        if np.linalg.norm(Acl, 1) > stiff_limit or np.max(np.linalg.eigvals(Acl).real) >= -min_decay:
-            return np.inf, np.zeros(theta.shape)
-        try:
-            r = hinf_norm_certified((Acl, Bcl, Ccl, Dcl), fast=fast, min_decay=min_decay)
-        except CertificateError:
-            return np.inf, np.zeros(theta.shape)
-        if r.value > best:
-            best = r.value
-            w = r.omega
-            N = Acl.shape[0]
-            if np.isfinite(w):
-                R = np.linalg.inv(1j * w * np.eye(N) - Acl)
-                T = Ccl @ R @ Bcl + Dcl
-                Lm = l.E0 + Ccl @ R @ l.B0
-                Rm = l.C0 @ R @ Bcl + l.D0w
-            else:
-                T, Lm, Rm = Dcl.astype(complex), l.E0.astype(complex), l.D0w.astype(complex)
-            U, s, Vh = np.linalg.svd(T)
-            u, v = U[:, 0], Vh[0].conj()
-            a = Lm.conj().T @ u
-            b = Rm @ v
-            G = np.real(np.outer(a.conj(), b))
-            grad = l.theta_grad(G)
-    return best, grad
+    # the models' norms are independent: on threads (irod_mb.blas_threads.thread_map)
+    outs = thread_map(lambda l: _model_norm(l, theta, stiff_limit, min_decay, fast), lfts)
+    if any(o is None for o in outs):
+        return np.inf, np.zeros(theta.shape)
+    i = max(range(len(outs)), key=lambda k: (outs[k][1].value, -k))     # the first model at the worst norm
+    loop, r = outs[i]
+    return r.value, _peak_grad(lfts[i], loop, r.omega)
 
 
 def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 500,

@@ -21,6 +21,7 @@ import concurrent.futures as cf
 import contextlib
 import ctypes
 import os
+import threading
 from collections.abc import Callable, Iterable, Iterator
 
 import numpy as np
@@ -100,8 +101,8 @@ def thread_map(fn: Callable, items: Iterable) -> list:
     """``[fn(item) for item in items]``, on ``IROD_THREADS`` threads when there are several items.
 
     Threads are started for the call and joined before it returns (no thread outlives it, so a
-    process pool forked later inherits none). Exceptions are raised as by the loop (the first
-    item's first).
+    process pool forked later inherits none); called from a thread other than the main one it
+    runs serially (no nested pools). Exceptions are raised as by the loop (the first item's first).
 
     Parameters
     ----------
@@ -117,7 +118,7 @@ def thread_map(fn: Callable, items: Iterable) -> list:
     """
     items = list(items)
     n = min(len(items), int(os.environ.get("IROD_THREADS", "0")) or min(2, os.cpu_count() or 1))
-    if n <= 1:
+    if n <= 1 or threading.current_thread() is not threading.main_thread():   # no nested pools
         return [fn(item) for item in items]
     with cf.ThreadPoolExecutor(max_workers=n) as pool:
         return list(pool.map(_with_errstate(fn, np.geterr()), items))

@@ -130,3 +130,12 @@ def test_multi_model_value_and_gradient_are_the_serial_ones(monkeypatch):
     # the gradient is the worst model's own
     i = int(np.argmax([hinf_norm(l.closed_loop(K.theta)) for l in lfts]))
     assert np.array_equal(_value_grad([lfts[i]], K.theta)[1], g2)
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_certified_norm_on_threads_is_the_serial_one(fast, monkeypatch):
+    A, B, C, D = _defective(5)
+    monkeypatch.setenv("IROD_THREADS", "1")
+    r1 = hinf_norm_certified((A, B, C, D), fast=fast)
+    monkeypatch.setenv("IROD_THREADS", "2")
+    assert hinf_norm_certified((A, B, C, D), fast=fast) == r1

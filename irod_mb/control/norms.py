@@ -30,6 +30,7 @@ import control
 import numpy as np
 import scipy.linalg as sla
 
+from irod_mb.blas_threads import thread_map
 from irod_mb.control.peaks import _refine, frequency_grid, grid_peak, sigma_max, sigma_max_grid
 from irod_mb.errors import CertificateError, InputError
 
@@ -341,7 +342,9 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, mi
             g, w = g_bb, w_bb
     for _ in range(5):
         g, w = _bisection(A, B, C, D, g, w, rtol)
-        ok = _test_balanced(A, B, C, D, g * (1 + 4 * rtol))
+        # the test above the value and the agreement tests below it are independent: on threads
+        levels = [g * (1 + 4 * rtol)] + [g * (1 - f) for f in agree]
+        ok, *accepted = thread_map(lambda lv: _test_balanced(A, B, C, D, lv), levels)
         if ok:
             break
         s, ws = _probe_max(A, B, C, D, g * (1 + 4 * rtol))
@@ -350,8 +353,8 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, mi
     else:
         raise CertificateError(f"H-infinity norm could not be certified (lower bound {g:.8g} at {w:.6g} "
                                "rad/s): the Hamiltonian test does not confirm it")
-    for f in agree:
-        if _test_balanced(A, B, C, D, g * (1 - f)):
+    for f, acc in zip(agree, accepted):
+        if acc:
             raise CertificateError(
                 f"H-infinity norm refused: the Hamiltonian test accepts {g * (1 - f):.8g} although sigma_max "
                 f"reaches {g:.8g} at {w:.6g} rad/s, so its eigenvalues are unreliable on this system "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import numpy as np
@@ -138,4 +139,5 @@ def test_certified_norm_on_threads_is_the_serial_one(fast, monkeypatch):
     monkeypatch.setenv("IROD_THREADS", "1")
     r1 = hinf_norm_certified((A, B, C, D), fast=fast)
     monkeypatch.setenv("IROD_THREADS", "2")
-    assert hinf_norm_certified((A, B, C, D), fast=fast) == r1
+    r2 = hinf_norm_certified((A, B, C, D), fast=fast)
+    assert np.array_equal(dataclasses.astuple(r1), dataclasses.astuple(r2), equal_nan=True)

@@ -114,10 +114,9 @@ def test_multi_model_value_and_gradient_are_the_serial_ones(monkeypatch):
     from test_synthesis_plants import dc_motor
 
     from irod_mb.control.norms import hinf_norm
+    from irod_mb.control.synthesis import synthesize
     from irod_mb.control.synthesis.direct import _value_grad
     from irod_mb.control.synthesis.lft import LFTModel
-
-    from irod_mb.control.synthesis import synthesize
 
     K = synthesize(dc_motor()[0], order="full", polish_iter=20, starts=0, bmi=False, lower_bound=False).controller
     lfts = [LFTModel.build(dc_motor(J=J)[0], [], None, K.nc) for J in (0.008, 0.01, 0.012)]

@@ -320,9 +320,7 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, mi
     for nm, M in (("A", A), ("B", B), ("C", C), ("D", D)):
         if not np.all(np.isfinite(M)):
             raise InputError(f"system matrix {nm} has a non-finite entry")
-    n = A.shape[0]
-    alpha = spectral_abscissa(A)
-    nan = float("nan")
+    n, alpha, nan = A.shape[0], spectral_abscissa(A), float("nan")
     if alpha >= -min_decay:
         return NormResult(np.inf, 0.0, rtol, np.inf, np.inf, alpha, np.inf, min_decay)
     if B.size == 0 or C.size == 0:

@@ -15,6 +15,7 @@ time split.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import copy
 import dataclasses
 import functools
 import multiprocessing
@@ -79,13 +80,12 @@ def nominal_phase(models, lower_bound, solver_opts, statuses, st: LocalSettings)
     """
     controllers, lower = [], {}
     for i, (pl, _, _) in enumerate(models):
-        r = full_order_lmi(pl, solver_opts=solver_opts)
-        statuses[f"full-order LMI (nominal) model {i}"] = f"{r.status}, primal gamma={r.gamma:.6g}"
-        controllers.append(r.controller)
-        if not lower_bound:
+        status, K, bound = _nominal_model(pl, bool(lower_bound), solver_opts, st.min_decay)
+        statuses[f"full-order LMI (nominal) model {i}"] = status
+        controllers.append(K)
+        if bound is None:
             continue
-        gK = worst_norm([LFTModel.build(pl, [], None, pl.n)], r.controller.theta, min_decay=st.min_decay)
-        lb, s = full_order_bound(pl, upper=gK if np.isfinite(gK) else r.gamma * 1.01, solver_opts=solver_opts)
+        lb, s, gK = bound
         statuses[f"full-order bound (nominal) model {i}"] = s
         if np.isfinite(gK) and lb > gK:
             statuses[f"full-order bound (nominal) model {i}"] += f"; {lb:.8g} > certified {gK:.8g}: dropped"
@@ -93,6 +93,34 @@ def nominal_phase(models, lower_bound, solver_opts, statuses, st: LocalSettings)
         key = "full-order LMI (nominal)"
         lower[key] = max(lower.get(key, 0.0), lb)
     return controllers, lower
+
+
+_NOMINAL_CACHE: dict = {}   # plant (exact matrices) and settings -> nominal_phase's work for that plant
+
+
+def _nominal_model(pl, lower_bound: bool, solver_opts, min_decay: float):
+    """The full-order LMI of one plant and, if asked, its certified bound: ``(status, K, (lb, s, gK) or None)``.
+
+    Deterministic in its inputs, so kept for a plant met again with the same matrices (the nominal
+    plant is also the middle model of a robust design's grid): the repeat costs nothing.
+    """
+    key = (tuple((M.shape, M.tobytes()) if M is not None else None for M in
+                 (pl.A, pl.B1, pl.B2, pl.C1, pl.C2, pl.D11, pl.D12, pl.D21, pl.D22)),
+           lower_bound, repr(solver_opts), float(min_decay))
+    if key in _NOMINAL_CACHE:
+        status, K, bound = _NOMINAL_CACHE[key]
+        return status, copy.deepcopy(K), bound
+    r = full_order_lmi(pl, solver_opts=solver_opts)
+    bound = None
+    if lower_bound:
+        gK = worst_norm([LFTModel.build(pl, [], None, pl.n)], r.controller.theta, min_decay=min_decay)
+        lb, s = full_order_bound(pl, upper=gK if np.isfinite(gK) else r.gamma * 1.01, solver_opts=solver_opts)
+        bound = (lb, s, gK)
+    out = (f"{r.status}, primal gamma={r.gamma:.6g}", r.controller, bound)
+    if len(_NOMINAL_CACHE) >= 32:
+        _NOMINAL_CACHE.pop(next(iter(_NOMINAL_CACHE)))
+    _NOMINAL_CACHE[key] = out
+    return out
 
 
 @_timed("LMI")

@@ -97,7 +97,7 @@ def _with_errstate(fn, err):
     return run
 
 
-def thread_map(fn: Callable, items: Iterable) -> list:
+def thread_map(fn: Callable, items: Iterable, enabled: bool = True) -> list:
     """``[fn(item) for item in items]``, on ``IROD_THREADS`` threads when there are several items.
 
     Threads are started for the call and joined before it returns (no thread outlives it, so a
@@ -110,6 +110,8 @@ def thread_map(fn: Callable, items: Iterable) -> list:
         Function of one item; thread-safe (numpy and scipy routines are).
     items : iterable
         The items.
+    enabled : bool
+        False runs the loop serially (for work too small to pay for starting threads, ~0.2 ms).
 
     Returns
     -------
@@ -118,7 +120,7 @@ def thread_map(fn: Callable, items: Iterable) -> list:
     """
     items = list(items)
     n = min(len(items), int(os.environ.get("IROD_THREADS", "0")) or min(2, os.cpu_count() or 1))
-    if n <= 1 or threading.current_thread() is not threading.main_thread():   # no nested pools
+    if not enabled or n <= 1 or threading.current_thread() is not threading.main_thread():   # no nested pools
         return [fn(item) for item in items]
     with cf.ThreadPoolExecutor(max_workers=n) as pool:
         return list(pool.map(_with_errstate(fn, np.geterr()), items))

@@ -99,6 +99,7 @@ def test_thread_map_keeps_order_errors_and_the_error_state(monkeypatch):
 
     monkeypatch.setenv("IROD_THREADS", "2")
     assert thread_map(lambda k: k * k, range(7)) == [k * k for k in range(7)]
+    assert thread_map(lambda k: k * k, range(7), enabled=False) == [k * k for k in range(7)]
     with np.errstate(divide="ignore"):
         assert thread_map(lambda _: np.geterr()["divide"], range(3)) == ["ignore"] * 3
 
@@ -120,6 +121,9 @@ def test_multi_model_value_and_gradient_are_the_serial_ones(monkeypatch):
 
     K = synthesize(dc_motor()[0], order="full", polish_iter=20, starts=0, bmi=False, lower_bound=False).controller
     lfts = [LFTModel.build(dc_motor(J=J)[0], [], None, K.nc) for J in (0.008, 0.01, 0.012)]
+    import irod_mb.control.synthesis.direct as DI
+
+    monkeypatch.setattr(DI, "_THREAD_STATES", 0)       # threads even for these small loops
     monkeypatch.setenv("IROD_THREADS", "1")
     f1, g1 = _value_grad(lfts, K.theta)
     monkeypatch.setenv("IROD_THREADS", "2")
@@ -134,6 +138,9 @@ def test_multi_model_value_and_gradient_are_the_serial_ones(monkeypatch):
 
 @pytest.mark.parametrize("fast", [True, False])
 def test_certified_norm_on_threads_is_the_serial_one(fast, monkeypatch):
+    import irod_mb.control.norms as N
+
+    monkeypatch.setattr(N, "_THREAD_STATES", 0)       # threads even for this small system
     A, B, C, D = _defective(5)
     monkeypatch.setenv("IROD_THREADS", "1")
     r1 = hinf_norm_certified((A, B, C, D), fast=fast)

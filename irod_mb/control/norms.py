@@ -48,6 +48,7 @@ __all__ = [
 
 _IMAG_TOL = 1e-5  # relative real-part tolerance for "near the imaginary axis" (candidates are then checked by direct evaluation)
 _AGREE = (1e-4, 1e-3, 1e-2)  # the Hamiltonian test must refuse value (1 - a) for each a
+_THREAD_STATES = 40  # from this many states the four Hamiltonian tests of a norm run on threads
 
 
 @dataclasses.dataclass(frozen=True)
@@ -342,7 +343,7 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, mi
         g, w = _bisection(A, B, C, D, g, w, rtol)
         # the test above the value and the agreement tests below it are independent: on threads
         levels = [g * (1 + 4 * rtol)] + [g * (1 - f) for f in agree]
-        ok, *accepted = thread_map(lambda lv: _test_balanced(A, B, C, D, lv), levels)
+        ok, *accepted = thread_map(lambda lv: _test_balanced(A, B, C, D, lv), levels, enabled=n >= _THREAD_STATES)
         if ok:
             break
         s, ws = _probe_max(A, B, C, D, g * (1 + 4 * rtol))

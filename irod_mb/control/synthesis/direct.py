@@ -28,6 +28,8 @@ from irod_mb.errors import CertificateError
 
 __all__ = ["direct_hinf"]
 
+_THREAD_STATES = 12  # closed loops of this many states: a robust design's models' norms on threads
+
 
 def _model_norm(l: LFTModel, theta, stiff_limit, min_decay, fast):
     """``(closed loop, NormResult)`` of one model, or None where the point is infeasible."""
@@ -65,7 +67,8 @@ def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray, stiff_limit: float 
     if nc and np.isfinite(max_pole) and np.max(np.abs(np.linalg.eigvals(theta[:nc, :nc]))) > max_pole:
         return np.inf, np.zeros(theta.shape)
     # the models' norms are independent: on threads (irod_mb.blas_threads.thread_map)
-    outs = thread_map(lambda l: _model_norm(l, theta, stiff_limit, min_decay, fast), lfts)
+    outs = thread_map(lambda l: _model_norm(l, theta, stiff_limit, min_decay, fast), lfts,
+                      enabled=lfts[0].N >= _THREAD_STATES)
     if any(o is None for o in outs):
         return np.inf, np.zeros(theta.shape)
     i = max(range(len(outs)), key=lambda k: (outs[k][1].value, -k))     # the first model at the worst norm

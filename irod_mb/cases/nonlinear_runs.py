@@ -271,9 +271,7 @@ def simulate_designs(spec: PipelineSpec, study: CaseStudy, designs: dict, settin
     nominal = study.nominal
     steps = h if isinstance(h, dict) else {spec.uncertain_parameter: float(h)}
     jobs = _design_jobs(spec, nominal, designs, settings["duration"], steps, None, "")
-    small = dict(jobs["irod"])
-    small["amplitude_scale"] = 1e-3
-    jobs["irod_small"] = small
+    jobs.update({"irod_small": dict(jobs["irod"], amplitude_scale=1e-3)} if "irod" in jobs else {})
     for sc in spec.scenarios[1:]:
         name = sc["name"]
         jobs.update(_design_jobs(spec, nominal, designs, settings["scenarios"][name]["duration"],

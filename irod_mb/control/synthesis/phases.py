@@ -6,13 +6,21 @@
 * :func:`augmented_bounds` -- the full-order bound of the augmented plant;
 * :func:`run_jobs` -- the local runs on an executor, best kept;
 * :func:`relaxed_bound_for` -- the relaxed LMI (3.21) around the design, with a certifying P.
+
+The time spent in each kind of phase (``"LMI"``: the LMI starts and bounds; ``"local phase"``:
+the nonsmooth BFGS and the BMI) accumulates in :data:`PHASE_SECONDS`, read by the design runs'
+time split.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import copy
 import dataclasses
+import functools
 import os
+import time
+from collections import defaultdict
 
 import numpy as np
 
@@ -25,10 +33,27 @@ from irod_mb.control.synthesis.starts import stabilize
 from irod_mb.errors import SolverError
 from irod_mb.parallel import default_executor, map_ordered
 
-__all__ = ["augmented_bounds", "lmi_starts_for", "nominal_phase", "relaxed_bound_for", "run_jobs",
-           "stabilized_start"]
+__all__ = ["PHASE_SECONDS", "augmented_bounds", "lmi_starts_for", "nominal_phase", "relaxed_bound_for",
+           "run_jobs", "stabilized_start"]
+
+PHASE_SECONDS: defaultdict = defaultdict(float)  # wall seconds by phase kind, summed over this process's calls
 
 
+def _timed(kind: str):
+    """Add the wall time of every call of the decorated phase to ``PHASE_SECONDS[kind]``."""
+    def deco(fn):
+        @functools.wraps(fn)
+        def wrapper(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                PHASE_SECONDS[kind] += time.perf_counter() - t0
+        return wrapper
+    return deco
+
+
+@_timed("LMI")
 def nominal_phase(models, lower_bound, solver_opts, statuses, st: LocalSettings):
     """Nominal full-order LMI controller per model and, if asked, the certified nominal bound.
 
@@ -54,13 +79,12 @@ def nominal_phase(models, lower_bound, solver_opts, statuses, st: LocalSettings)
     """
     controllers, lower = [], {}
     for i, (pl, _, _) in enumerate(models):
-        r = full_order_lmi(pl, solver_opts=solver_opts)
-        statuses[f"full-order LMI (nominal) model {i}"] = f"{r.status}, primal gamma={r.gamma:.6g}"
-        controllers.append(r.controller)
-        if not lower_bound:
+        status, K, bound = _nominal_model(pl, bool(lower_bound), solver_opts, st.min_decay)
+        statuses[f"full-order LMI (nominal) model {i}"] = status
+        controllers.append(K)
+        if bound is None:
             continue
-        gK = worst_norm([LFTModel.build(pl, [], None, pl.n)], r.controller.theta, min_decay=st.min_decay)
-        lb, s = full_order_bound(pl, upper=gK if np.isfinite(gK) else r.gamma * 1.01, solver_opts=solver_opts)
+        lb, s, gK = bound
         statuses[f"full-order bound (nominal) model {i}"] = s
         if np.isfinite(gK) and lb > gK:
             statuses[f"full-order bound (nominal) model {i}"] += f"; {lb:.8g} > certified {gK:.8g}: dropped"
@@ -70,6 +94,35 @@ def nominal_phase(models, lower_bound, solver_opts, statuses, st: LocalSettings)
     return controllers, lower
 
 
+_NOMINAL_CACHE: dict = {}   # plant (exact matrices) and settings -> nominal_phase's work for that plant
+
+
+def _nominal_model(pl, lower_bound: bool, solver_opts, min_decay: float):
+    """The full-order LMI of one plant and, if asked, its certified bound: ``(status, K, (lb, s, gK) or None)``.
+
+    Deterministic in its inputs, so kept for a plant met again with the same matrices (the nominal
+    plant is also the middle model of a robust design's grid): the repeat costs nothing.
+    """
+    key = (tuple((M.shape, M.tobytes()) if M is not None else None for M in
+                 (pl.A, pl.B1, pl.B2, pl.C1, pl.C2, pl.D11, pl.D12, pl.D21, pl.D22)),
+           lower_bound, repr(solver_opts), float(min_decay))
+    if key in _NOMINAL_CACHE:
+        status, K, bound = _NOMINAL_CACHE[key]
+        return status, copy.deepcopy(K), bound
+    r = full_order_lmi(pl, solver_opts=solver_opts)
+    bound = None
+    if lower_bound:
+        gK = worst_norm([LFTModel.build(pl, [], None, pl.n)], r.controller.theta, min_decay=min_decay)
+        lb, s = full_order_bound(pl, upper=gK if np.isfinite(gK) else r.gamma * 1.01, solver_opts=solver_opts)
+        bound = (lb, s, gK)
+    out = (f"{r.status}, primal gamma={r.gamma:.6g}", r.controller, bound)
+    if len(_NOMINAL_CACHE) >= 32:
+        _NOMINAL_CACHE.pop(next(iter(_NOMINAL_CACHE)))
+    _NOMINAL_CACHE[key] = out
+    return out
+
+
+@_timed("LMI")
 def lmi_starts_for(models, use, nominal_full, solver_opts, statuses, st: LocalSettings):
     """The LMI starts: (3.31) from the (3.25) gain, and the nominal full-order controllers.
 
@@ -167,6 +220,7 @@ def stabilized_start(scored, lfts, nc, st: LocalSettings, statuses):
                       "or a warm_start")
 
 
+@_timed("LMI")
 def augmented_bounds(models, K0, g0, nc, lower, solver_opts, statuses):
     """The certified full-order bound of each augmented plant (free controller), into ``lower``.
 
@@ -217,6 +271,7 @@ def _map_jobs(jobs, executor: cf.Executor | None) -> list:
         ex.shutdown()
 
 
+@_timed("local phase")
 def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None, statuses, n_random: int = 0):
     """Local runs from every start of ``pool`` (on ``executor`` when there are several); best kept.
 
@@ -273,6 +328,7 @@ def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None
     return best, hist, len(outs)
 
 
+@_timed("LMI")
 def relaxed_bound_for(relaxed_bound, lfts, K, gamma, lower, solver_opts, statuses):
     """The relaxed LMI (3.21) in a box holding the design and a Lyapunov matrix that certifies it.
 

@@ -1,0 +1,175 @@
+"""The speed work of issue 14: the Schur peak scan and the BLAS thread limit."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from irod_mb.blas_threads import _loaded_openblas, single_blas_thread
+from irod_mb.control.norms import hinf_norm_certified
+from irod_mb.control.peaks import _scan, _schur_scan, frequency_grid, sigma_max_grid
+
+
+def _defective(seed: int, n: int = 6):
+    """A sensitivity-augmented-like system: ``[[A, 0], [dA, A]]`` repeats every pole (Jordan pairs)."""
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((n, n)) - 3.0 * np.eye(n)
+    A -= (max(np.linalg.eigvals(A).real) + 0.5) * np.eye(n)
+    dA = rng.standard_normal((n, n))
+    Aa = np.block([[A, np.zeros((n, n))], [dA, A]])
+    B = rng.standard_normal((2 * n, 3))
+    C = rng.standard_normal((2, 2 * n))
+    D = 0.1 * rng.standard_normal((2, 3))
+    return Aa, B, C, D
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_schur_scan_matches_exact_solves_on_defective_systems(seed):
+    A, B, C, D = _defective(seed)
+    w = frequency_grid(A, per_decade=6, local=3)
+    exact = sigma_max_grid(A, B, C, D, w)
+    np.testing.assert_allclose(_schur_scan(A, B, C, D, w), exact, rtol=1e-9)
+
+
+def test_schur_scan_known_answer_first_order():
+    # G(s) = 2 / (s + 1): |G(jw)| = 2 / sqrt(1 + w^2)
+    w = np.array([0.0, 0.5, 1.0, 10.0, 1e3])
+    s = _schur_scan(np.array([[-1.0]]), np.array([[2.0]]), np.array([[1.0]]), np.zeros((1, 1)), w)
+    np.testing.assert_allclose(s, 2.0 / np.sqrt(1.0 + w ** 2), rtol=1e-14)
+
+
+def test_scan_uses_schur_form_when_eigenvectors_are_ill_conditioned():
+    A, B, C, D = _defective(7)
+    assert np.linalg.cond(np.linalg.eig(A)[1]) > 1e6      # the fallback branch is the one tested
+    w = np.logspace(-2, 2, 300)
+    np.testing.assert_allclose(_scan(A, B, C, D, w), sigma_max_grid(A, B, C, D, w), rtol=1e-9)
+
+
+def test_certified_norm_of_defective_system_matches_dense_grid():
+    A, B, C, D = _defective(3)
+    r = hinf_norm_certified((A, B, C, D), fast=True)
+    w = np.unique(np.r_[np.logspace(-3, 3, 20000), r.omega])
+    dense = sigma_max_grid(A, B, C, D, w).max()
+    assert dense <= r.value * (1 + 1e-9)
+    assert r.value <= dense * (1 + 1e-6)
+    # the scan through the Schur form changes no certified value
+    H = sla.block_diag(np.eye(6), 2.0 * np.eye(6))       # a diagonal similarity: same system
+    r2 = hinf_norm_certified((H @ A @ np.linalg.inv(H), H @ B, C @ np.linalg.inv(H), D), fast=True)
+    assert abs(r2.value - r.value) <= 1e-7 * r.value
+
+
+def test_single_blas_thread_limits_and_restores():
+    libs = _loaded_openblas()
+    if not libs:
+        pytest.skip("no OpenBLAS loaded (another BLAS): nothing to limit")
+    before = [get() for _, get in libs]
+    env = os.environ.get("OPENBLAS_NUM_THREADS")
+    with single_blas_thread():
+        assert [get() for _, get in libs] == [1] * len(libs)
+        assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
+    assert [get() for _, get in libs] == before
+    assert os.environ.get("OPENBLAS_NUM_THREADS") == env
+
+
+def test_single_blas_thread_can_be_switched_off(monkeypatch):
+    libs = _loaded_openblas()
+    monkeypatch.setenv("IROD_BLAS_THREADS", "0")
+    before = [get() for _, get in libs]
+    with single_blas_thread():
+        assert [get() for _, get in libs] == before
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_grid_peak_through_the_schur_scan_is_the_exact_one(seed, monkeypatch):
+    """The fast scan only chooses where to evaluate; near the top its values are the exact ones."""
+    import irod_mb.control.peaks as P
+
+    A, B, C, D = _defective(seed, n=8)
+    fast = P.grid_peak(A, B, C, D, refine=1, coarse=True)
+    monkeypatch.setattr(P, "_schur_scan", sigma_max_grid)         # the previous path: exact solves
+    assert P.grid_peak(A, B, C, D, refine=1, coarse=True) == fast
+
+
+def test_thread_map_keeps_order_errors_and_the_error_state(monkeypatch):
+    from irod_mb.blas_threads import thread_map
+
+    monkeypatch.setenv("IROD_THREADS", "2")
+    assert thread_map(lambda k: k * k, range(7)) == [k * k for k in range(7)]
+    assert thread_map(lambda k: k * k, range(7), enabled=False) == [k * k for k in range(7)]
+    with np.errstate(divide="ignore"):
+        assert thread_map(lambda _: np.geterr()["divide"], range(3)) == ["ignore"] * 3
+
+    def boom(k):
+        raise ValueError(f"item {k}")
+
+    with pytest.raises(ValueError, match="item 0"):
+        thread_map(boom, range(3))
+
+
+def test_multi_model_value_and_gradient_are_the_serial_ones(monkeypatch):
+    """The robust design's models on threads: the same worst norm, the same model's gradient."""
+    from test_synthesis_plants import dc_motor
+
+    from irod_mb.control.norms import hinf_norm
+    from irod_mb.control.synthesis import synthesize
+    from irod_mb.control.synthesis.direct import _value_grad
+    from irod_mb.control.synthesis.lft import LFTModel
+
+    K = synthesize(dc_motor()[0], order="full", polish_iter=20, starts=0, bmi=False, lower_bound=False).controller
+    lfts = [LFTModel.build(dc_motor(J=J)[0], [], None, K.nc) for J in (0.008, 0.01, 0.012)]
+    import irod_mb.control.synthesis.direct as DI
+
+    monkeypatch.setattr(DI, "_THREAD_STATES", 0)       # threads even for these small loops
+    monkeypatch.setenv("IROD_THREADS", "1")
+    f1, g1 = _value_grad(lfts, K.theta)
+    monkeypatch.setenv("IROD_THREADS", "2")
+    f2, g2 = _value_grad(lfts, K.theta)
+    assert np.isfinite(f1) and f1 == f2 and np.array_equal(g1, g2)
+    worst = max(hinf_norm(l.closed_loop(K.theta)) for l in lfts)     # independent: the public norm
+    assert abs(f2 - worst) <= 1e-6 * worst
+    # the gradient is the worst model's own
+    i = int(np.argmax([hinf_norm(l.closed_loop(K.theta)) for l in lfts]))
+    assert np.array_equal(_value_grad([lfts[i]], K.theta)[1], g2)
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_certified_norm_on_threads_is_the_serial_one(fast, monkeypatch):
+    import irod_mb.control.norms as N
+
+    monkeypatch.setattr(N, "_THREAD_STATES", 0)       # threads even for this small system
+    A, B, C, D = _defective(5)
+    monkeypatch.setenv("IROD_THREADS", "1")
+    r1 = hinf_norm_certified((A, B, C, D), fast=fast)
+    monkeypatch.setenv("IROD_THREADS", "2")
+    r2 = hinf_norm_certified((A, B, C, D), fast=fast)
+    assert np.array_equal(dataclasses.astuple(r1), dataclasses.astuple(r2), equal_nan=True)
+
+
+def test_nominal_phase_of_a_plant_met_again_is_reused_and_the_same(monkeypatch):
+    from test_synthesis_plants import dc_motor
+
+    import irod_mb.control.synthesis.phases as PH
+    from irod_mb.control.synthesis.local import LocalSettings
+
+    calls = []
+    real = PH.full_order_lmi
+    monkeypatch.setattr(PH, "full_order_lmi", lambda *a, **k: calls.append(1) or real(*a, **k))
+    monkeypatch.setattr(PH, "_NOMINAL_CACHE", {})
+    pl = dc_motor()[0]
+    other = dc_motor(J=0.012)[0]
+    st = LocalSettings(min_decay=1e-6)
+    s1, s2 = {}, {}
+    K1, lo1 = PH.nominal_phase([(pl, [], None)], True, None, s1, st)
+    K2, lo2 = PH.nominal_phase([(other, [], None), (pl, [], None)], True, None, s2, st)
+    assert len(calls) == 2                    # pl once, other once: the repeat of pl is reused
+    assert np.array_equal(K1[0].theta, K2[1].theta) and K1[0] is not K2[1]
+    assert s1["full-order LMI (nominal) model 0"] == s2["full-order LMI (nominal) model 1"]
+    assert s1["full-order bound (nominal) model 0"] == s2["full-order bound (nominal) model 1"]
+    fresh = {}
+    monkeypatch.setattr(PH, "_NOMINAL_CACHE", {})
+    K3, lo3 = PH.nominal_phase([(pl, [], None)], True, None, fresh, st)       # recomputed: the same
+    assert np.array_equal(K3[0].theta, K1[0].theta) and lo3 == lo1 and fresh == s1

@@ -48,8 +48,11 @@ def test_cli_refuses_bad_pipeline_and_writes_nothing(tmp_path, root, capsys):
     assert not out.exists()
 
 
-def test_quick_overrides_keep_their_types(root):
-    spec = read_pipeline(root / "pipelines" / "harvester.toml")
+def test_quick_overrides_keep_their_types(root, tmp_path):
+    text = (root / "pipelines" / "harvester.toml").read_text()
+    text = text.replace('irod_bmi = "none" ', 'irod_bmi = "final"', 1).replace("../urdf/", f"{root}/urdf/")
+    (tmp_path / "h.toml").write_text(text)
+    spec = read_pipeline(tmp_path / "h.toml")
     full, quick = spec.settings(False), spec.settings(True)
     assert quick["duration"] == 25.0 and isinstance(quick["duration"], float)
     assert quick["grid_check"] == 9 and isinstance(quick["grid_check"], int)

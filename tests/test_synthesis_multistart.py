@@ -175,3 +175,32 @@ def test_default_pool_after_the_lmis_gives_the_serial_result():
     b = synthesize(pl, [d], executor=SerialExecutor(), **kw)
     assert a.starts == b.starts == 3 and "BMI (start 0)" in a.statuses  # 2 structured + 1 random
     np.testing.assert_array_equal(a.controller.theta, b.controller.theta)
+
+
+def _cli_json(capsys, args):
+    import json
+
+    assert main(["synthesize", *args, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+@pytest.mark.slow
+def test_cli_defaults_to_the_library_multistart_and_reproduces_with_starts_and_seed(tmp_path, capsys):
+    """``irod synthesize`` without --starts is the library default ("auto"); --starts N --seed S reproduce."""
+    import json
+
+    from irod_mb.control.synthesis.core import AUTO_STARTS
+
+    pl, d = dc_motor()
+    p, dp = tmp_path / "p.json", tmp_path / "d.json"
+    p.write_text(json.dumps(pl.to_dict()))
+    dp.write_text(json.dumps(d.to_dict()))
+    base = [str(p), "--sensitivity", str(dp), "--order", "0"]
+    default = _cli_json(capsys, base)
+    explicit = _cli_json(capsys, base + ["--starts", str(AUTO_STARTS), "--seed", "0"])
+    lib = synthesize(pl, [d], order=0)
+    assert default["controller"] == explicit["controller"] and default["gamma"] == explicit["gamma"]
+    assert default["starts"] == lib.starts > AUTO_STARTS  # the random starts besides the structured ones
+    np.testing.assert_array_equal(np.array(default["controller"]["Dc"]), lib.controller.Dc)
+    assert main(["synthesize", *base, "--starts", "many"]) == 2
+    assert "or 'auto'" in capsys.readouterr().err

@@ -10,8 +10,11 @@ output is one JSON object with the keys ``gamma`` (certified),
 ``max_controller_pole``, ``controller_fastest_pole``,
 ``controller_largest_gain``, ``starts`` and ``seconds``. ``--starts N``
 adds N seeded random starts to the structured ones (run in parallel);
-the same ``--seed`` gives the same controller. An order above the plant's
-is refused at once (exit status 2). ``--objective h2`` designs for the H2
+the default, ``auto``, is the library's (:func:`irod_mb.control.synthesis.auto_starts`:
+a few random starts on a cold design; for ``--objective h2`` the default ``n_random`` of
+:func:`irod_mb.control.synthesis.h2_local.h2_fixed_order`); ``--starts 0``
+keeps to the structured starts (fastest). The same ``--seed`` gives the
+same controller. An order above the plant's is refused at once (exit status 2). ``--objective h2`` designs for the H2
 norm of the (sensitivity-augmented) loop instead
 (:func:`irod_mb.control.synthesis.h2_local.h2_fixed_order`, orders 1..n,
 strictly proper controller); its JSON keys are ``objective``, ``h2``
@@ -43,7 +46,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--sensitivity", type=pathlib.Path, action="append", default=[], metavar="DPLANT.json",
                    help="dG/db for one uncertain parameter (repeat for several)")
     p.add_argument("--order", default="full", help="controller order: an integer >= 0 or 'full' (default)")
-    p.add_argument("--starts", default="0", help="seeded random starts in addition to the structured ones (default 0)")
+    p.add_argument("--starts", default="auto",
+                   help="seeded random starts in addition to the structured ones: an integer >= 0, or 'auto' "
+                        "(default: the library's, a few on a cold design)")
     p.add_argument("--seed", default="0", help="seed of the random starts (default 0)")
     p.add_argument("--objective", choices=("hinf", "h2"), default="hinf",
                    help="hinf (default): H-infinity norm of the loop; h2: its H2 norm (docs/objectives.md)")
@@ -63,11 +68,14 @@ def _order(text: str):
     return k
 
 
-def _count(name: str, text: str) -> int:
+def _count(name: str, text: str, auto: bool = False) -> int | str:
+    if auto and text == "auto":
+        return "auto"
     try:
         k = int(text)
     except ValueError:
-        raise InputError(f"--{name} must be an integer >= 0, got {text!r}") from None
+        also = " or 'auto'" if auto else ""
+        raise InputError(f"--{name} must be an integer >= 0{also}, got {text!r}") from None
     if k < 0:
         raise InputError(f"--{name} must be >= 0, got {k}")
     return k
@@ -91,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     from irod_mb.control.synthesis import synthesize
 
     order = _order(args.order)
-    starts, seed = _count("starts", args.starts), _count("seed", args.seed)
+    starts, seed = _count("starts", args.starts, auto=True), _count("seed", args.seed)
     plant = GeneralizedPlant.from_compleib(args.plant)
     dplants = []
     for path in args.sensitivity:
@@ -115,14 +123,15 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_h2(plant, dplants, order: int, starts: int, seed: int, as_json: bool) -> int:
+def _run_h2(plant, dplants, order: int, starts: int | str, seed: int, as_json: bool) -> int:
     """``--objective h2``: the fixed-order H2 design, certified, printed like the H-infinity one."""
     import time
 
     from irod_mb.control.synthesis.h2_local import h2_fixed_order
 
     t0 = time.perf_counter()
-    r = h2_fixed_order(plant, order, dplants=dplants, n_random=starts, seed=seed)
+    more = {} if starts == "auto" else {"n_random": starts}  # "auto": h2_fixed_order's default
+    r = h2_fixed_order(plant, order, dplants=dplants, seed=seed, **more)
     out = {"objective": "h2", "h2": r.norm.value, "order": r.controller.nc,
            "controller": {k: getattr(r.controller, k).tolist() for k in ("Ac", "Bc", "Cc", "Dc")},
            "spectral_abscissa": r.norm.spectral_abscissa, "min_decay": r.min_decay,

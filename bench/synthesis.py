@@ -24,6 +24,7 @@ Run: ``PYTHONPATH=. python bench/synthesis.py [--quick]``; writes
 from __future__ import annotations
 
 import argparse
+import json
 import pathlib
 import sys
 import time
@@ -91,13 +92,14 @@ def fmt(rows, title):
             out.append(f"| {r['problem']} | | | | failed: {r['error'][:90]} | | | | | |")
             continue
         gr = r["gamma"] / r["base"] if np.isfinite(r["base"]) else 0.0
-        out.append(f"| {r['problem']} | {r['n']} | {r['order']} | {r['p']} | {r['gamma']:.5g} | {r['base']:.5g} "
-                   f"({r['runs']}) | {r['lower']:.4g} | {gr:.4f} | {r['t_ours'] / max(r['t_base'], 1e-9):.2f} | "
-                   f"{r['t_ours']:.1f} |")
+        flag = " **> 1**" if gr > 1 + 1e-9 else ""
+        out.append(f"| {r['problem']} | {r['n']} | {r['order']} | {r['p']} | {r['gamma']:.7g} | {r['base']:.7g} "
+                   f"({r['runs']}) | {r['lower']:.4g} | {gr:.6f}{flag} | "
+                   f"{r['t_ours'] / max(r['t_base'], 1e-9):.2f} | {r['t_ours']:.1f} |")
     ok = [r for r in rows if "error" not in r and np.isfinite(r["base"])]
     if ok:
         out.append(f"\nmean gamma ratio {np.mean([r['gamma'] / r['base'] for r in ok]):.4f} over {len(ok)} rows; "
-                   f"worst {max(r['gamma'] / r['base'] for r in ok):.4f}")
+                   f"worst {max(r['gamma'] / r['base'] for r in ok):.6f}")
     return "\n".join(out) + "\n"
 
 
@@ -142,16 +144,22 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a reduced row set (3 + 6 + 3 rows)")
     ap.add_argument("--out", type=pathlib.Path, default=ROOT / "bench" / "synthesis_results.md")
+    ap.add_argument("--only", nargs="+", default=None, metavar="ROW",
+                    help="run only these rows (sensitivity labels such as 'AC4, A[0,0]', or COMPleib names, "
+                         "which select the order-0 and the full-order row of that plant)")
+    ap.add_argument("--raw", type=pathlib.Path, default=None, help="also append every row as JSON to this file")
     args = ap.parse_args(argv)
-    sens_cases = [(lab, *make(), "full") for lab, make in (SENS[:3] if args.quick else SENS)]
+    keep = (lambda name: True) if args.only is None else (lambda name: name in args.only)
+    sens_cases = [(lab, *make(), "full") for lab, make in (SENS[:3] if args.quick else SENS) if keep(lab)]
     sof_cases = [(n, GeneralizedPlant.from_compleib(DATA / f"{n}.json"), [], 0) for n in
-                 (SOF[:6] if args.quick else SOF)]
+                 (SOF[:6] if args.quick else SOF) if keep(n)]
+    full_names = [n for n in (FULL[:3] if args.quick else FULL) if keep(n)]
     sens, sof = [], []
     full = ["### Full order, no sensitivity, vs SB10AD (hinfsyn)", "",
             "| problem | n | ours | hinfsyn closed loop | diff | note | lower bound | s |",
             "|---|---|---|---|---|---|---|---|"]
     statuses: dict = {}
-    total = len(sens_cases) + len(sof_cases) + len(FULL[:3] if args.quick else FULL)
+    total = len(sens_cases) + len(sof_cases) + len(full_names)
     with quiet(statuses):
         # interleaved (one sensitivity row, three order-0 rows) so a run cut short covers both tables
         run_order = [(sens, c) for c in sens_cases]
@@ -164,9 +172,13 @@ def main(argv=None) -> int:
             except IrodError as exc:
                 rows.append({"problem": lab, "error": f"{type(exc).__name__}: {exc}"})
             print(fmt(rows[-1:], lab), flush=True)
+            if args.raw is not None:
+                with args.raw.open("a") as f:
+                    f.write(json.dumps({k: (float(v) if isinstance(v, (float, np.floating)) else v)
+                                        for k, v in rows[-1].items()}) + "\n")
             done = len(sens) + len(sof)
             args.out.write_text(_render(args, sens, sof, full, f"(partial: {done} of {total} rows done)\n\n"))
-        for name in FULL[:3] if args.quick else FULL:
+        for name in full_names:
             full.append(full_order_row(name))
             print(full[-1], flush=True)
             args.out.write_text(_render(args, sens, sof, full, "(partial: full-order rows running)\n\n"))

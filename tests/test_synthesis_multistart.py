@@ -204,3 +204,11 @@ def test_cli_defaults_to_the_library_multistart_and_reproduces_with_starts_and_s
     np.testing.assert_array_equal(np.array(default["controller"]["Dc"]), lib.controller.Dc)
     assert main(["synthesize", *base, "--starts", "many"]) == 2
     assert "or 'auto'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_nominal_design_survives_a_numerical_failure_of_the_output_feedback_lmi(compleib_dir):
+    """AC9 order 0: the (3.25) gain reaches ~2e6 and Clarabel fails on (3.31); the run used to stop there."""
+    res = synthesize(GeneralizedPlant.from_compleib(compleib_dir / "AC9.json"), order=0, starts=0)
+    assert res.statuses["output-feedback LMI (3.31)"].startswith("failed")
+    assert 0 < res.gamma_lower <= res.gamma <= 1.01 * res.gamma_lower  # within 1 % of the certified bound

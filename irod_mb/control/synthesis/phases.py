@@ -17,6 +17,7 @@ import os
 
 import numpy as np
 
+from irod_mb.control.errors import InfeasibleLMIError
 from irod_mb.control.sensitivity import Controller, sensitivity_augment
 from irod_mb.control.synthesis.bmi import LFTModel, lyapunov_for
 from irod_mb.control.synthesis.bounds import full_order_bound, relaxed_lower_bound
@@ -109,7 +110,10 @@ def lmi_starts_for(models, use, nominal_full, solver_opts, statuses, st: LocalSe
         statuses["output-feedback LMI (3.31)"] = f"{of.status}, gamma={of.gamma:.6g}"
         starts.append(of.controller)
     except SolverError as exc:
-        if len(models) == 1 and not len(models[0][1]):
+        # a nominal design is refused on an infeasible LMI; a numerical failure (e.g. AC9: the (3.25)
+        # gain reaches 2e6 and Clarabel fails on (3.31)) leaves the nominal full-order starts
+        nominal = len(models) == 1 and not len(models[0][1])
+        if nominal and (isinstance(exc, InfeasibleLMIError) or not nominal_full):
             raise
         statuses["output-feedback LMI (3.31)"] = f"failed: {exc}"
     starts += nominal_full

@@ -7,11 +7,12 @@ Now a level is refuted only by a Farkas certificate rebuilt and checked in
 numpy (:mod:`irod_mb.control.synthesis.elimination`). Known answers: a plant
 the controller cannot influence (the bound is the open-loop norm, in closed
 form) and plants where SLICOT's Riccati design (independent of the LMIs)
-applies. The COMPleib sweep (117 plants, order 0 and full order) runs with
-``IROD_FULL_COMPLEIB=1`` (slow); the default run takes a seeded subset (3 plants x 2 orders,
-40 s on the shared 2-core machine). Measured there for the 86 plants with n <= 10: order 0 in
-520 s (57 designed, 29 refused by the synthesis), full order in 1060 s (61 designed); the 31
-plants with n > 10 (up to 160 states) were not run.
+applies. The COMPleib sweep runs every plant at order 0 and full order with cheap synthesis
+settings (``starts=0, bmi=False, polish_iter=100``; the bound phase as usual). The default run
+takes the 50 plants with n <= 6 (100 designs); ``IROD_FULL_COMPLEIB=1`` runs all 117. Measured with
+``bench/synthesis_compleib.py`` on the shared 2-core machine at load 5-10 (2026-12-15): the
+n <= 6 set in 304 s of synthesis time (93 s for n <= 4), n <= 10 (86 plants) in about 900 s; the
+31 plants with 11 to 160 states cost minutes each at full order (bench/synthesis_results.md).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from irod_mb.control.synthesis.lmi import full_order_lmi
 from irod_mb.control.synthesis.local import worst_norm
 from irod_mb.errors import IrodError
 
+SMALL_N = 6  # the default COMPleib sweep: plants with at most this many states (~5 min, see above)
 RICCATI_AC7 = 0.0386  # hinfsyn after adding 1e-3 measurement noise, closed on the original AC7 (issue 14)
 
 
@@ -166,9 +168,7 @@ def _names():
     names = sorted(p.stem for p in DATA.glob("*.json"))
     if os.environ.get("IROD_FULL_COMPLEIB") or os.environ.get("IROD_COMPLEIB_ALL"):
         return names
-    small = [n for n in names if len(json.loads((DATA / f"{n}.json").read_text())["A"]) <= 6]
-    rng = np.random.default_rng(14)
-    return sorted(rng.choice(small, size=min(3, len(small)), replace=False).tolist())
+    return [n for n in names if len(json.loads((DATA / f"{n}.json").read_text())["A"]) <= SMALL_N]
 
 
 @pytest.mark.slow
@@ -177,7 +177,7 @@ def _names():
 def test_compleib_bound_below_gamma(name, order):
     try:
         pl = _plant(name)
-        res = synthesize(pl, order=0 if order == "zero" else pl.n, bmi=False, polish_iter=100)
+        res = synthesize(pl, order=0 if order == "zero" else pl.n, bmi=False, polish_iter=100, starts=0)
     except IrodError as exc:  # discrete-time, no stabilizing controller of that order: nothing is claimed
         pytest.skip(f"{name}: {type(exc).__name__}")
     assert 0 <= res.gamma_lower <= res.gamma

@@ -71,6 +71,8 @@ def test_order_n_plus_1_never_worse_than_order_n(compleib_dir):
     r0 = synthesize(pl, order=0, lower_bound=False)
     r1 = synthesize(pl, order=1, lower_bound=False)
     assert r1.gamma <= r0.gamma * (1 + 1e-6)
+    # the restarted direct BFGS (polish_restarts): 0.86817 without, the bench's HIFOO baseline 0.86747
+    assert r0.gamma < 0.8670
 
 
 def test_pole_bound_is_enforced_and_reported():
@@ -212,3 +214,11 @@ def test_nominal_design_survives_a_numerical_failure_of_the_output_feedback_lmi(
     res = synthesize(GeneralizedPlant.from_compleib(compleib_dir / "AC9.json"), order=0, starts=0)
     assert res.statuses["output-feedback LMI (3.31)"].startswith("failed")
     assert 0 < res.gamma_lower <= res.gamma <= 1.01 * res.gamma_lower  # within 1 % of the certified bound
+
+
+@pytest.mark.slow
+def test_near_best_screened_random_start_is_refined(compleib_dir):
+    """NN4 order 0: the structured starts end at 1.36414; random start 3, screened to 1.3757, reaches 1.35881."""
+    res = synthesize(GeneralizedPlant.from_compleib(compleib_dir / "NN4.json"), order=0)
+    assert any("restart from start" in k for k in res.statuses)
+    assert res.gamma < 1.3598  # the bench's HIFOO-style baseline (4 runs in the same time)

@@ -57,6 +57,7 @@ from irod_mb.errors import DimensionError, InputError, SolverError
 __all__ = ["AUTO_STARTS", "SynthesisResult", "auto_starts", "synthesize", "candidate_starts", "worst_norm"]
 
 AUTO_STARTS = 4  # seeded random starts of a cold design (starts="auto")
+AUTO_RESTARTS = 3  # restarts of the direct BFGS of a cold design (polish_restarts="auto")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,6 +193,18 @@ def auto_starts(starts, warm_start, lmi_starts: bool) -> int:
     return int(starts)
 
 
+def _restarts(polish_restarts, warm_start, lmi_starts: bool) -> int:
+    """``polish_restarts``, or for ``"auto"`` :data:`AUTO_RESTARTS` on a cold design (as :func:`auto_starts`)."""
+    if isinstance(polish_restarts, str):
+        if polish_restarts != "auto":
+            raise InputError(f"polish_restarts must be an integer >= 0 or 'auto', got {polish_restarts!r}")
+        return AUTO_RESTARTS if warm_start is None and lmi_starts else 0
+    bad = isinstance(polish_restarts, bool) or not isinstance(polish_restarts, (int, np.integer))
+    if bad or polish_restarts < 0:
+        raise InputError(f"polish_restarts must be an integer >= 0 or 'auto', got {polish_restarts!r}")
+    return int(polish_restarts)
+
+
 def _padded_start(models, nc, warm_start, st: LocalSettings, o: dict) -> Controller | None:
     """The order-(nc - 1) design (no bounds, no random starts), padded by :func:`candidate_starts`."""
     try:
@@ -200,7 +213,8 @@ def _padded_start(models, nc, warm_start, st: LocalSettings, o: dict) -> Control
                        polish_iter=st.polish_iter, time_limit=st.time_limit, lmi_starts=o["lmi_starts"],
                        solver_opts=o["solver_opts"], max_controller_pole=st.max_pole, min_decay=st.min_decay,
                        executor=o["executor"], padded_start=o["padded_start"], lower_bound=False,
-                       relaxed_bound=False, starts=o["starts"], seed=o["seed"])
+                       relaxed_bound=False, starts=o["starts"], seed=o["seed"],
+                       polish_restarts=st.polish_restarts)
     except SolverError:
         return None
     return r.controller
@@ -228,7 +242,8 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
                relaxed_bound: bool | str = "auto", lower_bound: bool | str = True, lmi_starts: bool = True,
                solver_opts: dict | None = None, starts: int | str = "auto", seed: int = 0,
                executor: cf.Executor | None = None, max_controller_pole: float | None = None,
-               min_decay: float | None = None, padded_start: bool | str = "auto") -> SynthesisResult:
+               min_decay: float | None = None, padded_start: bool | str = "auto",
+               polish_restarts: int | str = "auto") -> SynthesisResult:
     """Sensitivity H-infinity synthesis of a controller of any order (thesis chapter 3).
 
     Minimizes the H-infinity norm from w to ``[z; W_1 z_b1; ...]`` of the
@@ -278,6 +293,9 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         Closed-loop poles left of ``-min_decay``, 1/s (default 1e-6 x fastest plant mode).
     padded_start : bool or "auto"
         Also start from the padded order-(nc - 1) design ("auto": 1 <= nc <= 3 below full order).
+    polish_restarts : int or "auto"
+        Restarts of the direct BFGS from its result with a fresh Hessian while it improves
+        (``"auto"``: :data:`AUTO_RESTARTS` on a cold design, none on a warm-started one, like ``starts``).
 
     Returns
     -------
@@ -295,7 +313,8 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     st = LocalSettings(min_decay=default_min_decay(plants) if min_decay is None else float(min_decay),
                        max_pole=default_max_controller_pole(plants) if max_controller_pole is None
                        else float(max_controller_pole), rtol=rtol, max_steps=max_steps, maxiter=maxiter,
-                       polish=polish, polish_iter=polish_iter, time_limit=time_limit, bmi=bmi)
+                       polish=polish, polish_iter=polish_iter, time_limit=time_limit, bmi=bmi,
+                       polish_restarts=_restarts(polish_restarts, warm_start, lmi_starts))
     opts = dict(lower_bound=lower_bound, relaxed_bound=relaxed_bound, lmi_starts=lmi_starts, seed=seed,
                 solver_opts=solver_opts, starts=auto_starts(starts, warm_start, lmi_starts), executor=executor,
                 padded_start=padded_start)

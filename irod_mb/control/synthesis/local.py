@@ -58,6 +58,10 @@ class LocalSettings:
         The synthesis objective (H-infinity by default).
     screen : bool
         A screening run: the direct BFGS uses the cheaper screening norm.
+    polish_restarts : int
+        Restarts of the direct BFGS from its own result with a fresh Hessian while it still
+        improves the certified norm by more than 1e-6 relative (HIFOO's restarts; BFGS on a
+        nonsmooth norm often stops early in a kink, REA1 order 0: 0.86817 -> 0.86574).
     """
 
     min_decay: float = 0.0
@@ -73,6 +77,7 @@ class LocalSettings:
     full_order_nominal: bool = False
     objective: object = HINF
     screen: bool = False
+    polish_restarts: int = 0
 
 
 @contextlib.contextmanager
@@ -148,12 +153,23 @@ def _balanced(theta, nc):
 
 def _direct(lfts, theta, gamma, st, cert, statuses, label):
     from irod_mb.control.synthesis.direct import direct_hinf
-    th2, _, nfev, _ = direct_hinf(lfts, _balanced(theta, lfts[0].nc), maxiter=st.polish_iter,
-                                  time_limit=st.time_limit, min_decay=st.min_decay, max_pole=st.max_pole,
-                                  screen=st.screen)
-    g2 = cert(th2)
-    statuses[label] = f"nonsmooth BFGS on the norm, {nfev} evaluations, gamma {gamma:.6g} -> {g2:.6g}"
-    return (th2, g2) if g2 < gamma else (theta, gamma)
+    g_in, total, runs = gamma, 0, 0
+    while runs <= (0 if st.screen else st.polish_restarts):
+        runs += 1
+        th2, _, nfev, _ = direct_hinf(lfts, _balanced(theta, lfts[0].nc), maxiter=st.polish_iter,
+                                      time_limit=st.time_limit, min_decay=st.min_decay, max_pole=st.max_pole,
+                                      screen=st.screen)
+        g2, total = cert(th2), total + nfev
+        if not g2 < gamma:
+            break
+        improved = gamma - g2 > 1e-6 * gamma
+        theta, gamma = th2, g2
+        if not improved:
+            break
+    again = f", {runs - 1} restart(s)" if runs > 1 else ""
+    statuses[label] = (f"nonsmooth BFGS on the norm, {total} evaluations{again}, "
+                       f"gamma {g_in:.6g} -> {gamma:.6g}")
+    return theta, gamma
 
 
 def local_job(job) -> tuple:

@@ -204,6 +204,7 @@ def augmented_bounds(models, K0, g0, nc, lower, solver_opts, statuses):
 
 
 SCREEN_ITER = 150  # BFGS iterations of a random start's screening run
+SCREEN_MARGIN = 0.03  # the best screened random start is refined when within 3 % of the best run
 
 
 def _map_jobs(jobs, executor: cf.Executor | None) -> list:
@@ -269,12 +270,15 @@ def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None
             statuses[f"{k} (start {i})" if len(outs) > 1 else k] = v
         if g < best[0]:
             best, hist, bi = (g, th), h, i
-    if bi >= n_struct:  # a screened random start is best: the full local phase from it
-        g, th, h, s = local_job((lfts, best[1], st))
+    ri = min(range(n_struct, len(outs)), key=lambda i: outs[i][0], default=-1)
+    # the best screened random start gets the full local phase when it is best or within SCREEN_MARGIN
+    # of the best: its 150 screening iterations do not show its basin (NN4 order 0: 1.3757 screened)
+    if ri >= 0 and outs[ri][0] <= best[0] * (1 + SCREEN_MARGIN):
+        g, th, h, s = local_job((lfts, outs[ri][1], st))
         for k, v in s.items():
-            statuses[f"{k} (restart from start {bi})"] = v
+            statuses[f"{k} (restart from start {ri})"] = v
         if g < best[0]:
-            best, hist = (g, th), h
+            best, hist, bi = (g, th), h, ri
     statuses["local phase"] = (f"{len(outs)} run(s) ({n_random} screened random starts), best from start {bi} "
                                f"(-1: the start itself), gamma {best[0]:.6g}")
     return best, hist, len(outs)

@@ -193,6 +193,13 @@ def auto_starts(starts, warm_start, lmi_starts: bool) -> int:
     return int(starts)
 
 
+def _settings(plants, min_decay, max_pole, **kw) -> LocalSettings:
+    """The local runs' settings, with the plant-relative defaults of ``min_decay`` and ``max_pole``."""
+    return LocalSettings(min_decay=default_min_decay(plants) if min_decay is None else float(min_decay),
+                         max_pole=default_max_controller_pole(plants) if max_pole is None else float(max_pole),
+                         **kw)
+
+
 def _restarts(polish_restarts, warm_start, lmi_starts: bool) -> int:
     """``polish_restarts``, or for ``"auto"`` :data:`AUTO_RESTARTS` on a cold design (as :func:`auto_starts`)."""
     if isinstance(polish_restarts, str):
@@ -238,12 +245,11 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
                warm_start: Controller | None = None, *, weights=None,
                models: Sequence[tuple] | None = None, bmi: bool | str = "auto", rtol: float = 2e-3,
                max_steps: int = 8, maxiter: int = 150, polish: bool = True,
-               polish_iter: int = 1000, time_limit: float | None = None,
+               polish_iter: int = 1000, polish_restarts: int | str = "auto", time_limit: float | None = None,
                relaxed_bound: bool | str = "auto", lower_bound: bool | str = True, lmi_starts: bool = True,
                solver_opts: dict | None = None, starts: int | str = "auto", seed: int = 0,
                executor: cf.Executor | None = None, max_controller_pole: float | None = None,
-               min_decay: float | None = None, padded_start: bool | str = "auto",
-               polish_restarts: int | str = "auto") -> SynthesisResult:
+               min_decay: float | None = None, padded_start: bool | str = "auto") -> SynthesisResult:
     """Sensitivity H-infinity synthesis of a controller of any order (thesis chapter 3).
 
     Minimizes the H-infinity norm from w to ``[z; W_1 z_b1; ...]`` of the
@@ -270,8 +276,9 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         Relative gap at which the bisections stop.
     max_steps, maxiter : int
         BMI bisection steps; BFGS iterations per step.
-    polish, polish_iter : bool, int
-        Run the direct nonsmooth BFGS on the certified norm; its iterations.
+    polish, polish_iter, polish_restarts : bool, int, int or "auto"
+        Run the direct nonsmooth BFGS on the certified norm; its iterations; its restarts from its result
+        while it improves (``"auto"``: :data:`AUTO_RESTARTS` on a cold design, none when warm-started).
     time_limit : float, optional
         Seconds for each local run; the best certified controller is kept.
     relaxed_bound : bool or "auto"
@@ -293,9 +300,6 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         Closed-loop poles left of ``-min_decay``, 1/s (default 1e-6 x fastest plant mode).
     padded_start : bool or "auto"
         Also start from the padded order-(nc - 1) design ("auto": 1 <= nc <= 3 below full order).
-    polish_restarts : int or "auto"
-        Restarts of the direct BFGS from its result with a fresh Hessian while it improves
-        (``"auto"``: :data:`AUTO_RESTARTS` on a cold design, none on a warm-started one, like ``starts``).
 
     Returns
     -------
@@ -310,11 +314,9 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     t0 = time.perf_counter()
     models = as_models(plant, dplants, weights) if models is None else as_models(models)
     nc, plants = _check_inputs(models, order, warm_start, starts), [m[0] for m in models]
-    st = LocalSettings(min_decay=default_min_decay(plants) if min_decay is None else float(min_decay),
-                       max_pole=default_max_controller_pole(plants) if max_controller_pole is None
-                       else float(max_controller_pole), rtol=rtol, max_steps=max_steps, maxiter=maxiter,
-                       polish=polish, polish_iter=polish_iter, time_limit=time_limit, bmi=bmi,
-                       polish_restarts=_restarts(polish_restarts, warm_start, lmi_starts))
+    st = _settings(plants, min_decay, max_controller_pole, rtol=rtol, max_steps=max_steps, maxiter=maxiter,
+                   polish=polish, polish_iter=polish_iter, time_limit=time_limit, bmi=bmi,
+                   polish_restarts=_restarts(polish_restarts, warm_start, lmi_starts))
     opts = dict(lower_bound=lower_bound, relaxed_bound=relaxed_bound, lmi_starts=lmi_starts, seed=seed,
                 solver_opts=solver_opts, starts=auto_starts(starts, warm_start, lmi_starts), executor=executor,
                 padded_start=padded_start)

@@ -28,7 +28,8 @@ from irod_mb.errors import IrodError
 pl = GeneralizedPlant.from_compleib(sys.argv[1])
 t0 = time.perf_counter()
 try:
-    r = synthesize(pl, order=0 if sys.argv[2] == "zero" else pl.n, starts=0, bmi=False, polish_iter=100)
+    r = synthesize(pl, order=0 if sys.argv[2] == "zero" else pl.n, starts=0, bmi=False, polish_iter=100,
+                   polish_restarts=0)
     out = {"ok": bool(0 <= r.gamma_lower <= r.gamma and all(v <= r.gamma for v in r.lower_bounds.values())),
            "gamma": r.gamma, "lower": r.gamma_lower}
 except IrodError as exc:

@@ -8,11 +8,13 @@ numpy (:mod:`irod_mb.control.synthesis.elimination`). Known answers: a plant
 the controller cannot influence (the bound is the open-loop norm, in closed
 form) and plants where SLICOT's Riccati design (independent of the LMIs)
 applies. The COMPleib sweep runs every plant at order 0 and full order with cheap synthesis
-settings (``starts=0, bmi=False, polish_iter=100``; the bound phase as usual). The default run
-takes the 50 plants with n <= 6 (100 designs); ``IROD_FULL_COMPLEIB=1`` runs all 117. Measured with
-``bench/synthesis_compleib.py`` on the shared 2-core machine at load 5-10 (2026-12-15): the
-n <= 6 set in 304 s of synthesis time (93 s for n <= 4), n <= 10 (86 plants) in about 900 s; the
-31 plants with 11 to 160 states cost minutes each at full order (bench/synthesis_results.md).
+settings (``starts=0, bmi=False, polish_iter=100, polish_restarts=0``; the bound phase as usual).
+The default run takes the 50 plants with n <= 6 (100 designs, 304 s of synthesis time measured on
+the shared 2-core machine at load 5-10, 2026-12-15); ``IROD_FULL_COMPLEIB=1`` runs all 117 plants.
+Measured with ``bench/synthesis_compleib.py``: the 86 plants with n <= 10 (172 designs) take
+1221 s of synthesis time there, and gamma_lower <= gamma held on all 126 designs made; the 31
+plants with 11 to 160 states were not run (minutes each at full order; see
+bench/synthesis_results.md).
 """
 
 from __future__ import annotations
@@ -177,7 +179,8 @@ def _names():
 def test_compleib_bound_below_gamma(name, order):
     try:
         pl = _plant(name)
-        res = synthesize(pl, order=0 if order == "zero" else pl.n, bmi=False, polish_iter=100, starts=0)
+        res = synthesize(pl, order=0 if order == "zero" else pl.n, bmi=False, polish_iter=100, starts=0,
+                         polish_restarts=0)
     except IrodError as exc:  # discrete-time, no stabilizing controller of that order: nothing is claimed
         pytest.skip(f"{name}: {type(exc).__name__}")
     assert 0 <= res.gamma_lower <= res.gamma

@@ -9,8 +9,9 @@ the controller cannot influence (the bound is the open-loop norm, in closed
 form) and plants where SLICOT's Riccati design (independent of the LMIs)
 applies. The COMPleib sweep runs every plant at order 0 and full order with cheap synthesis
 settings (``starts=0, bmi=False, polish_iter=100, polish_restarts=0``; the bound phase as usual).
-The default run takes the 50 plants with n <= 6 (100 designs, 304 s of synthesis time measured on
-the shared 2-core machine at load 5-10, 2026-12-15); ``IROD_FULL_COMPLEIB=1`` runs all 117 plants.
+The default run takes the 50 plants with n <= 6 (100 designs: 87 pass, 13 refused and skipped;
+133 s on the 2-core machine at load 0.5-1, 304 s at load 5-10, 2026-12-15);
+``IROD_FULL_COMPLEIB=1`` runs all 117 plants.
 Measured with ``bench/synthesis_compleib.py``: the 86 plants with n <= 10 (172 designs) take
 1221 s of synthesis time there, and gamma_lower <= gamma held on all 126 designs made; the 31
 plants with 11 to 160 states were not run (minutes each at full order; see

@@ -71,6 +71,8 @@ def test_order_n_plus_1_never_worse_than_order_n(compleib_dir):
     r0 = synthesize(pl, order=0, lower_bound=False)
     r1 = synthesize(pl, order=1, lower_bound=False)
     assert r1.gamma <= r0.gamma * (1 + 1e-6)
+    # the restarted direct BFGS (polish_restarts): 0.86817 without, the bench's HIFOO baseline 0.86747
+    assert r0.gamma < 0.8670
 
 
 def test_pole_bound_is_enforced_and_reported():
@@ -175,3 +177,48 @@ def test_default_pool_after_the_lmis_gives_the_serial_result():
     b = synthesize(pl, [d], executor=SerialExecutor(), **kw)
     assert a.starts == b.starts == 3 and "BMI (start 0)" in a.statuses  # 2 structured + 1 random
     np.testing.assert_array_equal(a.controller.theta, b.controller.theta)
+
+
+def _cli_json(capsys, args):
+    import json
+
+    assert main(["synthesize", *args, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+@pytest.mark.slow
+def test_cli_defaults_to_the_library_multistart_and_reproduces_with_starts_and_seed(tmp_path, capsys):
+    """``irod synthesize`` without --starts is the library default ("auto"); --starts N --seed S reproduce."""
+    import json
+
+    from irod_mb.control.synthesis.core import AUTO_STARTS
+
+    pl, d = dc_motor()
+    p, dp = tmp_path / "p.json", tmp_path / "d.json"
+    p.write_text(json.dumps(pl.to_dict()))
+    dp.write_text(json.dumps(d.to_dict()))
+    base = [str(p), "--sensitivity", str(dp), "--order", "0"]
+    default = _cli_json(capsys, base)
+    explicit = _cli_json(capsys, base + ["--starts", str(AUTO_STARTS), "--seed", "0"])
+    lib = synthesize(pl, [d], order=0)
+    assert default["controller"] == explicit["controller"] and default["gamma"] == explicit["gamma"]
+    assert default["starts"] == lib.starts > AUTO_STARTS  # the random starts besides the structured ones
+    np.testing.assert_array_equal(np.array(default["controller"]["Dc"]), lib.controller.Dc)
+    assert main(["synthesize", *base, "--starts", "many"]) == 2
+    assert "or 'auto'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_nominal_design_survives_a_numerical_failure_of_the_output_feedback_lmi(compleib_dir):
+    """AC9 order 0: the (3.25) gain reaches ~2e6 and Clarabel fails on (3.31); the run used to stop there."""
+    res = synthesize(GeneralizedPlant.from_compleib(compleib_dir / "AC9.json"), order=0, starts=0)
+    assert res.statuses["output-feedback LMI (3.31)"].startswith("failed")
+    assert 0 < res.gamma_lower <= res.gamma <= 1.01 * res.gamma_lower  # within 1 % of the certified bound
+
+
+@pytest.mark.slow
+def test_near_best_screened_random_start_is_refined(compleib_dir):
+    """NN4 order 0: the structured starts end at 1.36414; random start 3, screened to 1.3757, reaches 1.35881."""
+    res = synthesize(GeneralizedPlant.from_compleib(compleib_dir / "NN4.json"), order=0)
+    assert any("restart from start" in k for k in res.statuses)
+    assert res.gamma < 1.3598  # the bench's HIFOO-style baseline (4 runs in the same time)

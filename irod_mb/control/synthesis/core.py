@@ -57,6 +57,7 @@ from irod_mb.errors import DimensionError, InputError, SolverError
 __all__ = ["AUTO_STARTS", "SynthesisResult", "auto_starts", "synthesize", "candidate_starts", "worst_norm"]
 
 AUTO_STARTS = 4  # seeded random starts of a cold design (starts="auto")
+AUTO_RESTARTS = 3  # restarts of the direct BFGS of a cold design (polish_restarts="auto")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,6 +193,25 @@ def auto_starts(starts, warm_start, lmi_starts: bool) -> int:
     return int(starts)
 
 
+def _settings(plants, min_decay, max_pole, **kw) -> LocalSettings:
+    """The local runs' settings, with the plant-relative defaults of ``min_decay`` and ``max_pole``."""
+    return LocalSettings(min_decay=default_min_decay(plants) if min_decay is None else float(min_decay),
+                         max_pole=default_max_controller_pole(plants) if max_pole is None else float(max_pole),
+                         **kw)
+
+
+def _restarts(polish_restarts, warm_start, lmi_starts: bool) -> int:
+    """``polish_restarts``, or for ``"auto"`` :data:`AUTO_RESTARTS` on a cold design (as :func:`auto_starts`)."""
+    if isinstance(polish_restarts, str):
+        if polish_restarts != "auto":
+            raise InputError(f"polish_restarts must be an integer >= 0 or 'auto', got {polish_restarts!r}")
+        return AUTO_RESTARTS if warm_start is None and lmi_starts else 0
+    bad = isinstance(polish_restarts, bool) or not isinstance(polish_restarts, (int, np.integer))
+    if bad or polish_restarts < 0:
+        raise InputError(f"polish_restarts must be an integer >= 0 or 'auto', got {polish_restarts!r}")
+    return int(polish_restarts)
+
+
 def _padded_start(models, nc, warm_start, st: LocalSettings, o: dict) -> Controller | None:
     """The order-(nc - 1) design (no bounds, no random starts), padded by :func:`candidate_starts`."""
     try:
@@ -200,7 +220,8 @@ def _padded_start(models, nc, warm_start, st: LocalSettings, o: dict) -> Control
                        polish_iter=st.polish_iter, time_limit=st.time_limit, lmi_starts=o["lmi_starts"],
                        solver_opts=o["solver_opts"], max_controller_pole=st.max_pole, min_decay=st.min_decay,
                        executor=o["executor"], padded_start=o["padded_start"], lower_bound=False,
-                       relaxed_bound=False, starts=o["starts"], seed=o["seed"])
+                       relaxed_bound=False, starts=o["starts"], seed=o["seed"],
+                       polish_restarts=st.polish_restarts)
     except SolverError:
         return None
     return r.controller
@@ -224,7 +245,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
                warm_start: Controller | None = None, *, weights=None,
                models: Sequence[tuple] | None = None, bmi: bool | str = "auto", rtol: float = 2e-3,
                max_steps: int = 8, maxiter: int = 150, polish: bool = True,
-               polish_iter: int = 1000, time_limit: float | None = None,
+               polish_iter: int = 1000, polish_restarts: int | str = "auto", time_limit: float | None = None,
                relaxed_bound: bool | str = "auto", lower_bound: bool | str = True, lmi_starts: bool = True,
                solver_opts: dict | None = None, starts: int | str = "auto", seed: int = 0,
                executor: cf.Executor | None = None, max_controller_pole: float | None = None,
@@ -255,8 +276,9 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         Relative gap at which the bisections stop.
     max_steps, maxiter : int
         BMI bisection steps; BFGS iterations per step.
-    polish, polish_iter : bool, int
-        Run the direct nonsmooth BFGS on the certified norm; its iterations.
+    polish, polish_iter, polish_restarts : bool, int, int or "auto"
+        Run the direct nonsmooth BFGS on the certified norm; its iterations; its restarts from its result
+        while it improves (``"auto"``: :data:`AUTO_RESTARTS` on a cold design, none when warm-started).
     time_limit : float, optional
         Seconds for each local run; the best certified controller is kept.
     relaxed_bound : bool or "auto"
@@ -292,10 +314,9 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     t0 = time.perf_counter()
     models = as_models(plant, dplants, weights) if models is None else as_models(models)
     nc, plants = _check_inputs(models, order, warm_start, starts), [m[0] for m in models]
-    st = LocalSettings(min_decay=default_min_decay(plants) if min_decay is None else float(min_decay),
-                       max_pole=default_max_controller_pole(plants) if max_controller_pole is None
-                       else float(max_controller_pole), rtol=rtol, max_steps=max_steps, maxiter=maxiter,
-                       polish=polish, polish_iter=polish_iter, time_limit=time_limit, bmi=bmi)
+    st = _settings(plants, min_decay, max_controller_pole, rtol=rtol, max_steps=max_steps, maxiter=maxiter,
+                   polish=polish, polish_iter=polish_iter, time_limit=time_limit, bmi=bmi,
+                   polish_restarts=_restarts(polish_restarts, warm_start, lmi_starts))
     opts = dict(lower_bound=lower_bound, relaxed_bound=relaxed_bound, lmi_starts=lmi_starts, seed=seed,
                 solver_opts=solver_opts, starts=auto_starts(starts, warm_start, lmi_starts), executor=executor,
                 padded_start=padded_start)

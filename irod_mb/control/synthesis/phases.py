@@ -24,6 +24,7 @@ from collections import defaultdict
 
 import numpy as np
 
+from irod_mb.control.errors import InfeasibleLMIError
 from irod_mb.control.sensitivity import Controller, sensitivity_augment
 from irod_mb.control.synthesis.bmi import LFTModel, lyapunov_for
 from irod_mb.control.synthesis.bounds import full_order_bound, relaxed_lower_bound
@@ -161,7 +162,10 @@ def lmi_starts_for(models, use, nominal_full, solver_opts, statuses, st: LocalSe
         statuses["output-feedback LMI (3.31)"] = f"{of.status}, gamma={of.gamma:.6g}"
         starts.append(of.controller)
     except SolverError as exc:
-        if len(models) == 1 and not len(models[0][1]):
+        # a nominal design is refused on an infeasible LMI; a numerical failure (e.g. AC9: the (3.25)
+        # gain reaches 2e6 and Clarabel fails on (3.31)) leaves the nominal full-order starts
+        nominal = len(models) == 1 and not len(models[0][1])
+        if nominal and (isinstance(exc, InfeasibleLMIError) or not nominal_full):
             raise
         statuses["output-feedback LMI (3.31)"] = f"failed: {exc}"
     starts += nominal_full
@@ -253,6 +257,7 @@ def augmented_bounds(models, K0, g0, nc, lower, solver_opts, statuses):
 
 
 SCREEN_ITER = 150  # BFGS iterations of a random start's screening run
+SCREEN_MARGIN = 0.03  # the best screened random start is refined when within 3 % of the best run
 
 
 def _map_jobs(jobs, executor: cf.Executor | None) -> list:
@@ -317,12 +322,15 @@ def run_jobs(lfts, pool, g0, K0, st: LocalSettings, executor: cf.Executor | None
             statuses[f"{k} (start {i})" if len(outs) > 1 else k] = v
         if g < best[0]:
             best, hist, bi = (g, th), h, i
-    if bi >= n_struct:  # a screened random start is best: the full local phase from it
-        g, th, h, s = local_job((lfts, best[1], st))
+    ri = min(range(n_struct, len(outs)), key=lambda i: outs[i][0], default=-1)
+    # the best screened random start gets the full local phase when it is best or within SCREEN_MARGIN
+    # of the best: its 150 screening iterations do not show its basin (NN4 order 0: 1.3757 screened)
+    if ri >= 0 and outs[ri][0] <= best[0] * (1 + SCREEN_MARGIN):
+        g, th, h, s = local_job((lfts, outs[ri][1], st))
         for k, v in s.items():
-            statuses[f"{k} (restart from start {bi})"] = v
+            statuses[f"{k} (restart from start {ri})"] = v
         if g < best[0]:
-            best, hist = (g, th), h
+            best, hist, bi = (g, th), h, ri
     statuses["local phase"] = (f"{len(outs)} run(s) ({n_random} screened random starts), best from start {bi} "
                                f"(-1: the start itself), gamma {best[0]:.6g}")
     return best, hist, len(outs)

@@ -197,7 +197,7 @@ def full_order_bound(plant: GeneralizedPlant, *, upper: float, rtol: float = 1e-
 
 def _with_riccati(plant, upper, best, rtol, notes) -> tuple[float, str]:
     """``best`` raised to the Riccati test's bound where the DGKF assumptions hold (tight there)."""
-    if np.isfinite(upper) and upper > 0:
+    if np.isfinite(upper) and upper > 0 and best < upper * (1.0 - rtol):   # skipped where the gap is closed
         rb, note = riccati_bound(plant, upper=upper, lower=best, rtol=min(rtol, 1e-4))
         notes.append(note)
         best = max(best, rb)

@@ -5,8 +5,8 @@ states): a multi-threaded OpenBLAS only wakes, spins and synchronizes its
 threads for each such call. Measured on the excavator's augmented closed loop
 (32 states, 2 cores), one certified inner-loop norm costs 12 ms of CPU with one
 BLAS thread and 160 ms with two when another process keeps the second core busy.
-:func:`single_blas_thread` limits every OpenBLAS that numpy and scipy loaded to
-one thread for the ``with`` block (and sets ``OPENBLAS_NUM_THREADS=1`` for the
+:func:`single_blas_thread` limits every BLAS that numpy and scipy loaded
+(OpenBLAS, MKL, BLIS; through ``threadpoolctl``) to one thread for the ``with`` block (and sets ``OPENBLAS_NUM_THREADS=1`` for the
 worker processes started in it), then restores the previous settings.
 
 The cores are better used one level up: :func:`thread_map` runs independent
@@ -19,41 +19,14 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
-import ctypes
 import os
 import threading
 from collections.abc import Callable, Iterable, Iterator
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 __all__ = ["single_blas_thread", "thread_map"]
-
-_SETTERS = ("openblas_set_num_threads", "scipy_openblas_set_num_threads", "scipy_openblas_set_num_threads64_",
-            "openblas_set_num_threads64_")
-_GETTERS = ("openblas_get_num_threads", "scipy_openblas_get_num_threads", "scipy_openblas_get_num_threads64_",
-            "openblas_get_num_threads64_")
-
-
-def _loaded_openblas() -> list[tuple]:
-    """``(set, get)`` thread functions of every OpenBLAS library loaded in this process (Linux)."""
-    try:
-        with open("/proc/self/maps") as f:
-            paths = sorted({ln.split()[-1] for ln in f if "openblas" in ln.lower() and ".so" in ln})
-    except OSError:
-        return []
-    found = []
-    for path in paths:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        setter = next((getattr(lib, s) for s in _SETTERS if hasattr(lib, s)), None)
-        getter = next((getattr(lib, s) for s in _GETTERS if hasattr(lib, s)), None)
-        if setter is not None and getter is not None:
-            setter.argtypes, getter.restype = [ctypes.c_int], ctypes.c_int
-            found.append((setter, getter))
-    return found
-
 
 @contextlib.contextmanager
 def single_blas_thread() -> Iterator[None]:
@@ -73,17 +46,12 @@ def single_blas_thread() -> Iterator[None]:
         return
     import scipy.linalg  # noqa: F401 - load the libraries whose threads are limited (numpy's is loaded)
 
-    libs = _loaded_openblas()
-    before = [get() for _, get in libs]
     env_before = os.environ.get("OPENBLAS_NUM_THREADS")
-    os.environ["OPENBLAS_NUM_THREADS"] = str(n)
-    for setter, _ in libs:
-        setter(n)
+    os.environ["OPENBLAS_NUM_THREADS"] = str(n)        # for the worker processes started in the block
     try:
-        yield
+        with threadpool_limits(limits=n, user_api="blas"):
+            yield
     finally:
-        for (setter, _), k in zip(libs, before):
-            setter(k)
         if env_before is None:
             os.environ.pop("OPENBLAS_NUM_THREADS", None)
         else:

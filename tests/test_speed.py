@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import os
 
@@ -9,9 +10,36 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from irod_mb.blas_threads import _loaded_openblas, single_blas_thread
+from irod_mb.blas_threads import single_blas_thread
 from irod_mb.control.norms import hinf_norm_certified
 from irod_mb.control.peaks import _scan, _schur_scan, frequency_grid, sigma_max_grid
+
+_SETTERS = ("openblas_set_num_threads", "scipy_openblas_set_num_threads", "scipy_openblas_set_num_threads64_",
+            "openblas_set_num_threads64_")
+_GETTERS = ("openblas_get_num_threads", "scipy_openblas_get_num_threads", "scipy_openblas_get_num_threads64_",
+            "openblas_get_num_threads64_")
+
+
+def _loaded_openblas() -> list[tuple]:
+    """The oracle: ``(set, get)`` thread functions of every OpenBLAS loaded here (Linux), read by ctypes
+    independently of threadpoolctl, which the library uses."""
+    try:
+        with open("/proc/self/maps") as f:
+            paths = sorted({ln.split()[-1] for ln in f if "openblas" in ln.lower() and ".so" in ln})
+    except OSError:
+        return []
+    found = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        setter = next((getattr(lib, s) for s in _SETTERS if hasattr(lib, s)), None)
+        getter = next((getattr(lib, s) for s in _GETTERS if hasattr(lib, s)), None)
+        if setter is not None and getter is not None:
+            setter.argtypes, getter.restype = [ctypes.c_int], ctypes.c_int
+            found.append((setter, getter))
+    return found
 
 
 def _defective(seed: int, n: int = 6):

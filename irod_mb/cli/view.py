@@ -20,7 +20,7 @@ import os
 import pathlib
 
 from irod_mb.cli.linearize import _parse_set, posed_mechanism
-from irod_mb.outdir import OutputDirError
+from irod_mb.outdir import OutputDirError, _nearest_existing, _probe_writable
 
 __all__ = ["add_parser", "check_out_file", "run"]
 
@@ -71,13 +71,10 @@ def check_out_file(out: str | os.PathLike, force: bool = False) -> pathlib.Path:
         raise OutputDirError(f"--out {out} is a directory; give a file name such as {out / 'view.html'}")
     if out.suffix.lower() not in (".html", ".htm"):
         raise OutputDirError(f"--out {out}: give a file name ending in .html")
-    base = out.parent
-    while not base.exists() and base != base.parent:
-        base = base.parent
+    base = _nearest_existing(out.parent)     # the result folders' rules (dangling links refused)
     if not base.is_dir():
         raise OutputDirError(f"--out {out}: {base} is a file, not a directory; give another --out")
-    if not os.access(base, os.W_OK | os.X_OK):
-        raise OutputDirError(f"--out {out}: {base} is not writable; give another --out")
+    _probe_writable(base, out)               # a real write: os.access says yes to root on a read-only mount
     if out.exists() and not force:
         with open(out, "rb") as f:
             head = f.read(4096).decode("utf-8", "replace")

@@ -59,35 +59,33 @@ def _normalized(pl: GeneralizedPlant):
     return pl.A, pl.B1 @ Tw, pl.B2 @ Tu, Uz @ pl.C1, Ty @ pl.C2, Uz @ pl.D11 @ Tw
 
 
-def _no_axis_mode(A: np.ndarray, C: np.ndarray) -> bool:
-    """No mode of ``A`` within :data:`_AXIS` of the imaginary axis is unobservable through ``C``."""
+def _unobservable_mode(A: np.ndarray, C: np.ndarray, stable: bool) -> bool:
+    """Whether a mode of ``A`` on the imaginary axis (within :data:`_AXIS`), or also right of it when
+    ``not stable``, is unobservable through ``C`` (PBH test, relative floor 1e-7)."""
     scale = max(1.0, np.linalg.norm(A, 2))
     for lam in np.linalg.eigvals(A):
-        if abs(lam.real) <= _AXIS * max(1.0, abs(lam)):
+        tol = _AXIS * max(1.0, abs(lam))
+        if abs(lam.real) <= tol or (not stable and lam.real > 0):
             M = np.vstack([A - lam * np.eye(len(A)), C]) if C.size else A - lam * np.eye(len(A))
             if np.linalg.svd(M, compute_uv=False)[-1] <= 1e-7 * scale:
-                return False
-    return True
-
-
-def _detectable(A: np.ndarray, C: np.ndarray) -> bool:
-    scale = max(1.0, np.linalg.norm(A, 2))
-    for lam in np.linalg.eigvals(A):
-        if lam.real >= -_AXIS * max(1.0, abs(lam)):
-            M = np.vstack([A - lam * np.eye(len(A)), C]) if C.size else A - lam * np.eye(len(A))
-            if np.linalg.svd(M, compute_uv=False)[-1] <= 1e-7 * scale:
-                return False
-    return True
+                return True
+    return False
 
 
 def _ric(A, M, Q):
-    """Stabilizing solution of ``A^T X + X A + X M X + Q = 0`` and its error estimate, or None."""
-    n = len(A)
+    """The stabilizing solution of ``A^T X + X A + X M X + Q = 0`` with its error estimate, or None,
+    and the frequencies of the Hamiltonian's eigenvalues near the imaginary axis (:func:`_near_axis`)."""
     H = np.block([[A, M], [-Q, -A.T]])
-    scale = np.linalg.norm(H, 1)
     ev = np.linalg.eigvals(H)
-    if np.min(np.abs(ev.real)) <= _AXIS * max(scale, 1.0):
-        return None
+    near = _near_axis(ev)
+    if np.min(np.abs(ev.real)) <= _AXIS * max(np.linalg.norm(H, 1), 1.0):
+        return None, near
+    return _stable_solution(A, M, Q, H), near
+
+
+def _stable_solution(A, M, Q, H):
+    """``X`` from the ordered Schur form of ``H`` and its first-order error (x :data:`SAFETY`), or None."""
+    n = len(A)
     T, Z, k = sla.schur(H, output="real", sort="lhp")
     if k != n:
         return None
@@ -145,38 +143,32 @@ class RiccatiTest:
             s = np.linalg.svd(M, compute_uv=False)
             if len(s) < k or s[-1] <= _RANK * max(1.0, s[0]):
                 return f"{name} is not of full rank"
-        if not (_detectable(pl.A.T, pl.B2.T) and _detectable(pl.A, pl.C2)):
+        if _unobservable_mode(pl.A.T, pl.B2.T, stable=False) or _unobservable_mode(pl.A, pl.C2, stable=False):
             return "(A, B2) not stabilizable or (C2, A) not detectable"
         A, B1, B2, C1, C2, D11 = _normalized(pl)
         nr, nc = pl.nz - pl.nu, pl.nw - pl.ny
-        if not _no_axis_mode(A - B2 @ C1[nr:], C1[:nr]):
+        if _unobservable_mode(A - B2 @ C1[nr:], C1[:nr], stable=True):
             return "(A, B2, C1, D12) has an invariant zero on the imaginary axis"
-        if not _no_axis_mode((A - B1[:, nc:] @ C2).T, B1[:, :nc].T):
+        if _unobservable_mode((A - B1[:, nc:] @ C2).T, B1[:, :nc].T, stable=True):
             return "(A, B1, C2, D21) has an invariant zero on the imaginary axis"
         return ""
 
     def _solutions(self, g: float):
+        """``[(X, e_X) or None, near-axis frequencies]`` for ``H``, then the same for ``J``, at ``g``."""
         A, B1, B2, C1, C2, D11 = self.mats
         nz, nw, nu, ny = C1.shape[0], B1.shape[1], B2.shape[1], C2.shape[0]
         D1 = np.hstack([D11, np.vstack([np.zeros((nz - nu, nu)), np.eye(nu)])])
-        R = D1.T @ D1 - sla.block_diag(g * g * np.eye(nw), np.zeros((nu, nu)))
         B = np.hstack([B1, B2])
-        Ri = np.linalg.inv(R)
-        sx = _ric(A - B @ Ri @ D1.T @ C1, -B @ Ri @ B.T, C1.T @ C1 - C1.T @ D1 @ Ri @ D1.T @ C1)
-        self.last_axis = [_axis_frequencies(A - B @ Ri @ D1.T @ C1, -B @ Ri @ B.T,
-                                            C1.T @ C1 - C1.T @ D1 @ Ri @ D1.T @ C1)]
+        Ri = np.linalg.inv(D1.T @ D1 - sla.block_diag(g * g * np.eye(nw), np.zeros((nu, nu))))
         Dc = np.vstack([D11, np.hstack([np.zeros((ny, nw - ny)), np.eye(ny)])])
-        Rt = Dc @ Dc.T - sla.block_diag(g * g * np.eye(nz), np.zeros((ny, ny)))
         C = np.vstack([C1, C2])
-        Rti = np.linalg.inv(Rt)
-        sy = _ric(A.T - C.T @ Rti @ Dc @ B1.T, -C.T @ Rti @ C, B1 @ B1.T - B1 @ Dc.T @ Rti @ Dc @ B1.T)
-        self.last_axis.append(_axis_frequencies(A.T - C.T @ Rti @ Dc @ B1.T, -C.T @ Rti @ C,
-                                                B1 @ B1.T - B1 @ Dc.T @ Rti @ Dc @ B1.T))
-        return sx, sy
+        Rti = np.linalg.inv(Dc @ Dc.T - sla.block_diag(g * g * np.eye(nz), np.zeros((ny, ny))))
+        return (_ric(A - B @ Ri @ D1.T @ C1, -B @ Ri @ B.T, C1.T @ C1 - C1.T @ D1 @ Ri @ D1.T @ C1),
+                _ric(A.T - C.T @ Rti @ Dc @ B1.T, -C.T @ Rti @ C, B1 @ B1.T - B1 @ Dc.T @ Rti @ Dc @ B1.T))
 
-    def _riccati_fails(self, g: float) -> bool:
+    @staticmethod
+    def _riccati_fails(g: float, sx, sy) -> bool:
         """True when a Riccati solution is not >= 0, or (iv) fails, beyond the error estimates."""
-        sx, sy = self._solutions(g)
         for s in (sx, sy):
             if s is not None and np.linalg.eigvalsh(s[0])[0] < -s[1]:
                 return True                        # (ii) or (iii): the solution is not >= 0
@@ -190,14 +182,15 @@ class RiccatiTest:
                 return bool(np.linalg.eigvalsh(L.T @ M @ L)[-1] >= g * g * (1.0 + 1e-8))
         return _rho_from_vector(X, ex, Y, ey) >= g * g * (1.0 + 1e-8)
 
-    def _axis_crossing(self, g: float) -> bool:
+    def _axis_crossing(self, g: float, near_axis) -> bool:
         """True when the Popov function of ``H`` or of ``J`` changes inertia along the frequency axis.
 
         ``Phi(jw) = G(jw)^* G(jw) - diag(g^2 I, 0)`` with ``G = [C1 (sI - A)^-1 B1 + D11, ...]`` (and
         its dual for ``J``) tends to ``R`` as ``w -> inf``; an inertia at a finite ``w`` other than
         ``R``'s, each eigenvalue clear of zero by more than its rounding bound, means an eigenvalue of
         ``Phi`` crossed zero in between: ``H`` (or ``J``) has an eigenvalue on the imaginary axis and
-        no stabilizing Riccati solution exists, so (ii) (or (iii)) fails.
+        no stabilizing Riccati solution exists, so (ii) (or (iii)) fails. ``near_axis``: per side, the
+        frequencies of the Hamiltonian's eigenvalues near the axis (checked besides the grid).
         """
         A, B1, B2, C1, C2, D11 = self.mats
         nz, nw, nu, ny = C1.shape[0], B1.shape[1], B2.shape[1], C2.shape[0]
@@ -205,7 +198,7 @@ class RiccatiTest:
         D21 = np.hstack([np.zeros((ny, nw - ny)), np.eye(ny)])
         sides = ((C1, np.hstack([B1, B2]), np.hstack([D11, D12]), nw, False),
                  (np.vstack([C1, C2]), B1, np.vstack([D11, D21]), nz, True))
-        for (C, B, D, k, dual), extra in zip(sides, self.last_axis):
+        for (C, B, D, k, dual), extra in zip(sides, near_axis):
             if _inertia_changes(A, B, C, D, k, g, dual, extra):
                 return True
         return False
@@ -230,7 +223,8 @@ class RiccatiTest:
             return True                                # (i) fails
         if g <= self.d_bound * (1.0 + 1e-9):
             return False                               # too close to decide (R nearly singular)
-        return self._riccati_fails(g) or self._axis_crossing(g)     # _riccati_fails sets last_axis
+        (sx, fx), (sy, fy) = self._solutions(g)
+        return self._riccati_fails(g, sx, sy) or self._axis_crossing(g, (fx, fy))
 
 
 def _inertia(M: np.ndarray, tol: float):
@@ -257,9 +251,8 @@ def _rho_from_vector(X, ex, Y, ey) -> float:
     return float(num / den) if den > 0 and num > 0 else 0.0
 
 
-def _axis_frequencies(A, M, Q) -> np.ndarray:
-    """Frequencies (rad/s) of the Hamiltonian's eigenvalues near the imaginary axis, and their midpoints."""
-    ev = np.linalg.eigvals(np.block([[A, M], [-Q, -A.T]]))
+def _near_axis(ev: np.ndarray) -> np.ndarray:
+    """Frequencies (rad/s) of the eigenvalues ``ev`` near the imaginary axis, and their midpoints."""
     near = np.sort(np.abs(ev.imag[np.abs(ev.real) <= 1e-5 * max(1.0, np.max(np.abs(ev)))]))
     return np.r_[near, 0.5 * (near[1:] + near[:-1])] if near.size else near
 

@@ -107,3 +107,22 @@ def test_never_above_a_certified_controller(seed):
     lb, status = riccati_bound(pl, upper=min(norms))
     assert lb <= min(norms) * (1 + 1e-12), status
     assert lb >= (1 - 2e-3) * min(norms), status      # measured: >= 0.9990 on these 12 plants
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_stabilizing_solution_matches_scipy(seed):
+    """The ordered-Schur Riccati solve (the BMI's start where scipy refuses) = scipy's CARE where both work."""
+    import scipy.linalg as sla
+
+    from irod_mb.control.synthesis.riccati_bound import stabilizing_solution
+
+    rng = np.random.default_rng(seed)
+    n, m = 5, 2
+    A, B = rng.standard_normal((n, n)) - 2 * np.eye(n), rng.standard_normal((n, m))
+    C = rng.standard_normal((3, n))
+    R = np.diag(rng.uniform(1, 3, m))
+    X_ref = sla.solve_continuous_are(A, B, C.T @ C, R)        # A'X + XA - X B R^-1 B' X + C'C = 0
+    X, err = stabilizing_solution(A, -B @ np.linalg.solve(R, B.T), C.T @ C)
+    assert np.linalg.norm(X - X_ref, 2) <= 1e-9 * np.linalg.norm(X_ref, 2)
+    assert err < 1e-6 * np.linalg.norm(X_ref, 2)
+    assert np.max(np.linalg.eigvals(A - B @ np.linalg.solve(R, B.T) @ X).real) < 0

@@ -36,6 +36,7 @@ import scipy.optimize as so
 
 from irod_mb.control.synthesis.lft import LFTModel  # noqa: F401 - re-exported (old import path)
 from irod_mb.control.synthesis.objective import bounded_real_block
+from irod_mb.control.synthesis.riccati_bound import stabilizing_solution
 
 __all__ = [
     "LFTModel",
@@ -177,12 +178,17 @@ def lyapunov_for(lft: LFTModel, theta: np.ndarray, gamma: float,
         g1 = np.sqrt(gamma_now * gamma)
         R = g1 ** 2 * np.eye(nw) - Dcl.T @ Dcl
         Q0 = Ccl.T @ Ccl
+        S = Ccl.T @ Dcl
         for dlt in (1e-6, 1e-9, 1e-3):
+            Q = Q0 + dlt * max(1.0, np.linalg.norm(Q0, 2)) * np.eye(N)
             try:
-                X = sla.solve_continuous_are(Acl, Bcl, Q0 + dlt * max(1.0, np.linalg.norm(Q0, 2)) * np.eye(N),
-                                             -R, s=Ccl.T @ Dcl)
-            except (np.linalg.LinAlgError, ValueError):
-                continue
+                X = sla.solve_continuous_are(Acl, Bcl, Q, -R, s=S)
+            except (np.linalg.LinAlgError, ValueError):   # refused, e.g. a slow weight pole near the axis
+                RiSt, RiBt = np.linalg.solve(R, S.T), np.linalg.solve(R, Bcl.T)
+                sol = stabilizing_solution(Acl + Bcl @ RiSt, Bcl @ RiBt, Q + S @ RiSt)
+                if sol is None:
+                    continue
+                X = sol[0]
             P = 0.5 * (X + X.T) / gamma
             if not np.all(np.isfinite(P)):
                 continue

@@ -35,7 +35,7 @@ import scipy.linalg as sla
 
 from irod_mb.control.plant import GeneralizedPlant
 
-__all__ = ["RiccatiTest", "riccati_bound"]
+__all__ = ["RiccatiTest", "riccati_bound", "stabilizing_solution"]
 
 #: Factor on the first-order error estimate of the Riccati solutions.
 SAFETY = 100.0
@@ -83,10 +83,34 @@ def _ric(A, M, Q):
     return _stable_solution(A, M, Q, H), near
 
 
+def stabilizing_solution(A: np.ndarray, M: np.ndarray, Q: np.ndarray):
+    """The stabilizing solution of ``A^T X + X A + X M X + Q = 0`` from the ordered Schur form.
+
+    Unlike :func:`scipy.linalg.solve_continuous_are` it does not refuse a Hamiltonian with
+    eigenvalues close to (but off) the imaginary axis, e.g. from a slow weight pole; callers check
+    what they use the solution for.
+
+    Parameters
+    ----------
+    A, M, Q : ndarray, shape (n, n)
+        ``M`` and ``Q`` symmetric.
+
+    Returns
+    -------
+    tuple or None
+        ``(X, e_X)``: ``X`` (symmetric) and its first-order error estimate times :data:`SAFETY`
+        (2-norm); None when no stabilizing solution was found.
+    """
+    return _stable_solution(A, M, Q, np.block([[A, M], [-Q, -A.T]]))
+
+
 def _stable_solution(A, M, Q, H):
     """``X`` from the ordered Schur form of ``H`` and its first-order error (x :data:`SAFETY`), or None."""
     n = len(A)
-    T, Z, k = sla.schur(H, output="real", sort="lhp")
+    try:
+        _, Z, k = sla.schur(H, output="real", sort="lhp")
+    except (np.linalg.LinAlgError, sla.LinAlgError, ValueError):   # eigenvalues could not be ordered
+        return None
     if k != n:
         return None
     Z1, Z2 = Z[:n, :n], Z[n:, :n]

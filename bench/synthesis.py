@@ -148,12 +148,15 @@ def main(argv=None) -> int:
                     help="run only these rows (sensitivity labels such as 'AC4, A[0,0]', or COMPleib names, "
                          "which select the order-0 and the full-order row of that plant)")
     ap.add_argument("--raw", type=pathlib.Path, default=None, help="also append every row as JSON to this file")
+    ap.add_argument("--tables", nargs="+", choices=("sens", "sof", "full"), default=("sens", "sof", "full"),
+                    help="run only the rows of these tables (default: all three)")
     args = ap.parse_args(argv)
     keep = (lambda name: True) if args.only is None else (lambda name: name in args.only)
-    sens_cases = [(lab, *make(), "full") for lab, make in (SENS[:3] if args.quick else SENS) if keep(lab)]
+    sens_cases = [(lab, *make(), "full") for lab, make in (SENS[:3] if args.quick else SENS)
+                  if keep(lab) and "sens" in args.tables]
     sof_cases = [(n, GeneralizedPlant.from_compleib(DATA / f"{n}.json"), [], 0) for n in
-                 (SOF[:6] if args.quick else SOF) if keep(n)]
-    full_names = [n for n in (FULL[:3] if args.quick else FULL) if keep(n)]
+                 (SOF[:6] if args.quick else SOF) if keep(n) and "sof" in args.tables]
+    full_names = [n for n in (FULL[:3] if args.quick else FULL) if keep(n) and "full" in args.tables]
     sens, sof = [], []
     full = ["### Full order, no sensitivity, vs SB10AD (hinfsyn)", "",
             "| problem | n | ours | hinfsyn closed loop | diff | note | lower bound | s |",

@@ -10,6 +10,12 @@ For every problem:
   by minimizing the spectral abscissa and then optimized by nonsmooth BFGS on
   the closed-loop norm, restarted with new random starts until it has used
   the same wall-clock time as ours (at least one start); best certified kept;
+* same-problem baseline: where the baseline's best controller breaks the
+  admissibility rule that ours must respect (a controller pole beyond our
+  ``max_controller_pole``, or a closed-loop pole right of ``-min_decay``), it
+  answered a different problem; it is then run again, same seed and budget,
+  with that rule in its own objective (such controllers are infeasible), and
+  the gamma ratio is against this run (both are reported);
 * lower bound: ours (certified: solver-proven infeasibility or a checked dual certificate).
 
 Columns: ours, baseline, lower bound, gamma ratio (ours / baseline, <= 1 is
@@ -58,49 +64,84 @@ SENS = [("two-mass, k", two_mass), ("DC motor, J", dc_motor), ("AC4, A[0,0]", la
 FULL = ["AC4", "AC8", "NN13", "AC1", "HE1", "AC7"]
 
 
-def baseline(plant, dplants, nc, budget, seed=2006, maxiter=1000):
-    """HIFOO-style: random starts, abscissa minimization, BFGS on the norm, until ``budget`` seconds."""
+def baseline(plant, dplants, nc, budget, seed=2006, maxiter=1000, max_pole=np.inf, min_decay=0.0):
+    """HIFOO-style: random starts, abscissa minimization, BFGS on the norm, until ``budget`` seconds.
+
+    ``max_pole`` and ``min_decay`` (1/s) are the admissibility rule of the same-problem baseline: a controller
+    with a pole of magnitude above ``max_pole``, or a closed loop with a pole right of ``-min_decay``, is
+    infeasible in its objective (the defaults: no rule, HIFOO's problem). Returns the best certified gamma,
+    the seconds used, the number of starts and the best controller ``[[Ac, Bc], [Cc, Dc]]`` (None if none).
+    """
     lfts = [LFTModel.build(plant, dplants, None, nc)]
     rng = np.random.default_rng(seed)
-    t0, best, runs = time.perf_counter(), np.inf, 0
+    t0, best, runs, best_th = time.perf_counter(), np.inf, 0, None
     shape = (nc + plant.nu, nc + plant.ny)
     while runs == 0 or time.perf_counter() - t0 < budget:
         runs += 1
-        th, a = stabilize(lfts, rng.standard_normal(shape), target=-1e-3)
-        if a >= 0:
-            continue
+        th, a = stabilize(lfts, rng.standard_normal(shape), target=-max(1e-3, 2 * min_decay))
+        if a >= 0 or (nc and np.max(np.abs(np.linalg.eigvals(th[:nc, :nc]))) > max_pole):
+            continue  # no admissible start from this draw
         left = max(1.0, budget - (time.perf_counter() - t0))
-        th, _, _, _ = direct_hinf(lfts, th, maxiter=maxiter, time_limit=left)
-        best = min(best, worst_norm(lfts, th, fast=False))
-    return best, time.perf_counter() - t0, runs
+        th, _, _, _ = direct_hinf(lfts, th, maxiter=maxiter, time_limit=left, max_pole=max_pole,
+                                  min_decay=min_decay)
+        g = worst_norm(lfts, th, fast=False, min_decay=min_decay, max_pole=max_pole)
+        if g < best:
+            best, best_th = g, th
+    return best, time.perf_counter() - t0, runs, best_th
+
+
+def _admissible(plant, dplants, theta, nc, max_pole, min_decay):
+    """``(fastest controller pole, worst closed-loop abscissa, admissible)`` of a baseline controller."""
+    if theta is None:
+        return np.nan, np.nan, True
+    pole = float(np.max(np.abs(np.linalg.eigvals(theta[:nc, :nc])))) if nc else 0.0
+    lfts = [LFTModel.build(plant, dplants, None, nc)]
+    absc = max(float(np.max(np.linalg.eigvals(l.closed_loop(theta)[0]).real)) for l in lfts)
+    return pole, absc, pole <= max_pole and absc < -min_decay
 
 
 def run_case(label, plant, dplants, order):
     t0 = time.perf_counter()
     ours = synthesize(plant, dplants, order=order)
     t_ours = time.perf_counter() - t0
-    g_base, t_base, runs = baseline(plant, dplants, ours.order, t_ours)
-    return {"problem": label, "n": plant.n, "order": ours.order, "p": len(dplants), "gamma": ours.gamma,
-            "t_ours": t_ours, "lower": ours.gamma_lower, "base": g_base, "t_base": t_base, "runs": runs}
+    g_base, t_base, runs, th = baseline(plant, dplants, ours.order, t_ours)
+    row = {"problem": label, "n": plant.n, "order": ours.order, "p": len(dplants), "gamma": ours.gamma,
+           "t_ours": t_ours, "lower": ours.gamma_lower, "base": g_base, "t_base": t_base, "runs": runs,
+           "max_pole": ours.max_controller_pole, "min_decay": ours.min_decay}
+    pole, absc, ok = _admissible(plant, dplants, th, ours.order, ours.max_controller_pole, ours.min_decay)
+    row.update(base_pole=pole, base_abscissa=absc)
+    if not ok:  # the baseline answered a different problem: run it again on ours (same seed, same budget)
+        g_c, t_c, runs_c, _ = baseline(plant, dplants, ours.order, t_ours, max_pole=ours.max_controller_pole,
+                                       min_decay=ours.min_decay)
+        row.update(base_free=g_base, t_base_free=t_base, runs_free=runs, base=g_c, t_base=t_c, runs=runs_c)
+    return row
 
 
 def fmt(rows, title):
     out = [f"### {title}", "", "| problem | n | order | p | ours | baseline (runs) | lower bound | gamma ratio | "
            "time ratio | ours s |", "|---|---|---|---|---|---|---|---|---|---|"]
+    notes = []
     for r in rows:
         if "error" in r:
             out.append(f"| {r['problem']} | | | | failed: {r['error'][:90]} | | | | | |")
             continue
         gr = r["gamma"] / r["base"] if np.isfinite(r["base"]) else 0.0
         flag = " **> 1**" if gr > 1 + 1e-9 else ""
+        same = " same-problem" if "base_free" in r else ""
         out.append(f"| {r['problem']} | {r['n']} | {r['order']} | {r['p']} | {r['gamma']:.7g} | {r['base']:.7g} "
-                   f"({r['runs']}) | {r['lower']:.4g} | {gr:.6f}{flag} | "
+                   f"({r['runs']}){same} | {r['lower']:.4g} | {gr:.6f}{flag} | "
                    f"{r['t_ours'] / max(r['t_base'], 1e-9):.2f} | {r['t_ours']:.1f} |")
+        if "base_free" in r:
+            notes.append(f"* {r['problem']}: the baseline without our admissibility rule reached {r['base_free']:.7g} "
+                         f"({r['runs_free']} runs) with a controller pole of {r['base_pole']:.6g} 1/s (bound "
+                         f"{r['max_pole']:.6g}) and a closed-loop abscissa of {r['base_abscissa']:.3g} 1/s (bound "
+                         f"{-r['min_decay']:.3g}): a different problem; the ratio is against the same-problem "
+                         f"baseline (its objective treats those controllers as infeasible).")
     ok = [r for r in rows if "error" not in r and np.isfinite(r["base"])]
     if ok:
         out.append(f"\nmean gamma ratio {np.mean([r['gamma'] / r['base'] for r in ok]):.4f} over {len(ok)} rows; "
                    f"worst {max(r['gamma'] / r['base'] for r in ok):.6f}")
-    return "\n".join(out) + "\n"
+    return "\n".join(out + ([""] + notes if notes else [])) + "\n"
 
 
 def full_order_row(name):

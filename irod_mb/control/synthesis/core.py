@@ -35,6 +35,7 @@ from irod_mb.control.synthesis.bmi import LFTModel
 from irod_mb.control.synthesis.certificate import Certificate, certify_models, default_min_decay
 from irod_mb.control.synthesis.lmi import as_models, check_detectable, check_stabilizable
 from irod_mb.control.synthesis.local import LocalSettings, quiet, worst_norm
+from irod_mb.control.synthesis.objective import HINF
 from irod_mb.control.synthesis.phases import (
     augmented_bounds,
     lmi_starts_for,
@@ -43,6 +44,7 @@ from irod_mb.control.synthesis.phases import (
     run_jobs,
     stabilized_start,
 )
+from irod_mb.control.synthesis.pole_bound import bounded_polish, on_pole_bound
 from irod_mb.control.synthesis.starts import (
     balance_controller,
     candidate_starts,
@@ -349,10 +351,26 @@ def _synthesize(models, nc, warm_start, st: LocalSettings, o: dict, t0: float) -
         pool = [K for g, K in scored[:1 + min(o["starts"], 2)] if np.isfinite(g)]
         rand = random_starts(K0, o["starts"], o["seed"], max_pole=st.max_pole)
         best, hist, n_runs = run_jobs(lfts, pool + rand, g0, K0, st, o["executor"], statuses, n_random=len(rand))
+        best = _pole_bound_polish(lfts, best, nc, st, statuses)
         K = balance_controller(Controller.from_theta(best[1], nc))
         relaxed_bound_for(o["relaxed_bound"], lfts, K, best[0], lower, o["solver_opts"], statuses)
         c = certify_models(models, K, claimed=best[0], claimed_rtol=1e-3, min_decay=st.min_decay)
     return _result(K, c, lower, lmi_upper, nc, statuses, hist, t0, st, n_runs)
+
+
+def _pole_bound_polish(lfts, best, nc, st: LocalSettings, statuses):
+    """``best`` = (gamma, theta), moved along the pole bound where a cold design stopped on it (pole_bound)."""
+    if not (st.polish and st.polish_restarts and st.objective is HINF and on_pole_bound(best[1], nc, st.max_pole)):
+        return best
+
+    def cert(th):
+        return worst_norm(lfts, th, min_decay=st.min_decay, max_pole=st.max_pole)
+
+    th, g, runs = bounded_polish(lfts, best[1], best[0], cert, max_pole=st.max_pole, min_decay=st.min_decay,
+                                 maxiter=st.polish_iter, restarts=st.polish_restarts, time_limit=st.time_limit)
+    statuses["pole-bound polish"] = (f"the controller stopped on the pole bound {st.max_pole:.6g} 1/s: BFGS along "
+                                     f"it, {runs} run(s), gamma {best[0]:.7g} -> {g:.7g}")
+    return g, th
 
 
 def _result(K, c, lower, lmi_upper, nc, statuses, hist, t0, st, n_runs) -> SynthesisResult:

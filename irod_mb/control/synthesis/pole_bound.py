@@ -32,7 +32,7 @@ from irod_mb.control.synthesis._bfgs import bfgs
 from irod_mb.control.synthesis.bmi import LFTModel
 from irod_mb.control.synthesis.direct import _value_grad
 
-__all__ = ["bounded_polish", "on_pole_bound", "retract"]
+__all__ = ["bounded_polish", "on_pole_bound", "retract", "retracted_gradient"]
 
 ON_BOUND = 1e-6  # a controller whose fastest pole is within this relative distance of the bound is on it
 _INSIDE = 1e-9   # the retraction's target: this far (relative) inside the bound
@@ -98,6 +98,36 @@ def retract(theta: np.ndarray, nc: int, target: float):
     return out, c, rho, grad_rho
 
 
+def retracted_gradient(g: np.ndarray, theta: np.ndarray, nc: int, target: float, c: float, rho: float,
+                       grad_rho: np.ndarray | None) -> np.ndarray:
+    """Gradient of ``f(R(theta))`` from the gradient ``g`` of ``f`` at ``R(theta)`` (the chain rule above).
+
+    Parameters
+    ----------
+    g : ndarray, shape (nc + nu, nc + ny)
+        Gradient of ``f`` at the retracted controller.
+    theta : ndarray, shape (nc + nu, nc + ny)
+        The controller before the retraction.
+    nc : int
+        Its order.
+    target : float
+        The retraction's target, 1/s.
+    c, rho, grad_rho : float, float, ndarray or None
+        As returned by :func:`retract` (``grad_rho`` None: ``theta`` was inside, ``g`` is returned).
+
+    Returns
+    -------
+    ndarray, shape (nc + nu, nc + ny)
+        The gradient with respect to ``theta``.
+    """
+    if grad_rho is None:
+        return g
+    out = g.copy()
+    G = g[:nc, :nc]
+    out[:nc, :nc] = c * G - (target / rho ** 2) * float(np.sum(G * theta[:nc, :nc])) * grad_rho
+    return out
+
+
 def _retracted_bfgs(lfts: Sequence[LFTModel], theta0: np.ndarray, max_pole: float, min_decay: float,
                     maxiter: int, stiffness: float, deadline: float | None):
     """One BFGS run on ``f o R`` from ``theta0``: ``(best retracted theta, its screening value)``."""
@@ -115,11 +145,7 @@ def _retracted_bfgs(lfts: Sequence[LFTModel], theta0: np.ndarray, max_pole: floa
             return np.inf, np.zeros(x.shape)
         if f < best["f"]:
             best["f"], best["th"] = f, thr
-        if grad_rho is not None:
-            g = g.copy()
-            G = g[:nc, :nc].copy()
-            g[:nc, :nc] = c * G - (target / rho ** 2) * float(np.sum(G * th[:nc, :nc])) * grad_rho
-        return f, g.ravel() * scale
+        return f, retracted_gradient(g, th, nc, target, c, rho, grad_rho).ravel() * scale
 
     bfgs(fun, theta0.ravel() / scale, maxiter=maxiter, deadline=deadline)
     return best["th"], best["f"]

@@ -33,9 +33,11 @@ from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller
 from irod_mb.control.synthesis.bmi import LFTModel
 from irod_mb.control.synthesis.certificate import Certificate, certify_models, default_min_decay
+from irod_mb.control.synthesis.direct import direct_hinf
 from irod_mb.control.synthesis.lmi import as_models, check_detectable, check_stabilizable
 from irod_mb.control.synthesis.local import LocalSettings, quiet, worst_norm
 from irod_mb.control.synthesis.objective import HINF
+from irod_mb.control.synthesis.peak_bundle import peak_bundle_polish
 from irod_mb.control.synthesis.phases import (
     augmented_bounds,
     lmi_starts_for,
@@ -351,7 +353,7 @@ def _synthesize(models, nc, warm_start, st: LocalSettings, o: dict, t0: float) -
         pool = [K for g, K in scored[:1 + min(o["starts"], 2)] if np.isfinite(g)]
         rand = random_starts(K0, o["starts"], o["seed"], max_pole=st.max_pole)
         best, hist, n_runs = run_jobs(lfts, pool + rand, g0, K0, st, o["executor"], statuses, n_random=len(rand))
-        best = _pole_bound_polish(lfts, best, nc, st, statuses)
+        best = _kink_polish(lfts, _pole_bound_polish(lfts, best, nc, st, statuses), st, statuses)
         K = balance_controller(Controller.from_theta(best[1], nc))
         relaxed_bound_for(o["relaxed_bound"], lfts, K, best[0], lower, o["solver_opts"], statuses)
         c = certify_models(models, K, claimed=best[0], claimed_rtol=1e-3, min_decay=st.min_decay)
@@ -370,6 +372,40 @@ def _pole_bound_polish(lfts, best, nc, st: LocalSettings, statuses):
                                  maxiter=st.polish_iter, restarts=st.polish_restarts, time_limit=st.time_limit)
     statuses["pole-bound polish"] = (f"the controller stopped on the pole bound {st.max_pole:.6g} 1/s: BFGS along "
                                      f"it, {runs} run(s), gamma {best[0]:.7g} -> {g:.7g}")
+    return g, th
+
+
+def _kink_polish(lfts, best, st: LocalSettings, statuses):
+    """``best`` = (gamma, theta) after bundle steps over its equal peaks and BFGS again, on a cold design.
+
+    The direct BFGS stops where several frequency peaks are equal (WEC1 order 0: three within 1e-9 at
+    0, 1.19 and 9.10 rad/s, 4.0501028); a bundle step over them (peak_bundle) gets out, BFGS goes on.
+    """
+    if not (st.polish and st.polish_restarts and st.objective is HINF):
+        return best
+    g, th = best
+    g_in, steps, rounds = g, 0, 0
+
+    def cert(t):
+        return worst_norm(lfts, t, min_decay=st.min_decay, max_pole=st.max_pole)
+
+    while rounds < st.polish_restarts:
+        rounds += 1
+        th1, g1, acc = peak_bundle_polish(lfts, th, g, cert, min_decay=st.min_decay, max_pole=st.max_pole,
+                                          time_limit=st.time_limit)
+        if not acc:
+            break
+        th2 = direct_hinf(lfts, th1, maxiter=st.polish_iter, time_limit=st.time_limit, min_decay=st.min_decay,
+                          max_pole=st.max_pole)[0]
+        g2 = cert(th2)
+        th1, g1 = (th2, g2) if g2 < g1 else (th1, g1)
+        improved, steps = g - g1 > 1e-7 * g, steps + acc
+        th, g = th1, g1
+        if not improved:
+            break
+    if steps:
+        statuses["peak bundle"] = (f"{steps} bundle step(s) over equal peaks, {rounds} round(s) with BFGS, "
+                                   f"gamma {g_in:.8g} -> {g:.8g}")
     return g, th
 
 

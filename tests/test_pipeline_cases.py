@@ -328,3 +328,16 @@ def test_scenario_out_of_range_is_refused_and_writes_nothing(root, tmp_path, cap
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and "range" in err[0]
     assert not out.exists()
+
+
+def test_solver_statuses_are_in_the_results_and_the_log(run):
+    """Each design's solver statuses go to results.json and, one line each, to log.txt."""
+    _, out, res = run
+    log = (out / "log.txt").read_text()
+    for key, d in res["designs"].items():
+        st = d["statuses"]
+        assert "run(s)" in st["local phase"] and "gamma" in st["direct"], (key, st)
+        assert all(isinstance(v, (str, list)) for v in st.values()), (key, st)
+        for step, status in st.items():
+            text = "; ".join(status) if isinstance(status, list) else status
+            assert f"{key} design, {step}: {text}" in log, (key, step)

@@ -16,6 +16,11 @@ def _metrics(metrics: dict) -> dict:
     return {k: {n: _num(x) for n, x in v.items()} if isinstance(v, dict) else _num(v) for k, v in metrics.items()}
 
 
+def _statuses(statuses: dict) -> dict:
+    """Solver statuses made JSON-safe: a list stays a list of strings, anything else becomes its string."""
+    return {str(k): [str(x) for x in v] if isinstance(v, (list, tuple)) else str(v) for k, v in statuses.items()}
+
+
 def _design_entry(d, metrics: dict) -> dict:
     """One design's ``designs.<key>`` entry (certified figures, controllers, nonlinear metrics)."""
     return {
@@ -33,6 +38,7 @@ def _design_entry(d, metrics: dict) -> dict:
         "controller": d.controller.to_dict(),
         "controller_si": d.controller_si.to_dict(),
         "synthesis_seconds": d.seconds,
+        "statuses": _statuses(d.statuses),
         # from the certificate: stable, and gamma (1 - 1e-3) refused by the Hamiltonian test
         "certified": bool(d.spectral_abscissa < 0 and d.tightness_refused),
         "metrics": _metrics(metrics),

@@ -18,11 +18,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import pathlib
 
 from irod_mb.cli import captured_warnings, run_log
 from irod_mb.errors import InputError
 from irod_mb.resources import builtin_pipelines, pipeline_file
+
+_LOG = logging.getLogger(__name__)
 
 __all__ = ["CASES", "CASE_TITLES", "add_parser", "list_cases", "run", "write_run_log"]
 
@@ -83,6 +86,9 @@ def run_pipeline(case: str, out: pathlib.Path, quick: bool, checked=None) -> int
     from irod_mb.cases.pipeline import run_case
 
     result = run_case(case, quick=quick, checked=checked)
+    for key, d in result.results["designs"].items():        # the solver statuses also go to DIR/log.txt
+        for step, status in d.get("statuses", {}).items():
+            _LOG.info("%s design, %s: %s", key, step, "; ".join(status) if isinstance(status, list) else status)
     # the run's diagnostics warnings, then the captured ones; all also in DIR/log.txt (see write_run_log)
     result.results["warnings"] = result.results.get("warnings", []) + captured_warnings()
     writer = importlib.import_module("viz.case_report")

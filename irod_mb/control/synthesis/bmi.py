@@ -34,6 +34,7 @@ import cvxpy as cp
 import numpy as np
 import scipy.optimize as so
 
+from irod_mb.control.scaling import state_scaling
 from irod_mb.control.synthesis.lft import LFTModel  # noqa: F401 - re-exported (old import path)
 from irod_mb.control.synthesis.objective import bounded_real_block
 from irod_mb.control.synthesis.riccati_bound import stabilizing_solution
@@ -148,8 +149,8 @@ def lyapunov_for(lft: LFTModel, theta: np.ndarray, gamma: float,
                  gamma_now: float | None = None) -> np.ndarray | None:
     """A Lyapunov matrix P with ``M(P, theta) < 0`` at level ``gamma`` for a fixed controller.
 
-    First from the H-infinity Riccati equation of the closed loop at a level
-    ``gamma1`` between its norm ``gamma_now`` and ``gamma`` (``X`` solves
+    First from the H-infinity Riccati equation of the closed loop (in balanced
+    state coordinates) at a level ``gamma1`` between its norm ``gamma_now`` and ``gamma`` (``X`` solves
     ``A^T X + X A + C^T C + delta I + (X B + C^T D) R^-1 (B^T X + D^T C) = 0``
     with ``R = gamma1^2 I - D^T D``; then ``P = X / gamma``, the Schur
     complement of (3.7)); if that fails, from an LMI maximizing the margin.
@@ -171,24 +172,10 @@ def lyapunov_for(lft: LFTModel, theta: np.ndarray, gamma: float,
     ndarray or None
         ``P``, shape (N, N).
     """
-    import scipy.linalg as sla
     Acl, Bcl, Ccl, Dcl = lft.closed_loop(theta)
-    N, nw = lft.N, Bcl.shape[1]
+    N = lft.N
     if gamma_now is not None and np.isfinite(gamma_now) and gamma_now < gamma:
-        g1 = np.sqrt(gamma_now * gamma)
-        R = g1 ** 2 * np.eye(nw) - Dcl.T @ Dcl
-        Q0 = Ccl.T @ Ccl
-        S = Ccl.T @ Dcl
-        for dlt in (1e-6, 1e-9, 1e-3):
-            Q = Q0 + dlt * max(1.0, np.linalg.norm(Q0, 2)) * np.eye(N)
-            try:
-                X = sla.solve_continuous_are(Acl, Bcl, Q, -R, s=S)
-            except (np.linalg.LinAlgError, ValueError):   # refused, e.g. a slow weight pole near the axis
-                RiSt, RiBt = np.linalg.solve(R, S.T), np.linalg.solve(R, Bcl.T)
-                sol = stabilizing_solution(Acl + Bcl @ RiSt, Bcl @ RiBt, Q + S @ RiSt)
-                if sol is None:
-                    continue
-                X = sol[0]
+        for X in _riccati_candidates(Acl, Bcl, Ccl, Dcl, np.sqrt(gamma_now * gamma)):
             P = 0.5 * (X + X.T) / gamma
             if not np.all(np.isfinite(P)):
                 continue
@@ -208,6 +195,33 @@ def lyapunov_for(lft: LFTModel, theta: np.ndarray, gamma: float,
     Pv = 0.5 * (P.value + P.value.T)
     _, _, _, lmax, pmin = nu_gamma(lft, theta, Pv, gamma, grad=False)
     return Pv if (lmax < 0 and pmin > 0) else None
+
+
+def _riccati_candidates(Acl, Bcl, Ccl, Dcl, g1):
+    """Solutions ``X`` of the closed loop's H-infinity Riccati equation at level ``g1`` (a generator).
+
+    Solved in balanced state coordinates (:func:`~irod_mb.control.scaling.state_scaling`:
+    a weighted sensitivity output of 1e4 makes the Hamiltonian's norm 1e9, and
+    a slow weight pole's eigenvalues near +-1e-2 then count as on the axis),
+    by scipy's CARE, else by the ordered Schur form, for three regularizations
+    ``Q + delta I``; returned in the original coordinates.
+    """
+    import scipy.linalg as sla
+    d = state_scaling(Acl, Bcl, Ccl)
+    A, B, C = Acl * (d[None, :] / d[:, None]), Bcl / d[:, None], Ccl * d[None, :]
+    R = g1 ** 2 * np.eye(B.shape[1]) - Dcl.T @ Dcl
+    Q0, S = C.T @ C, C.T @ Dcl
+    for dlt in (1e-6, 1e-9, 1e-3):
+        Q = Q0 + dlt * max(1.0, np.linalg.norm(Q0, 2)) * np.eye(len(A))
+        try:
+            X = sla.solve_continuous_are(A, B, Q, -R, s=S)
+        except (np.linalg.LinAlgError, ValueError):   # refused: eigenvalues too close to the axis
+            RiSt, RiBt = np.linalg.solve(R, S.T), np.linalg.solve(R, B.T)
+            sol = stabilizing_solution(A + B @ RiSt, B @ RiBt, Q + S @ RiSt)
+            if sol is None:
+                continue
+            X = sol[0]
+        yield X / (d[:, None] * d[None, :])           # x = diag(d) z: X = diag(d)^-1 X_z diag(d)^-1
 
 
 class _Packer:

@@ -23,13 +23,13 @@ def test_a_badly_scaled_chain_is_balanced_exactly():
     B = np.array([[1.0], [0.0]])
     C = np.array([[0.0, 1e6]])
     d = state_scaling(A, B, C)
-    assert np.all(np.log2(d) == np.round(np.log2(d)))               # powers of two: exact arithmetic
+    assert np.all(np.log2(d) == np.round(np.log2(d)))  # powers of two: exact arithmetic
     A2, B2, C2 = _scaled(A, B, C, d)
     for i in range(2):
         row = np.hypot(np.linalg.norm(np.delete(A2[i], i)), np.linalg.norm(B2[i]))
         col = np.hypot(np.linalg.norm(np.delete(A2[:, i], i)), np.linalg.norm(C2[:, i]))
         assert 0.25 <= row / col <= 4.0, (i, row, col)
-    assert np.linalg.norm(C2) < 1e-2 * np.linalg.norm(C)             # the 1e6 is spread over the chain
+    assert np.linalg.norm(C2) < 1e-2 * np.linalg.norm(C)  # the 1e6 is spread over the chain
 
 
 def test_scaling_keeps_the_transfer_function():
@@ -56,17 +56,17 @@ def test_the_excavator_loop_gets_its_bounded_real_certificate():
     A, B, C, D, g = z["A"], z["B"], z["C"], z["D"], float(z["gamma"])
     level = g * 1.001
     g1 = np.sqrt(g * level)
-    R = g1 ** 2 * np.eye(B.shape[1]) - D.T @ D
+    R = g1**2 * np.eye(B.shape[1]) - D.T @ D
     Q0 = C.T @ C
-    for dlt in (1e-6, 1e-9, 1e-3):        # the regularizations of the start, unscaled: all refused
+    for dlt in (1e-6, 1e-9, 1e-3):  # the regularizations of the start, unscaled: all refused
         with pytest.raises(np.linalg.LinAlgError):
             sla.solve_continuous_are(A, B, Q0 + dlt * np.linalg.norm(Q0, 2) * np.eye(len(A)), -R, s=C.T @ D)
     X = next(iter(_riccati_candidates(A, B, C, D, g1)))
     P = 0.5 * (X + X.T) / level
     m, p = B.shape[1], C.shape[0]
-    M = np.block([[A.T @ P + P @ A, P @ B, C.T],
-                  [B.T @ P, -level * np.eye(m), D.T],
-                  [C, D, -level * np.eye(p)]])
+    M = np.block(
+        [[A.T @ P + P @ A, P @ B, C.T], [B.T @ P, -level * np.eye(m), D.T], [C, D, -level * np.eye(p)]]
+    )
     assert np.linalg.eigvalsh(P)[0] > 0
     assert np.linalg.eigvalsh(0.5 * (M + M.T))[-1] < 0
 

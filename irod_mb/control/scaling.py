@@ -44,8 +44,8 @@ def state_scaling(A: np.ndarray, B: np.ndarray, C: np.ndarray, sweeps: int = 40)
     """
     A = np.array(A, dtype=float)
     off = np.abs(A - np.diag(np.diag(A)))
-    rows_b = np.sum(np.asarray(B, dtype=float) ** 2, axis=1)      # row norms^2 of B (scale 1/d^2)
-    cols_c = np.sum(np.asarray(C, dtype=float) ** 2, axis=0)      # column norms^2 of C (scale d^2)
+    rows_b = np.sum(np.asarray(B, dtype=float) ** 2, axis=1)  # row norms^2 of B (scale 1/d^2)
+    cols_c = np.sum(np.asarray(C, dtype=float) ** 2, axis=0)  # column norms^2 of C (scale d^2)
     n = len(A)
     d = np.ones(n)
     for _ in range(sweeps):
@@ -55,7 +55,7 @@ def state_scaling(A: np.ndarray, B: np.ndarray, C: np.ndarray, sweeps: int = 40)
             c2 = float(np.sum((off[:, i] * d[i] / d) ** 2) + cols_c[i] * d[i] ** 2)
             if r2 == 0.0 or c2 == 0.0:
                 continue
-            f = 2.0 ** np.round(0.25 * np.log2(r2 / c2))            # sqrt of the norm ratio
+            f = 2.0 ** np.round(0.25 * np.log2(r2 / c2))  # sqrt of the norm ratio
             if f != 1.0:
                 d[i] *= f
                 changed = True

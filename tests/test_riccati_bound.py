@@ -18,7 +18,7 @@ from irod_mb.control.norms import hinf_norm
 from irod_mb.control.plant import GeneralizedPlant
 from irod_mb.control.sensitivity import Controller, closed_loop
 from irod_mb.control.synthesis.comparators import hinfsyn_reference
-from irod_mb.control.synthesis.lmi import full_order_lmi
+from irod_mb.control.synthesis.lmi import full_order_lmi, state_feedback_lmi
 from irod_mb.control.synthesis.riccati_bound import RiccatiTest, riccati_bound
 from irod_mb.errors import IrodError
 
@@ -61,9 +61,43 @@ def test_known_answer_static_parrott():
 
 
 def test_does_not_apply_is_said():
-    pl = GeneralizedPlant.from_compleib(DATA / "AC7.json")       # D21 rank deficient
+    pl = GeneralizedPlant.from_compleib(DATA / "AC2.json")       # D21 rank deficient, D12 side: an axis zero
+    test = RiccatiTest(pl)
+    assert test.sides == "" and "D21" in test.applies and "invariant zero" in test.applies
     lb, status = riccati_bound(pl, upper=1.0, lower=0.25)
     assert lb == 0.25 and "does not apply" in status and "D21" in status
+
+
+@pytest.mark.parametrize("zeta", [0.3, 0.05])
+def test_full_information_known_answer_without_measurement_noise(zeta):
+    """The hidden mode with a noise-free measurement (D21 = 0): only the full-information test applies,
+    and it is tight: the controller cannot act on G, whatever it measures, so the optimum is G's peak."""
+    pl, peak = _hidden_mode(zeta)
+    pl = GeneralizedPlant(pl.A, pl.B1, pl.B2, pl.C1, np.array([[1.0, 0.0]]), pl.D11, pl.D12,
+                          np.zeros((1, 2)), pl.D22)
+    test = RiccatiTest(pl)
+    assert test.sides == "X" and test.problem == "full information" and "D21" in test.applies
+    lb, status = riccati_bound(pl, upper=peak * 1.001)
+    assert (1 - 2e-4) * peak <= lb <= peak and "full information" in status, status
+
+
+def _state_feedback_norm(pl, F):
+    """Certified norm of the loop closed by ``u = F x`` (built here, not by the synthesis code)."""
+    return hinf_norm((pl.A + pl.B2 @ F, pl.B1, pl.C1 + pl.D12 @ F, pl.D11))
+
+
+@pytest.mark.parametrize("name", ["HE1", "AC15", "DIS2", "HE3"])
+def test_full_information_bound_below_output_feedback_and_at_the_state_feedback_optimum(name):
+    """Where D21 is rank deficient: the bound is <= the certified norm of our full-order output-feedback
+    design and of the state-feedback LMI's gain, and (D11 = 0 here, where state feedback reaches the
+    full-information optimum) within 1e-3 of the state-feedback LMI's optimal level, an independent method."""
+    pl = GeneralizedPlant.from_compleib(DATA / f"{name}.json")
+    assert RiccatiTest(pl).sides == "X" and not np.any(pl.D11)
+    sf = state_feedback_lmi(pl)
+    of = hinf_norm(closed_loop(pl, full_order_lmi(pl).controller))
+    lb, status = riccati_bound(pl, upper=of)
+    assert lb <= min(of, _state_feedback_norm(pl, sf.F)) * (1 + 1e-12), status
+    assert lb >= (1 - 1e-3) * sf.gamma, (status, sf.gamma)
 
 
 @pytest.mark.parametrize("name", ["AC4", "AC8", "HE5", "NN13", "EB3"])

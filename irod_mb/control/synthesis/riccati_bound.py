@@ -12,6 +12,15 @@ in the coordinates where ``D12 = [0; I]`` and ``D21 = [0, I]``:
 (iii) the Hamiltonian ``J`` has a stabilizing Riccati solution ``Y >= 0``;
 (iv)  ``rho(X Y) < g^2``.
 
+Where only one side's assumptions hold (``D21`` rank deficient: no noise on
+a measurement, common in COMPleib and in sensitivity-augmented plants; or
+``D12``), the test is that of the full-information problem (the controller
+sees ``x`` and ``w``; conditions (i) on ``[D1111, D1112]`` and (ii)), or of
+the full-control problem (its dual, (i) on ``[D1111; D1121]`` and (iii)).
+Output feedback is a special case of both, so their optimum is a valid lower
+bound; it is tight where measuring the state would not help (e.g. the
+disturbance-free part of the state is measured), loose elsewhere.
+
 A level counts as *refuted* only when one condition fails with a margin
 that covers the computed solutions' error: ``X`` comes from the ordered
 Schur form of ``H``, its error is estimated from the residual through the
@@ -43,20 +52,53 @@ _AXIS = 1e-7      # eigenvalue or zero within this (relative) distance of the im
 _RANK = 1e-9      # relative singular-value floor of the rank assumptions
 
 
-def _normalized(pl: GeneralizedPlant):
-    """``(A, B1, B2, C1, C2, D11)`` in coordinates with ``D12 = [0; I]``, ``D21 = [0, I]``.
+def _normalized(pl: GeneralizedPlant, sides: str = "XY"):
+    """``(A, B1, B2, C1, C2, D11)`` in coordinates with ``D12 = [0; I]`` (side ``X``), ``D21 = [0, I]`` (``Y``).
 
     Orthogonal changes of ``z`` and ``w`` (norm preserving) and invertible ones of ``u`` and ``y``
-    (absorbed by the controller); ``D22`` does not change which levels are reachable.
+    (absorbed by the controller); ``D22`` does not change which levels are reachable. A side left
+    out keeps its original coordinates (its ``D`` block may be rank deficient).
     """
     nu, ny = pl.nu, pl.ny
-    U, s, Vt = np.linalg.svd(pl.D12)
-    Uz = np.vstack([U[:, nu:].T, U[:, :nu].T])               # z~ = Uz z
-    Tu = Vt.T / s                                             # u = Tu u~
-    P, sy, Qt = np.linalg.svd(pl.D21)
-    Tw = np.hstack([Qt.T[:, ny:], Qt.T[:, :ny]])              # w = Tw w~
-    Ty = (P / sy).T                                           # y~ = Ty y
+    Uz, Tu = np.eye(pl.nz), np.eye(nu)
+    Tw, Ty = np.eye(pl.nw), np.eye(ny)
+    if "X" in sides:
+        U, s, Vt = np.linalg.svd(pl.D12)
+        Uz = np.vstack([U[:, nu:].T, U[:, :nu].T])           # z~ = Uz z
+        Tu = Vt.T / s                                         # u = Tu u~
+    if "Y" in sides:
+        P, sy, Qt = np.linalg.svd(pl.D21)
+        Tw = np.hstack([Qt.T[:, ny:], Qt.T[:, :ny]])          # w = Tw w~
+        Ty = (P / sy).T                                       # y~ = Ty y
     return pl.A, pl.B1 @ Tw, pl.B2 @ Tu, Uz @ pl.C1, Ty @ pl.C2, Uz @ pl.D11 @ Tw
+
+
+def _side_fails(pl: GeneralizedPlant, side: str) -> str:
+    """Why the assumptions of Riccati side ``"X"`` (``D12``, ``(A, B2)``, zeros of ``(A, B2, C1, D12)``)
+    or ``"Y"`` (``D21``, ``(C2, A)``, zeros of ``(A, B1, C2, D21)``) fail; empty when they hold."""
+    x = side == "X"
+    if (pl.nu if x else pl.ny) == 0:
+        return "no control input" if x else "no measurement"
+    name, M, k = ("D12", pl.D12, pl.nu) if x else ("D21", pl.D21, pl.ny)
+    s = np.linalg.svd(M, compute_uv=False)
+    if len(s) < k or s[-1] <= _RANK * max(1.0, s[0]):
+        return f"{name} is not of full rank"
+    if x and _unobservable_mode(pl.A.T, pl.B2.T, stable=False):
+        return "(A, B2) not stabilizable"
+    if not x and _unobservable_mode(pl.A, pl.C2, stable=False):
+        return "(C2, A) not detectable"
+    A, B1, B2, C1, C2, D11 = _normalized(pl, side)
+    nr, nc = pl.nz - pl.nu, pl.nw - pl.ny
+    if x and _unobservable_mode(A - B2 @ C1[nr:], C1[:nr], stable=True):
+        return "(A, B2, C1, D12) has an invariant zero on the imaginary axis"
+    if not x and _unobservable_mode((A - B1[:, nc:] @ C2).T, B1[:, :nc].T, stable=True):
+        return "(A, B1, C2, D21) has an invariant zero on the imaginary axis"
+    return ""
+
+
+def _one_side(pl: GeneralizedPlant) -> str:
+    """``"X"`` or ``"Y"``: a side whose assumptions hold on their own (``""`` if neither)."""
+    return next((side for side in "XY" if not _side_fails(pl, side)), "")
 
 
 def _unobservable_mode(A: np.ndarray, C: np.ndarray, stable: bool) -> bool:
@@ -135,60 +177,66 @@ def _stable_solution(A, M, Q, H):
 class RiccatiTest:
     """The DGKF existence test of a plant at any level, with checked refutations.
 
+    Where ``D21`` is rank deficient (no noise on a measurement) but the ``X`` side's assumptions
+    hold, the test is that of the *full-information* problem (the controller sees ``x`` and
+    ``w``: conditions (i) on ``[D1111, D1112]`` and (ii)); where ``D12`` is, that of the
+    *full-control* problem (its dual: (i) on ``[D1111; D1121]`` and (iii)). Every output-feedback
+    controller is a full-information (full-control) one, so a level refuted there is refuted for
+    output feedback too: a valid, if looser, bound.
+
     Parameters
     ----------
     plant : GeneralizedPlant
-        The plant; see :attr:`applies` for whether the test can be used.
+        The plant; see :attr:`applies` and :attr:`sides` for what the test can decide.
 
     Attributes
     ----------
     applies : str
-        Empty when the assumptions hold, else the reason the test does not apply.
+        Empty when the assumptions of the output-feedback test hold, else the reason it does not apply.
+    sides : str
+        ``"XY"`` (output feedback), ``"X"`` (full information), ``"Y"`` (full control) or ``""``
+        (nothing applies).
+    problem : str
+        The problem tested: ``"output feedback"``, ``"full information"``, ``"full control"`` or ``""``.
     d_bound : float
         The level below which condition (i) fails (the Parrott bound at infinite frequency).
     """
 
     def __init__(self, plant: GeneralizedPlant):
         self.applies = self._check(plant)
-        if self.applies:
+        self.sides = "XY" if not self.applies else _one_side(plant)
+        self.problem = {"XY": "output feedback", "X": "full information", "Y": "full control", "": ""}[self.sides]
+        if not self.sides:
+            self.applies = "; ".join(r for r in (_side_fails(plant, "X"), _side_fails(plant, "Y")) if r)
             self.d_bound = 0.0
             return
-        A, B1, B2, C1, C2, D11 = _normalized(plant)
+        A, B1, B2, C1, C2, D11 = _normalized(plant, self.sides)
         self.mats = (A, B1, B2, C1, C2, D11)
         nr, nc = plant.nz - plant.nu, plant.nw - plant.ny
-        tops = [D11[:nr, :], D11[:, :nc]]
+        tops = ([D11[:nr, :]] if "X" in self.sides else []) + ([D11[:, :nc]] if "Y" in self.sides else [])
         self.d_bound = max((np.linalg.norm(M, 2) for M in tops if M.size), default=0.0)
 
     @staticmethod
     def _check(pl: GeneralizedPlant) -> str:
-        if pl.nu == 0 or pl.ny == 0:
-            return "no control input or no measurement"
-        for name, M, k in (("D12", pl.D12, pl.nu), ("D21", pl.D21, pl.ny)):
-            s = np.linalg.svd(M, compute_uv=False)
-            if len(s) < k or s[-1] <= _RANK * max(1.0, s[0]):
-                return f"{name} is not of full rank"
-        if _unobservable_mode(pl.A.T, pl.B2.T, stable=False) or _unobservable_mode(pl.A, pl.C2, stable=False):
-            return "(A, B2) not stabilizable or (C2, A) not detectable"
-        A, B1, B2, C1, C2, D11 = _normalized(pl)
-        nr, nc = pl.nz - pl.nu, pl.nw - pl.ny
-        if _unobservable_mode(A - B2 @ C1[nr:], C1[:nr], stable=True):
-            return "(A, B2, C1, D12) has an invariant zero on the imaginary axis"
-        if _unobservable_mode((A - B1[:, nc:] @ C2).T, B1[:, :nc].T, stable=True):
-            return "(A, B1, C2, D21) has an invariant zero on the imaginary axis"
-        return ""
+        return _side_fails(pl, "X") or _side_fails(pl, "Y")
 
     def _solutions(self, g: float):
-        """``[(X, e_X) or None, near-axis frequencies]`` for ``H``, then the same for ``J``, at ``g``."""
+        """``[(X, e_X) or None, near-axis frequencies]`` for ``H``, then the same for ``J``, at ``g``
+        (``(None, [])`` for a side the test does not use)."""
         A, B1, B2, C1, C2, D11 = self.mats
         nz, nw, nu, ny = C1.shape[0], B1.shape[1], B2.shape[1], C2.shape[0]
-        D1 = np.hstack([D11, np.vstack([np.zeros((nz - nu, nu)), np.eye(nu)])])
-        B = np.hstack([B1, B2])
-        Ri = np.linalg.inv(D1.T @ D1 - sla.block_diag(g * g * np.eye(nw), np.zeros((nu, nu))))
-        Dc = np.vstack([D11, np.hstack([np.zeros((ny, nw - ny)), np.eye(ny)])])
-        C = np.vstack([C1, C2])
-        Rti = np.linalg.inv(Dc @ Dc.T - sla.block_diag(g * g * np.eye(nz), np.zeros((ny, ny))))
-        return (_ric(A - B @ Ri @ D1.T @ C1, -B @ Ri @ B.T, C1.T @ C1 - C1.T @ D1 @ Ri @ D1.T @ C1),
-                _ric(A.T - C.T @ Rti @ Dc @ B1.T, -C.T @ Rti @ C, B1 @ B1.T - B1 @ Dc.T @ Rti @ Dc @ B1.T))
+        out = [(None, np.zeros(0)), (None, np.zeros(0))]
+        if "X" in self.sides:
+            D1 = np.hstack([D11, np.vstack([np.zeros((nz - nu, nu)), np.eye(nu)])])
+            B = np.hstack([B1, B2])
+            Ri = np.linalg.inv(D1.T @ D1 - sla.block_diag(g * g * np.eye(nw), np.zeros((nu, nu))))
+            out[0] = _ric(A - B @ Ri @ D1.T @ C1, -B @ Ri @ B.T, C1.T @ C1 - C1.T @ D1 @ Ri @ D1.T @ C1)
+        if "Y" in self.sides:
+            Dc = np.vstack([D11, np.hstack([np.zeros((ny, nw - ny)), np.eye(ny)])])
+            C = np.vstack([C1, C2])
+            Rti = np.linalg.inv(Dc @ Dc.T - sla.block_diag(g * g * np.eye(nz), np.zeros((ny, ny))))
+            out[1] = _ric(A.T - C.T @ Rti @ Dc @ B1.T, -C.T @ Rti @ C, B1 @ B1.T - B1 @ Dc.T @ Rti @ Dc @ B1.T)
+        return out
 
     @staticmethod
     def _riccati_fails(g: float, sx, sy) -> bool:
@@ -218,12 +266,13 @@ class RiccatiTest:
         """
         A, B1, B2, C1, C2, D11 = self.mats
         nz, nw, nu, ny = C1.shape[0], B1.shape[1], B2.shape[1], C2.shape[0]
-        D12 = np.vstack([np.zeros((nz - nu, nu)), np.eye(nu)])
-        D21 = np.hstack([np.zeros((ny, nw - ny)), np.eye(ny)])
-        sides = ((C1, np.hstack([B1, B2]), np.hstack([D11, D12]), nw, False),
-                 (np.vstack([C1, C2]), B1, np.vstack([D11, D21]), nz, True))
-        for (C, B, D, k, dual), extra in zip(sides, near_axis):
-            if _inertia_changes(A, B, C, D, k, g, dual, extra):
+        if "X" in self.sides:
+            D12 = np.vstack([np.zeros((nz - nu, nu)), np.eye(nu)])
+            if _inertia_changes(A, np.hstack([B1, B2]), C1, np.hstack([D11, D12]), nw, g, False, near_axis[0]):
+                return True
+        if "Y" in self.sides:
+            D21 = np.hstack([np.zeros((ny, nw - ny)), np.eye(ny)])
+            if _inertia_changes(A, B1, np.vstack([C1, C2]), np.vstack([D11, D21]), nz, g, True, near_axis[1]):
                 return True
         return False
 
@@ -241,7 +290,7 @@ class RiccatiTest:
             True only for a refutation whose margin exceeds the error estimate; False means
             "reachable or not decided".
         """
-        if self.applies:
+        if not self.sides:
             return False
         if g <= self.d_bound * (1.0 - 1e-12):
             return True                                # (i) fails
@@ -335,7 +384,7 @@ def riccati_bound(plant: GeneralizedPlant, *, upper: float, lower: float = 0.0, 
         What was done, in words.
     """
     test = RiccatiTest(plant)
-    if test.applies:
+    if not test.sides:
         return lower, f"Riccati test: does not apply ({test.applies})"
     if not (np.isfinite(upper) and upper > 0):
         return lower, "Riccati test: no reachable level to start from"
@@ -346,7 +395,7 @@ def riccati_bound(plant: GeneralizedPlant, *, upper: float, lower: float = 0.0, 
     # the test may leave levels undecided far below the optimum: search down from the reachable level
     # in growing steps until a level is refuted (every level below it is then refuted too), then bisect
     gap = rtol
-    while steps < max_steps and hi * (1.0 - gap) > lo:
+    while steps < max_steps and hi * (1.0 - gap) > lo and hi > 1e-6 * upper:   # (below: nothing to bound)
         steps += 1
         g = hi * (1.0 - gap)
         if test.refuted(g):
@@ -360,4 +409,5 @@ def riccati_bound(plant: GeneralizedPlant, *, upper: float, lower: float = 0.0, 
             lo = mid
         else:
             hi = mid
-    return lo, f"Riccati test: {steps} levels, refuted {lo:.6g}, not refuted {hi:.6g}"
+    what = "" if test.sides == "XY" else f" ({test.problem} problem: {test.applies})"
+    return lo, f"Riccati test{what}: {steps} levels, refuted {lo:.6g}, not refuted {hi:.6g}"

@@ -10,6 +10,16 @@ sensitivity of the tracked output to the uncertain parameter (central
 differences of two runs) and the control energy ``integral |F v| dt``.
 The points no other point beats in all three are the front (``pareto``).
 
+Several uncertain parameters (``[[uncertain]]``): every design uses one sensitivity
+block per parameter (as ``irod run``), each design's runs are repeated at every
+parameter +- its step, ``max_abs_sensitivity_by_parameter`` gives each parameter's
+maximum (``max_abs_sensitivity`` stays the first parameter's, as in ``irod run``) and
+the front is taken over RMS error, every parameter's max |sensitivity| and energy
+(``front_columns`` in results.json). Several scenarios (``[[scenario]]``): every
+design runs in each, ``scenarios`` gives each one's metrics (the top-level ones stay
+the first scenario's) and the front ranks by the scenario ``scenario`` names (default
+the first; ``ranked_scenario`` in results.json). See :mod:`irod_mb.cases.pareto_front`.
+
 Weight names (``--weights NAME=LO:HI:N``, log-spaced unless ``:lin``):
 
 * ``sensitivity_weight`` -- ``[designs] sensitivity_weight``, absolute;
@@ -44,21 +54,27 @@ from irod_mb.cases.chains import (
     write_json_atomic,
 )
 from irod_mb.cases.machine_plant import control_scales, unscale_controller
-from irod_mb.cases.nonlinear_runs import simulate_job, simulation_job
+from irod_mb.cases.nonlinear_runs import scenario_steps
+from irod_mb.cases.pareto_front import (
+    METRICS,
+    front_columns,
+    front_values,
+    mark_front,
+    nonlinear_metrics,
+    pareto_mask,
+    ranked_metrics,
+)
 from irod_mb.cases.pipeline import pipeline_path
 from irod_mb.cases.pipeline_spec import PipelineSpec, Weight, read_pipeline
 from irod_mb.cases.scenario import metric_window
-from irod_mb.cases.simulate import control_energy, rms
-from irod_mb.cases.sweep import GridAxis, augmented_parts
+from irod_mb.cases.sweep import GridAxis, augmented_parts_by_block
 from irod_mb.control.sensitivity import Controller
 from irod_mb.control.synthesis import synthesize
 from irod_mb.errors import InputError, IrodError
 
-__all__ = ["METRICS", "ParetoResult", "apply_weights", "augmented_design", "nonlinear_metrics", "pareto_mask", "pareto_point",
-           "run_pareto", "weight_names"]
+__all__ = ["METRICS", "ParetoResult", "apply_weights", "augmented_design", "front_columns", "front_values",
+           "nonlinear_metrics", "pareto_mask", "pareto_point", "ranked_metrics", "run_pareto", "weight_names"]
 
-#: The three objectives, all minimized.
-METRICS = ("rms_tracking_error", "max_abs_sensitivity", "control_energy")
 _THESIS_LABELS = {"RMS tracking error": "rms_tracking_error", "max |sensitivity|": "max_abs_sensitivity",
                   "control energy [J]": "control_energy"}
 
@@ -123,32 +139,6 @@ def apply_weights(spec: PipelineSpec, weights: dict) -> PipelineSpec:
     return dataclasses.replace(spec, performance=tuple(perf), sensitivity_weight=sw)
 
 
-def pareto_mask(values: np.ndarray) -> np.ndarray:
-    """Non-dominated rows of ``values``, every column minimized.
-
-    Row i is dominated when some row j is <= in every column and < in one
-    (equal rows do not dominate each other).
-
-    Parameters
-    ----------
-    values : (n, m) array
-
-    Returns
-    -------
-    (n,) bool array
-        True for the non-dominated rows.
-    """
-    V = np.asarray(values, dtype=float)
-    n = V.shape[0]
-    keep = np.ones(n, dtype=bool)
-    for i in range(n):
-        le = np.all(V <= V[i], axis=1)
-        lt = np.any(V < V[i], axis=1)
-        if np.any(le & lt):
-            keep[i] = False
-    return keep
-
-
 _SPECS: dict = {}
 
 
@@ -197,7 +187,8 @@ def pareto_point(job: dict) -> dict:
         params, cm, ra = augmented_design(spec, study, job["params"], st, job.get("warm"), bool(job.get("irod")))
         job = dict(job, params=params)
         rec["params"] = dict(params)
-        perf, sens = augmented_parts(cm.plant, cm.dplant, ra.controller, spec.sensitivity_weight)
+        perf, sens, by_block = augmented_parts_by_block(cm.plant, cm.dplants, ra.controller,
+                                                        spec.sensitivity_weights)
         rec["seconds"]["design"] = time.perf_counter() - t0
         t1 = time.perf_counter()
         K_si = unscale_controller(spec, ra.controller)
@@ -208,47 +199,11 @@ def pareto_point(job: dict) -> dict:
         rec["seconds"]["total"] = time.perf_counter() - t0
         return rec
     rec.update({"gamma_augmented": float(ra.gamma), "performance_part": perf, "sensitivity_part": sens,
+                **({"sensitivity_part_by_parameter": dict(zip(spec.uncertain_parameters, by_block))}
+                   if len(by_block) > 1 else {}),
                 **metrics, "controller_si": K_si.to_dict()})
     rec["seconds"]["total"] = time.perf_counter() - t0
     return rec
-
-
-def nonlinear_metrics(spec: PipelineSpec, study: CaseStudy, params: dict, K_si: Controller, st: dict) -> dict:
-    """The three metrics of a design on the nonlinear model (three runs: nominal and +- ``st["step"]``).
-
-    Parameters
-    ----------
-    spec : PipelineSpec
-    study : CaseStudy
-        Its nominal parameter values.
-    params : dict
-        Mechanism parameters of the design (the rest nominal).
-    K_si : Controller
-        The controller on SI controls.
-    st : dict
-        ``duration``, ``steady_after`` (s) and ``step`` (the uncertain parameter's central-difference step).
-
-    Returns
-    -------
-    dict
-        ``rms_tracking_error`` (the tracked output's unit), ``max_abs_sensitivity`` (per unit of the
-        uncertain parameter) and ``control_energy`` (J), all over ``t >= steady_after``.
-
-    Raises
-    ------
-    IrodError
-        A run fails (e.g. the scenario leaves the mechanism's range).
-    """
-    p_unc, h = spec.uncertain_parameter, st["step"]
-    base = {**study.nominal, **params}
-    sims = {}
-    for tag, dp in (("0", 0.0), ("+", h), ("-", -h)):
-        sims[tag] = simulate_job(simulation_job(spec, {**params, p_unc: base[p_unc] + dp}, K_si, st["duration"]))
-    t, ts = sims["0"]["t"], st["steady_after"]
-    sens_y = (sims["+"]["tracked"] - sims["-"]["tracked"]) / (2 * h)
-    return {"rms_tracking_error": rms(sims["0"]["tracked"], t, ts),
-            "max_abs_sensitivity": float(np.max(np.abs(sens_y[t >= ts]))),
-            "control_energy": control_energy(sims["0"]["u"], sims["0"]["av"], t, ts)}
 
 
 def augmented_design(spec: PipelineSpec, study: CaseStudy, params: dict, st: dict, warm: dict | None,
@@ -283,7 +238,7 @@ def augmented_design(spec: PipelineSpec, study: CaseStudy, params: dict, st: dic
                         polish_iter=st["polish_iter"], lower_bound=False).controller
     else:
         K0 = _scaled(spec, warm)
-    ra = synthesize(cm.plant, [cm.dplant], weights=[spec.sensitivity_weight], order=spec.order,
+    ra = synthesize(cm.plant, list(cm.dplants), weights=list(spec.sensitivity_weights), order=spec.order,
                     warm_start=K0, bmi=False, lmi_starts=False, polish_iter=st["polish_iter"],
                     lower_bound=False)
     if irod:                 # IROD: the mechanism parameter moves too
@@ -345,27 +300,47 @@ def default_axes(spec: PipelineSpec, quick: bool) -> list[GridAxis]:
             GridAxis("control_weight", 0.1, 10.0, 3, "log")]
 
 
-def _marks(spec: PipelineSpec, compare: dict | None) -> list[dict]:
+def _marks(spec: PipelineSpec, compare: dict | None, scenario: str | None = None) -> list[dict]:
+    """The thesis's designs (first scenario only) and an irod run's, in the scenario ranked by."""
     marks = []
-    for design, row in (spec.raw.get("thesis", {}).get("table", {}) or {}).items():
+    for design, row in (spec.raw.get("thesis", {}).get("table", {}) or {}).items() if scenario is None else ():
         m = {_THESIS_LABELS[k]: float(v) for k, v in row.items() if k in _THESIS_LABELS}
         if len(m) == 3:
             marks.append({"label": f"thesis {design}", "source": "thesis", "design": design, **m})
+    by_scenario = (compare or {}).get("scenarios", {}) or {}
     for design, d in ((compare or {}).get("designs", {}) or {}).items():
-        m = d.get("metrics", {})
+        m = d.get("metrics", {}) if scenario is None else by_scenario.get(scenario, {}).get(design, {})
         if all(m.get(k) is not None for k in METRICS):
+            by = m.get("max_abs_sensitivity_by_parameter")
             marks.append({"label": f"ours ({design}, irod run)", "source": "ours", "design": design,
-                          **{k: float(m[k]) for k in METRICS}})
+                          **{k: float(m[k]) for k in METRICS},
+                          **({"max_abs_sensitivity_by_parameter": dict(by)} if by else {})})
     return marks
 
 
-def _pareto_settings(spec: PipelineSpec, quick: bool) -> dict:
+def _pareto_settings(spec: PipelineSpec, quick: bool, nominal: dict | None = None) -> dict:
+    """The points' settings (they key the point store: one parameter and one scenario keep those of before)."""
     s = spec.settings(quick)
-    return {"polish_iter": min(int(s["polish_iter"]), 60) if quick else int(s["polish_iter"]),
-            # the metric window of irod run: after steady_after and after the fade-in
-            "duration": s["duration"], "steady_after": metric_window(spec, s)[0],
-            "step": float(spec.scenario.get("sensitivity_step", 1e-3)),
-            "outer_iterations": int(s["outer_iterations"]), "outer_xatol": float(s["outer_xatol"])}
+    if nominal is None and len(spec.uncertain_parameters) > 1:
+        nominal = CaseStudy(spec).nominal
+    st = {"polish_iter": min(int(s["polish_iter"]), 60) if quick else int(s["polish_iter"]),
+          # the metric window of irod run: after steady_after and after the fade-in
+          "duration": s["duration"], "steady_after": metric_window(spec, s)[0],
+          "step": float(spec.scenario.get("sensitivity_step", 1e-3)),
+          "outer_iterations": int(s["outer_iterations"]), "outer_xatol": float(s["outer_xatol"])}
+    several = len(spec.uncertain_parameters) > 1
+    if several:                  # each [[uncertain]] entry's own step (default 1e-3 |nominal|, as irod run)
+        st["steps"] = scenario_steps(spec, nominal, spec.scenario)
+        st["step"] = st["steps"][spec.uncertain_parameter]
+    if len(spec.scenarios) > 1:  # every further scenario over its own window, with its own steps
+        st["scenarios"] = {}
+        for sc in spec.scenarios[1:]:
+            own = s["scenarios"][sc["name"]]
+            steps = (scenario_steps(spec, nominal, sc) if several
+                     else {spec.uncertain_parameter: float(sc.get("sensitivity_step", 1e-3))})
+            st["scenarios"][sc["name"]] = {"duration": own["duration"], "steady_after": own["metric_window"][0],
+                                           "steps": steps}
+    return st
 
 
 def _check(spec: PipelineSpec, axes: list[GridAxis], at: dict, irod: bool) -> None:
@@ -406,7 +381,8 @@ def _note(r: dict) -> str:
 def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None,
                out_dir: str | os.PathLike = "pareto", *, quick: bool = False,
                executor: cf.Executor | None = None, at: dict | None = None, compare: dict | None = None,
-               irod: bool | None = None, stop_after: int | None = None) -> ParetoResult:
+               irod: bool | None = None, stop_after: int | None = None,
+               scenario: str | None = None) -> ParetoResult:
     """Run (or resume) a Pareto study; writes ``out_dir/results.json`` and ``out_dir/points/``.
 
     Parameters
@@ -431,22 +407,31 @@ def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None,
         where its outer search would cost more than the whole front).
     stop_after : int, optional
         See :func:`irod_mb.cases.chains.run_chains`.
+    scenario : str, optional
+        With several scenarios, the one whose metrics the front ranks by (default the first);
+        every point has every scenario's metrics either way.
 
     Returns
     -------
     ParetoResult
+
+    Raises
+    ------
+    InputError
+        Bad weights or ``at`` (see :func:`apply_weights`), or no scenario named ``scenario``.
     """
     from irod_mb.parallel import SerialExecutor
 
     t0 = time.perf_counter()
     path = pipeline_path(str(case)).resolve()
     spec = read_pipeline(path)
-    spec.require_one_uncertain("irod pareto")
+    chosen = spec.scenario_named(scenario)   # an unknown name: refused with the list of names
+    ranked = chosen["name"] if len(spec.scenarios) > 1 else None
     axes = axes or default_axes(spec, quick)
     at = dict(at or {})
     irod = (not quick) if irod is None else bool(irod)
     _check(spec, axes, at, irod)
-    st = _pareto_settings(spec, quick)
+    st = _pareto_settings(spec, quick, CaseStudy(spec).nominal)
     fp = file_fingerprint(path, {"kind": "pareto", "settings": st, "at": at,
                                  "axes": [a.to_dict() for a in axes]})
     chains = _chains(spec, axes, at, st, irod)
@@ -457,16 +442,21 @@ def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None,
     warn_stale(f"{spec.name} pareto", run, store)
     pts = [{k: v for k, v in dict(run.records[k], key=k).items() if k != "fingerprint"}
            for ch in chains for k, _ in ch]
-    ok = [p for p in pts if not p.get("error")]
-    for p, keep in zip(ok, pareto_mask(np.array([[p[m] for m in METRICS] for p in ok])) if ok else []):
-        p["pareto"] = bool(keep)
+    mark_front(pts, front_columns(spec.uncertain_parameters), ranked)
     base = weight_names(spec)
+    mark_scenario = None if ranked in (None, spec.scenario_names[0]) else ranked
     results = {"kind": "pareto", "case": spec.name, "title": spec.title, "quick": bool(quick),
                "axes": [a.to_dict() for a in axes], "file_weights": {a.name: base[a.name] for a in axes},
                "mechanism": at or "nominal", "uncertain_parameter": spec.uncertain_parameter,
-               "settings": st, "points": pts, "marks": _marks(spec, compare),
+               "settings": st, "points": pts, "marks": _marks(spec, compare, mark_scenario),
                "cache": {"computed": len(run.computed), "reused": len(run.cached), "stale": len(run.stale)},
                "timing_seconds": time_split(run, time.perf_counter() - t0),
                "failed": [p["key"] for p in pts if p.get("error")]}
+    if len(spec.uncertain_parameters) > 1:
+        results.update(uncertain_parameters=list(spec.uncertain_parameters),
+                       sensitivity_weights=dict(zip(spec.uncertain_parameters, spec.sensitivity_weights)),
+                       front_columns=front_columns(spec.uncertain_parameters))
+    if ranked is not None:
+        results.update(scenario_names=list(spec.scenario_names), ranked_scenario=ranked)
     write_json_atomic(out / "results.json", results)
     return ParetoResult(spec, results)

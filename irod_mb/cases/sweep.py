@@ -14,6 +14,13 @@
 * the lower bound where :func:`~irod_mb.control.synthesis.synthesize` computes
   one (not with ``--quick``).
 
+With several uncertain parameters (``[[uncertain]]``) the augmented loop has one
+sensitivity block per parameter, ``[z; W_1 z_b1; W_2 z_b2; ...]``, as in ``irod run``;
+``sensitivity_part`` is then the norm of all the sensitivity channels together and
+``sensitivity_part_by_parameter`` (``name -> ||W_i T_wz_bi||``) each block's. The
+sweep is of linear designs and norms only: it does not depend on the pipeline's
+test scenarios (``irod pareto`` runs them).
+
 The grid is cut into chains (1-D: runs of ``chain`` neighbouring points; 2-D:
 one chain per value of the first parameter, along the second); each design
 is warm-started from its neighbour's (:mod:`irod_mb.cases.chains`), chains
@@ -51,7 +58,8 @@ from irod_mb.control.sensitivity import Controller, sensitivity_closed_loop
 from irod_mb.control.synthesis import synthesize
 from irod_mb.errors import InputError, IrodError
 
-__all__ = ["GridAxis", "SweepResult", "augmented_parts", "parse_grid", "run_sweep", "sweep_point"]
+__all__ = ["GridAxis", "SweepResult", "augmented_parts", "augmented_parts_by_block", "parse_grid", "run_sweep",
+           "sweep_point"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -167,7 +175,7 @@ def check_axes(spec: PipelineSpec, mech, axes: list[GridAxis]) -> None:
 
 
 def augmented_parts(plant, dplant, K: Controller, weight: float) -> tuple[float, float]:
-    """Certified norms of the two output blocks of the sensitivity-augmented loop.
+    """Certified norms of the two output blocks of the sensitivity-augmented loop (one parameter).
 
     Parameters
     ----------
@@ -184,12 +192,47 @@ def augmented_parts(plant, dplant, K: Controller, weight: float) -> tuple[float,
     sensitivity : float
         ``||T_{w->W z_b}||_inf`` of the augmented closed loop.
     """
-    T = sensitivity_closed_loop(plant, [dplant], K, [weight])
+    perf, sens, _ = augmented_parts_by_block(plant, [dplant], K, [weight])
+    return perf, sens
+
+
+def augmented_parts_by_block(plant, dplants, K: Controller, weights) -> tuple[float, float, list[float]]:
+    """Certified norms of the output blocks of the loop augmented by several sensitivity blocks.
+
+    The augmented loop maps ``w`` to ``[z; W_1 z_b1; W_2 z_b2; ...]`` (thesis eq. 3.6, one
+    block per uncertain parameter).
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        ``G(b)``.
+    dplants : sequence of GeneralizedPlant
+        ``dG/db_i``, one per uncertain parameter.
+    K : Controller
+    weights : sequence of float
+        The sensitivity weights ``W_i`` (parameter units).
+
+    Returns
+    -------
+    performance : float
+        ``||T_{w->z}||_inf`` of the augmented closed loop.
+    sensitivity : float
+        ``||T_{w->[W_1 z_b1; W_2 z_b2; ...]}||_inf``: every sensitivity channel together.
+    by_block : list of float
+        ``||T_{w->W_i z_bi}||_inf`` per block, in the order of ``dplants`` (one block: the
+        value of ``sensitivity``, not computed again). Each is at most ``sensitivity``, which is
+        at most the root of their sum of squares.
+    """
+    T = sensitivity_closed_loop(plant, list(dplants), K, list(weights))
     A, B, C, D = (np.asarray(M, dtype=float) for M in (T.A, T.B, T.C, T.D))
     nz = plant.nz
-    perf = hinf_norm_certified((A, B, C[:nz], D[:nz])).value
-    sens = hinf_norm_certified((A, B, C[nz:], D[nz:])).value
-    return float(perf), float(sens)
+    perf = float(hinf_norm_certified((A, B, C[:nz], D[:nz])).value)
+    sens = float(hinf_norm_certified((A, B, C[nz:], D[nz:])).value)
+    if len(dplants) == 1:
+        return perf, sens, [sens]
+    blocks = [float(hinf_norm_certified((A, B, C[nz * i:nz * (i + 1)], D[nz * i:nz * (i + 1)])).value)
+              for i in range(1, len(dplants) + 1)]
+    return perf, sens, blocks
 
 
 def _controller(d: dict | None) -> Controller | None:
@@ -249,13 +292,13 @@ def sweep_point(job: dict) -> dict:
                         polish_iter=st["polish_iter"], lower_bound=lb)
         sec["nominal design"] = time.perf_counter() - t1
         t1 = time.perf_counter()
-        w = spec.sensitivity_weight
-        ra = synthesize(cm.plant, [cm.dplant], weights=[w], order=spec.order,
+        w = list(spec.sensitivity_weights)       # one sensitivity block per uncertain parameter, as irod run
+        ra = synthesize(cm.plant, list(cm.dplants), weights=w, order=spec.order,
                         warm_start=Ka0 if Ka0 is not None else rn.controller, bmi=False, lmi_starts=False,
                         polish_iter=st["polish_iter"], lower_bound=lb is True)
         sec["augmented design"] = time.perf_counter() - t1
         t1 = time.perf_counter()
-        perf, sens = augmented_parts(cm.plant, cm.dplant, ra.controller, w)
+        perf, sens, by_block = augmented_parts_by_block(cm.plant, cm.dplants, ra.controller, w)
         sec["norm parts"] = time.perf_counter() - t1
     except IrodError as exc:             # a failed design or a mechanism that cannot assemble here
         rec["error"] = " ".join(str(exc).split())[:300]
@@ -273,6 +316,8 @@ def sweep_point(job: dict) -> dict:
         "gamma_augmented_lower_method": aug_method if aug_lb > 0 else "none (not computed)",
         "performance_part": perf,
         "sensitivity_part": sens,
+        **({"sensitivity_part_by_parameter": dict(zip(spec.uncertain_parameters, by_block))}
+           if len(by_block) > 1 else {}),
         "spectral_abscissa": float(ra.spectral_abscissa),
         "controller_nominal": rn.controller.to_dict(),
         "controller_augmented": ra.controller.to_dict(),
@@ -385,7 +430,6 @@ def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None,
     t0 = time.perf_counter()
     path = pipeline_path(str(case)).resolve()
     spec = read_pipeline(path)
-    spec.require_one_uncertain("irod sweep")
     study = CaseStudy(spec)
     if axes is None:
         lo, hi = spec.design_bounds
@@ -394,9 +438,11 @@ def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None,
     settings = spec.settings(quick)
     st = {"quick": bool(quick), "polish_iter": int(settings["polish_iter"]),
           "lower_bound": settings["lower_bound"]}
-    fp = file_fingerprint(path, {"kind": "sweep", "settings": st, "order": spec.order,
-                                 "weight": spec.sensitivity_weight, "chain": chain,
-                                 "axes": [a.to_dict() for a in axes]})
+    what = {"kind": "sweep", "settings": st, "order": spec.order, "weight": spec.sensitivity_weight,
+            "chain": chain, "axes": [a.to_dict() for a in axes]}
+    if len(spec.uncertain_parameters) > 1:      # (one parameter: the fingerprint of before, its points reused)
+        what["weights"] = dict(zip(spec.uncertain_parameters, spec.sensitivity_weights))
+    fp = file_fingerprint(path, what)
     chains = [[(point_key(p), {"pipeline": str(path), "fingerprint": fp, "params": p, "settings": st})
                for p in ch] for ch in grid_chains(axes, chain)]
     out = pathlib.Path(out_dir)
@@ -429,4 +475,13 @@ def _results(spec, axes, records, nominal, st, run, timing, irod_results, chain)
         "cache": {"computed": len(run.computed), "reused": len(run.cached), "stale": len(run.stale)},
         "timing_seconds": timing,
         "failed": [r["key"] for r in records if r.get("error")],
+        **_several(spec),
     }
+
+
+def _several(spec) -> dict:
+    """The keys of several uncertain parameters (none with one: its results keep their keys)."""
+    if len(spec.uncertain_parameters) == 1:
+        return {}
+    return {"uncertain_parameters": list(spec.uncertain_parameters),
+            "sensitivity_weights": dict(zip(spec.uncertain_parameters, spec.sensitivity_weights))}

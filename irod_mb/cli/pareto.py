@@ -49,6 +49,9 @@ def add_parser(subparsers) -> None:
                    help="add the IROD design (mechanism parameter moved too) at the file's weights "
                         "(default: on, off with --quick; with --levels: the reference is IROD, default on)")
     p.add_argument("--quick", action="store_true", help="[quick] scenario and short designs (what CI runs)")
+    p.add_argument("--scenario", default=None, metavar="NAME",
+                   help="with several [[scenario]] entries, the one the front ranks by (default: the first); "
+                        "every design runs in every scenario either way")
     add_executor_arguments(p)
     p.set_defaults(func=run)
 
@@ -96,6 +99,8 @@ def run(args: argparse.Namespace) -> int:
     if args.levels is not None and args.weights:
         raise InputError("give either --weights (a front over weights) or --levels (over the mixed level), "
                          "not both")
+    if args.levels is not None and args.scenario is not None:
+        raise InputError("--scenario ranks a front over --weights; a --levels front ranks by the first scenario")
     axes = [parse_grid(g, spacing="log") for g in args.weights] if args.weights else None
     level_axis = _levels(args.levels) if args.levels is not None else None
     compare = read_json_file(args.compare, "--compare")
@@ -109,18 +114,27 @@ def run(args: argparse.Namespace) -> int:
                                     compare=compare, irod=args.irod)
         else:
             res = run_pareto(args.case, axes, out, quick=args.quick, executor=ex, at=_at(args.at),
-                             compare=compare, irod=args.irod)
+                             compare=compare, irod=args.irod, scenario=args.scenario)
     from viz.sweep_report import write_pareto_report
 
     write_pareto_report(res.results, out / "report.html")
     r = res.results
     front = [p for p in r["points"] if p.get("pareto")]
-    print(f"{r['case']} pareto: {len(r['points'])} points, {len(front)} on the front "
+    ranked = f", ranked in scenario {r['ranked_scenario']!r}" if r.get("ranked_scenario") else ""
+    print(f"{r['case']} pareto: {len(r['points'])} points, {len(front)} on the front{ranked} "
           f"({r['cache']['computed']} computed, {r['cache']['reused']} reused) in {out}/")
     for p in front:
-        print(f"  {p['weights']}: rms={p['rms_tracking_error']:.4g} max|sens|={p['max_abs_sensitivity']:.4g} "
-              f"energy={p['control_energy']:.4g} J")
+        print(f"  {p['weights']}: {_metrics_text(p, r.get('ranked_scenario'))}")
     for key in r["failed"]:
         print(f"  failed point: {key}", file=sys.stderr)
     print("  time: " + ", ".join(f"{k} {v:.1f} s" for k, v in r["timing_seconds"].items()))
     return 0
+
+
+def _metrics_text(p: dict, scenario: str | None) -> str:
+    """``rms=... max|sens|=... energy=... J`` of a point in the ranked scenario (one |sens| per parameter)."""
+    m = p["scenarios"][scenario] if scenario and "scenarios" in p else p
+    by = m.get("max_abs_sensitivity_by_parameter")
+    sens = (" ".join(f"max|sens {k}|={v:.4g}" for k, v in by.items()) if by
+            else f"max|sens|={m['max_abs_sensitivity']:.4g}")
+    return f"rms={m['rms_tracking_error']:.4g} {sens} energy={m['control_energy']:.4g} J"

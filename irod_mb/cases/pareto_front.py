@@ -1,0 +1,194 @@
+"""The Pareto front of ``irod pareto``: its objectives, the dominance test and the nonlinear metrics.
+
+Each design of a study is run on the nonlinear model in every scenario of its pipeline
+(:func:`nonlinear_metrics`); the front keeps the designs no other design beats in every
+objective of :func:`front_columns` (RMS tracking error, max |sensitivity| -- one column per
+uncertain parameter -- and control energy) in one scenario, the first unless ``--scenario``
+names another (:func:`ranked_metrics`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from irod_mb.cases.casestudy import CaseStudy
+from irod_mb.cases.nonlinear_runs import simulate_job, simulation_job
+from irod_mb.cases.pipeline_spec import PipelineSpec
+from irod_mb.cases.simulate import control_energy, rms
+from irod_mb.control.sensitivity import Controller
+
+__all__ = ["METRICS", "front_columns", "front_values", "mark_front", "nonlinear_metrics", "pareto_mask",
+           "ranked_metrics"]
+
+#: The three objectives, all minimized (with several uncertain parameters the sensitivity is one per parameter).
+METRICS = ("rms_tracking_error", "max_abs_sensitivity", "control_energy")
+
+
+def pareto_mask(values: np.ndarray) -> np.ndarray:
+    """Non-dominated rows of ``values``, every column minimized.
+
+    Row i is dominated when some row j is <= in every column and < in one
+    (equal rows do not dominate each other).
+
+    Parameters
+    ----------
+    values : (n, m) array
+
+    Returns
+    -------
+    (n,) bool array
+        True for the non-dominated rows.
+    """
+    V = np.asarray(values, dtype=float)
+    n = V.shape[0]
+    keep = np.ones(n, dtype=bool)
+    for i in range(n):
+        le = np.all(V <= V[i], axis=1)
+        lt = np.any(V < V[i], axis=1)
+        if np.any(le & lt):
+            keep[i] = False
+    return keep
+
+
+def nonlinear_metrics(spec: PipelineSpec, study: CaseStudy, params: dict, K_si: Controller, st: dict) -> dict:
+    """The metrics of a design on the nonlinear model, on every scenario of the pipeline.
+
+    Per scenario: a nominal run and one pair at each uncertain parameter +- its step.
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+    study : CaseStudy
+        Its nominal parameter values.
+    params : dict
+        Mechanism parameters of the design (the rest nominal).
+    K_si : Controller
+        The controller on SI controls.
+    st : dict
+        The first scenario's ``duration``, ``steady_after`` (s) and ``step`` (the first uncertain
+        parameter's central-difference step); with several uncertain parameters ``steps``
+        (``name -> step``), with several scenarios ``scenarios`` (``name -> {duration,
+        steady_after, steps}``), see :func:`_pareto_settings`.
+
+    Returns
+    -------
+    dict
+        The first scenario's ``rms_tracking_error`` (the tracked output's unit),
+        ``max_abs_sensitivity`` (per unit of the first uncertain parameter) and ``control_energy``
+        (J), all over ``t >= steady_after``; with several uncertain parameters
+        ``max_abs_sensitivity_by_parameter`` (``name -> value``, per unit of each); with several
+        scenarios ``scenarios`` (``name ->`` those metrics, the first scenario's included).
+
+    Raises
+    ------
+    IrodError
+        A run fails (e.g. the scenario leaves the mechanism's range).
+    """
+    steps = st.get("steps") or {spec.uncertain_parameter: st["step"]}
+    first = _scenario_metrics(spec, study, params, K_si, st["duration"], st["steady_after"], steps, None)
+    if "scenarios" not in st:
+        return first
+    out = {spec.scenario_names[0]: first}
+    for name in spec.scenario_names[1:]:
+        s = st["scenarios"][name]
+        out[name] = _scenario_metrics(spec, study, params, K_si, s["duration"], s["steady_after"], s["steps"],
+                                      name)
+    return {**first, "scenarios": out}
+
+
+def _scenario_metrics(spec, study, params, K_si, duration, ts, steps: dict, scenario) -> dict:
+    """The metrics in one scenario (``steps``: ``name -> step``; one entry: no per-parameter key)."""
+    base = {**study.nominal, **params}
+    p0 = next(iter(steps))
+    s0 = simulate_job(simulation_job(spec, {**params, p0: base[p0] + 0.0}, K_si, duration, scenario))
+    t = s0["t"]
+    by_par = {}
+    for name, h in steps.items():
+        sp, sm = (simulate_job(simulation_job(spec, {**params, name: base[name] + dp}, K_si, duration, scenario))
+                  for dp in (h, -h))
+        sens_y = (sp["tracked"] - sm["tracked"]) / (2 * h)
+        by_par[name] = float(np.max(np.abs(sens_y[t >= ts])))
+    m = {"rms_tracking_error": rms(s0["tracked"], t, ts), "max_abs_sensitivity": by_par[p0],
+         "control_energy": control_energy(s0["u"], s0["av"], t, ts)}
+    if len(steps) > 1:
+        m["max_abs_sensitivity_by_parameter"] = by_par
+    return m
+
+
+def front_columns(uncertain: list) -> list[str]:
+    """The objectives of the front: RMS error, max |sensitivity| (one per uncertain parameter), energy.
+
+    Parameters
+    ----------
+    uncertain : list of str
+        The uncertain parameters (one: the three :data:`METRICS`).
+
+    Returns
+    -------
+    list of str
+        Metric keys; ``max_abs_sensitivity[NAME]`` stands for
+        ``max_abs_sensitivity_by_parameter[NAME]``.
+    """
+    if len(uncertain) == 1:
+        return list(METRICS)
+    return ["rms_tracking_error", *(f"max_abs_sensitivity[{n}]" for n in uncertain), "control_energy"]
+
+
+def front_values(metrics: dict, columns: list[str]) -> list[float]:
+    """The values of :func:`front_columns` in one metrics dict.
+
+    Parameters
+    ----------
+    metrics : dict
+        One design's metrics in one scenario.
+    columns : list of str
+        From :func:`front_columns`.
+
+    Returns
+    -------
+    list of float
+    """
+    out = []
+    for c in columns:
+        if c.startswith("max_abs_sensitivity["):
+            out.append(metrics["max_abs_sensitivity_by_parameter"][c[len("max_abs_sensitivity["):-1]])
+        else:
+            out.append(metrics[c])
+    return out
+
+
+def ranked_metrics(point: dict, scenario: str | None) -> dict:
+    """A point's metrics in the scenario the front ranks by (its own top-level ones for the first).
+
+    Parameters
+    ----------
+    point : dict
+        A point record (or a run's design metrics with ``scenarios``).
+    scenario : str or None
+        ``ranked_scenario`` of the results (None: the first scenario).
+
+    Returns
+    -------
+    dict
+    """
+    if scenario is None or "scenarios" not in point:
+        return point
+    return point["scenarios"][scenario]
+
+
+def mark_front(pts: list, columns: list, ranked: str | None) -> None:
+    """Set ``pareto`` on every successful point: non-dominated in ``columns`` of the ranked scenario.
+
+    Parameters
+    ----------
+    pts : list of dict
+        Point records (changed in place; failed ones, with ``error``, are left out).
+    columns : list of str
+        From :func:`front_columns`.
+    ranked : str or None
+        The scenario ranked by (None: the first, the points' top-level metrics).
+    """
+    ok = [p for p in pts if not p.get("error")]
+    rows = np.array([front_values(ranked_metrics(p, ranked), columns) for p in ok])
+    for p, keep in zip(ok, pareto_mask(rows) if ok else []):
+        p["pareto"] = bool(keep)

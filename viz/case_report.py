@@ -132,6 +132,28 @@ def _scenario_sections(result) -> list:
     return [R.Section("Scenarios", items)]
 
 
+def _sensitivity_plots(result) -> list:
+    """One plot per uncertain parameter: d tracked / d parameter of each design (central differences)."""
+    from irod_mb.cases.nonlinear_runs import sensitivity_tags
+
+    res, sims, spec = result.results, result.simulations, result.spec
+    tracked, t = spec.scenario["tracked"], sims["irod"]["t"]
+    entries = res.get("uncertain_parameters") or [res["uncertain_parameter"]]
+    mech = result.models["nominal"].mech
+    figs = []
+    for u, (name, (plus, minus)) in zip(entries, sensitivity_tags([e["name"] for e in entries]).items()):
+        unit = mech.parameter_spec(name).unit if name in mech.parameters else ""
+        h = u["sensitivity_step"]
+        figs.append(R.sensitivity_plot(
+            t, {_LABELS[k]: (sims[k]["t"], (sims[k + plus]["tracked"] - sims[k + minus]["tracked"]) / (2 * h))
+                for k in res["designs"]},
+            output=tracked, parameter=name, unit=f"per {unit}" if unit else "",
+            title=f"sensitivity to {name}" + (f" [{unit}]" if unit else ""),
+            caption=f"central differences of two nonlinear runs at {name} +- {h:.4g}{' ' + unit if unit else ''} "
+                    "(Fig. 4.6)"))
+    return figs
+
+
 def _report_sections(result) -> list:
     from irod_mb.cases.objectives import objective_summary
     from irod_mb.control.sensitivity import closed_loop
@@ -144,7 +166,6 @@ def _report_sections(result) -> list:
                          "control energy [J]": d["metrics"]["control_energy"]}
             for k, d in res["designs"].items()}
     t = sims["irod"]["t"]
-    h = res["uncertain_parameter"]["sensitivity_step"]
     secs = [
         R.Section("Designs", [
             f"Design parameter {p_des} (nominal {res['design_parameter']['nominal']:.4g}, bounds "
@@ -166,12 +187,7 @@ def _report_sections(result) -> list:
                             for k in res["designs"] for j, c in enumerate(spec.controls)},
                         ylabel="actuator force [N]", title="control force (Figs. 4.5 / 4.9)"),
         ]),
-        R.Section("Sensitivity", [
-            R.sensitivity_plot(t, {_LABELS[k]: (sims[k]["t"], (sims[k + "+"]["tracked"] - sims[k + "-"]["tracked"])
-                                                 / (2 * h)) for k in res["designs"]},
-                               output=tracked, parameter=p_unc,
-                               caption="central differences of two nonlinear runs (Fig. 4.6)"),
-        ]),
+        R.Section("Sensitivity", _sensitivity_plots(result)),
     ]
     hist = res.get("irod_history", [])
     if hist:

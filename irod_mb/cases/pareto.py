@@ -22,7 +22,9 @@ the first; ``ranked_scenario`` in results.json). See :mod:`irod_mb.cases.pareto_
 
 Weight names (``--weights NAME=LO:HI:N``, log-spaced unless ``:lin``):
 
-* ``sensitivity_weight`` -- ``[designs] sensitivity_weight``, absolute;
+* ``sensitivity_weight`` -- ``[designs] sensitivity_weight``, absolute (several uncertain
+  parameters: a factor on every block's ``weight``, 1 = the file's values);
+* ``sensitivity_weight[NAME]`` -- several uncertain parameters: the ``weight`` of NAME's block, absolute;
 * ``control_weight`` -- a factor on every static ``[[performance]]`` weight on a
   control (1 = the file's values);
 * the name of a ``[[performance]]`` output with a static weight -- its weight, absolute.
@@ -89,9 +91,15 @@ def weight_names(spec: PipelineSpec) -> dict:
     Returns
     -------
     dict
-        ``name -> value`` (``control_weight`` is a factor, 1.0).
+        ``name -> value`` (``control_weight`` is a factor, 1.0; with several uncertain parameters
+        ``sensitivity_weight`` is one too, and ``sensitivity_weight[NAME]`` each block's weight).
     """
-    out = {"sensitivity_weight": spec.sensitivity_weight, "control_weight": 1.0}
+    names = spec.uncertain_parameters
+    if len(names) == 1:
+        out = {"sensitivity_weight": spec.sensitivity_weight, "control_weight": 1.0}
+    else:       # several sensitivity blocks: a factor on all of them, or one block's weight
+        out = {"sensitivity_weight": 1.0, "control_weight": 1.0,
+               **{f"sensitivity_weight[{n}]": w for n, w in zip(names, spec.sensitivity_weights)}}
     for p in spec.performance:
         if p.weight.is_static:
             out[p.name] = p.weight.gain
@@ -119,6 +127,8 @@ def apply_weights(spec: PipelineSpec, weights: dict) -> PipelineSpec:
     names = weight_names(spec)
     perf = list(spec.performance)
     sw = spec.sensitivity_weight
+    several = len(spec.uncertain_parameters) > 1
+    blocks = dict(zip(spec.uncertain_parameters, spec.sensitivity_weights))
     for name, v in weights.items():
         v = float(v)
         if name not in names:
@@ -128,14 +138,23 @@ def apply_weights(spec: PipelineSpec, weights: dict) -> PipelineSpec:
                              f"{sorted(names)}{hint}")
         if not v > 0:
             raise InputError(f"--weights {name}: weights must be > 0, got {v:g}")
-        if name == "sensitivity_weight":
+        if name == "sensitivity_weight" and several:
+            blocks = {k: w * v for k, w in blocks.items()}
+        elif name == "sensitivity_weight":
             sw = v
+        elif name.startswith("sensitivity_weight["):
+            blocks[name[len("sensitivity_weight["):-1]] = v
         elif name == "control_weight":
             perf = [dataclasses.replace(p, weight=Weight((p.weight.gain * v,), (1.0,)))
                     if p.control is not None and p.weight.is_static else p for p in perf]
         else:
             perf = [dataclasses.replace(p, weight=Weight((v,), (1.0,))) if p.name == name else p
                     for p in perf]
+    if several:
+        first = spec.uncertain_parameters[0]
+        return dataclasses.replace(spec, performance=tuple(perf), sensitivity_weight=blocks[first],
+                                   uncertain_list=tuple(dataclasses.replace(u, weight=blocks[u.parameter])
+                                                        for u in spec.uncertain_list))
     return dataclasses.replace(spec, performance=tuple(perf), sensitivity_weight=sw)
 
 
@@ -293,7 +312,7 @@ def default_axes(spec: PipelineSpec, quick: bool) -> list[GridAxis]:
     -------
     list of GridAxis
     """
-    w = spec.sensitivity_weight
+    w = spec.sensitivity_weight if len(spec.uncertain_parameters) == 1 else 1.0   # several: a factor
     if quick:
         return [GridAxis("sensitivity_weight", w / 10, w * 10, 3, "log")]
     return [GridAxis("sensitivity_weight", w / 100, w * 100, 5, "log"),

@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             res = run_pareto(args.case, axes, out, quick=args.quick, executor=ex, at=_at(args.at),
                              compare=compare, irod=args.irod, scenario=args.scenario)
-    from viz.sweep_report import write_pareto_report
+    from viz.pareto_report import write_pareto_report
 
     write_pareto_report(res.results, out / "report.html")
     r = res.results

@@ -397,6 +397,18 @@ def _note(r: dict) -> str:
             f"E={r['control_energy']:.3g}")
 
 
+def _several(spec: PipelineSpec, ranked: str | None) -> dict:
+    """The results keys of several uncertain parameters or scenarios (none with one of each)."""
+    out = {}
+    if len(spec.uncertain_parameters) > 1:
+        out.update(uncertain_parameters=list(spec.uncertain_parameters),
+                   sensitivity_weights=dict(zip(spec.uncertain_parameters, spec.sensitivity_weights)),
+                   front_columns=front_columns(spec.uncertain_parameters))
+    if ranked is not None:
+        out.update(scenario_names=list(spec.scenario_names), ranked_scenario=ranked)
+    return out
+
+
 def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None,
                out_dir: str | os.PathLike = "pareto", *, quick: bool = False,
                executor: cf.Executor | None = None, at: dict | None = None, compare: dict | None = None,
@@ -471,11 +483,6 @@ def run_pareto(case: str | os.PathLike, axes: list[GridAxis] | None = None,
                "cache": {"computed": len(run.computed), "reused": len(run.cached), "stale": len(run.stale)},
                "timing_seconds": time_split(run, time.perf_counter() - t0),
                "failed": [p["key"] for p in pts if p.get("error")]}
-    if len(spec.uncertain_parameters) > 1:
-        results.update(uncertain_parameters=list(spec.uncertain_parameters),
-                       sensitivity_weights=dict(zip(spec.uncertain_parameters, spec.sensitivity_weights)),
-                       front_columns=front_columns(spec.uncertain_parameters))
-    if ranked is not None:
-        results.update(scenario_names=list(spec.scenario_names), ranked_scenario=ranked)
+    results.update(_several(spec, ranked))
     write_json_atomic(out / "results.json", results)
     return ParetoResult(spec, results)

@@ -108,3 +108,16 @@ def test_write_pareto_report_and_canvas(tmp_path):
     assert xyz.min() == pytest.approx(-1) and xyz.max() == pytest.approx(1)
     assert "</script>" not in scatter3d_html([{"xyz": [0, 0, 0], "label": "</script>", "kind": "front"}],
                                              ["a", "b", "c"]).split("<script>")[1][:-len("</script>")]
+
+
+@pytest.mark.parametrize("two_d", [False, True])
+def test_write_sweep_report_of_two_uncertain_parameters(tmp_path, two_d):
+    res = _sweep(-4.0, two_d)
+    res.update(uncertain_parameters=["LB", "k_tire"], sensitivity_weights={"LB": 1.0, "k_tire": 3.2e5})
+    for p in res["points"]:
+        s = p["sensitivity_part"]
+        p["sensitivity_part_by_parameter"] = {"LB": 0.8 * s, "k_tire": 0.5 * s}
+    html = write_sweep_report(res, tmp_path / "report.html").read_text()
+    n_img = len(re.findall(r'<img [^>]*src="data:image/png;base64,', html))
+    assert n_img == (5 if two_d else 2)          # 2-D: a map of each block's part besides the three
+    assert "sensitivity part, k_tire" in html and "320000 on d/dk_tire" in html

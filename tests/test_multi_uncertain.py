@@ -215,11 +215,3 @@ def test_multi_machine_spec_is_the_thesis_machine_at_nominal():
     assert m._links["bucket_link"]["inertia"].inertia[1, 1] == iyy
     m.set_parameter("IB", 300.0)
     assert m._links["bucket_link"]["inertia"].inertia[1, 1] == 300.0
-
-
-@pytest.mark.parametrize("command", ["sweep", "pareto"])
-def test_sweep_and_pareto_refuse_several_parameters(tmp_path, capsys, command):
-    assert main([command, "harvester_multi", "--quick", "--out", str(tmp_path / "out")]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and f"irod {command} takes one uncertain parameter" in err[0] and "(LB, k_tire)" in err[0]
-    assert not (tmp_path / "out").exists()

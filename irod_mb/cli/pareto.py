@@ -1,4 +1,4 @@
-"""``irod pareto PIPELINE|CASE [--weights NAME=LO:HI:N]... | [--levels LO:HI:N] [--out DIR] [--quick]``.
+"""``irod pareto PIPELINE|CASE [--weights NAME=LO:HI:N]... | [--levels LO:HI:N] [--scenario NAME] [--out DIR]``.
 
 A Pareto front over weights (:mod:`irod_mb.cases.pareto`) or, with
 ``--levels``, over the mixed design's H-infinity level at the IROD mechanism

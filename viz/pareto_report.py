@@ -103,9 +103,6 @@ def explain_pareto(res: dict) -> list[str]:
     where = f" in scenario {res['ranked_scenario']}" if res.get("ranked_scenario") else ""
     out = [(f"{len(front)} of {len(ok)} designs are non-dominated{where} (no other design is at least as good "
             f"in {', '.join(cols[:-1])} and {cols[-1]}, and better in one).")]
-    if len(cols) > 3:
-        out.append(f"max |sensitivity| below is the first uncertain parameter's ({res['uncertain_parameter']}); "
-                   "the table has every parameter's.")
     lo_e, lo_s, lo_r = (min(front, key=lambda p, k=k: p[k]) for k in (E, S, T))
     if lo_s is not lo_e:
         out.append(f"The cheapest design on the front ({_wtext(lo_e['weights'])}) uses {lo_e[E]:.4g} J with "
@@ -133,6 +130,9 @@ def explain_pareto(res: dict) -> list[str]:
         out.append(f"At the pipeline file's weights ({_wtext(fw)}) the design is "
                    f"{'on' if p.get('pareto') else 'off'} the front: RMS {p[T]:.4g}, "
                    f"max |sensitivity| {p[S]:.4g}, energy {p[E]:.4g} J.")
+    if len(cols) > 3:
+        out.append(f"max |sensitivity| in these sentences is the first uncertain parameter's "
+                   f"({res['uncertain_parameter']}); the table and the projections have every parameter's.")
     ours = {m.get("design"): m for m in res.get("marks", []) if m["source"] == "ours"}
     irod, ref = ours.get("irod"), ours.get("robust") or ours.get("nominal")
     if irod and ref:

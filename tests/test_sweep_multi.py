@@ -67,3 +67,57 @@ def test_two_parameter_sweep_report_has_each_block(sweep):
     page = write_sweep_report(res.results, out / "report.html").read_text()
     assert "sensitivity part, m_payload" in page and "sensitivity part, LB" in page
     assert "0.05 on d/dLB" in page
+
+
+def test_nonlinear_sweep_ranks_by_the_named_scenario(paths, tmp_path):
+    from irod_mb.cases.machine_plant import unscale_controller
+    from irod_mb.cases.pareto_front import nonlinear_metrics, nonlinear_settings
+
+    res = run_sweep(paths["lift_m"], [GridAxis("LB", 0.85, 0.85, 1)], tmp_path / "out", quick=True,
+                    executor=SerialExecutor(), scenario="push")
+    r, rec = res.results, res.records[0]
+    assert r["ranked_scenario"] == "push" and r["scenario_names"] == ["lift", "push"]
+    assert r["metric_best"] == {"rms_tracking_error": rec["key"], "max_abs_sensitivity": rec["key"],
+                                "control_energy": rec["key"]}
+    # the point's metrics are those of its augmented controller, recomputed here (same runs: to the bit)
+    spec = res.spec
+    study = CaseStudy(spec)
+    K = Controller(**{k: np.asarray(v) for k, v in rec["controller_augmented"].items()})
+    want = nonlinear_metrics(spec, study, rec["params"], unscale_controller(spec, K),
+                             nonlinear_settings(spec, True, study.nominal))
+    assert {k: rec[k] for k in want} == want
+    assert want["scenarios"]["push"]["rms_tracking_error"] != want["rms_tracking_error"]
+    page = (tmp_path / "out" / "results.json").read_text()
+    assert '"ranked_scenario": "push"' in page
+
+
+def test_sweep_unknown_scenario_exits_2(capsys, tmp_path):
+    from irod_mb.cli import main
+
+    assert main(["sweep", "pipelines/liftarm.toml", "--quick", "--scenario", "nope", "--serial",
+                 "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no scenario named 'nope'" in err[0] and "['lift', 'push']" in err[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_metric_best_known_answer(paths):
+    from irod_mb.cases.sweep import _metric_best
+
+    spec = read_pipeline(paths["lift_multi"])
+
+    def rec(key, lift, push):
+        def m(r, s1, s2, e):
+            return {"rms_tracking_error": r, "max_abs_sensitivity": s1, "control_energy": e,
+                    "max_abs_sensitivity_by_parameter": {"m_payload": s1, "LB": s2}}
+        first = m(*lift)
+        return {"key": key, **first, "scenarios": {"lift": first, "push": m(*push)}}
+
+    recs = [rec("a", (1, 2, 3, 4), (9, 9, 9, 1)), rec("b", (2, 1, 4, 3), (1, 9, 1, 9)), {"key": "c", "error": "x"}]
+    assert _metric_best(spec, recs, "lift")["metric_best"] == {
+        "rms_tracking_error": "a", "max_abs_sensitivity[m_payload]": "b", "max_abs_sensitivity[LB]": "a",
+        "control_energy": "b"}
+    got = _metric_best(spec, recs, "push")
+    assert got["metric_best"] == {"rms_tracking_error": "b", "max_abs_sensitivity[m_payload]": "a",
+                                  "max_abs_sensitivity[LB]": "b", "control_energy": "a"}
+    assert got["ranked_scenario"] == "push"

@@ -201,6 +201,63 @@ def _weights_text(res: dict) -> str:
             + " (the sensitivity part is the norm of all blocks together)")
 
 
+_NL_LABELS = {"rms_tracking_error": "RMS tracking error", "max_abs_sensitivity": "max |sensitivity|",
+              "control_energy": "control energy [J]"}
+
+
+def _nl_columns(res: dict) -> list[str]:
+    """The nonlinear metrics of a ``--nonlinear`` sweep (``metric_best``'s keys), else none."""
+    return list(res.get("metric_best") or [])
+
+
+def _nl_value(p: dict, res: dict, col: str):
+    """A point's nonlinear metric ``col`` in the ranked scenario (None where it has none)."""
+    m = p.get("scenarios", {}).get(res["ranked_scenario"], {}) if res.get("ranked_scenario") else p
+    if col.startswith("max_abs_sensitivity["):
+        return (m.get("max_abs_sensitivity_by_parameter") or {}).get(col[len("max_abs_sensitivity["):-1])
+    return m.get(col)
+
+
+def _nl_label(col: str) -> str:
+    if col.startswith("max_abs_sensitivity["):
+        return f"max |sensitivity to {col[len('max_abs_sensitivity['):-1]}|"
+    return _NL_LABELS[col]
+
+
+def _nonlinear_figures(res: dict) -> list:
+    """One figure of the ranked scenario's nonlinear metrics along the grid (1-D: a panel each; 2-D: a map each)."""
+    from matplotlib.figure import Figure
+
+    cols = _nl_columns(res)
+    pts = [p for p in _ok(res["points"]) if _nl_value(p, res, cols[0]) is not None] if cols else []
+    if not pts:
+        return []
+    where = f"scenario {res['ranked_scenario']}" if res.get("ranked_scenario") else "the pipeline's scenario"
+    a = res["axes"][0]["name"]
+    if len(res["axes"]) == 1:
+        pts = sorted(pts, key=lambda p: p["params"][a])
+        fig = Figure(figsize=(FIGSIZE[0], 1.0 + 1.8 * len(cols)))
+        for i, c in enumerate(cols):
+            ax = fig.add_subplot(len(cols), 1, i + 1)
+            ax.plot([p["params"][a] for p in pts], [_nl_value(p, res, c) for p in pts], "o-", color=f"C{i}")
+            ax.axvline(res["nominal"][a], color="0.5", ls="--", lw=1)
+            ax.set_ylabel(_nl_label(c), fontsize="small")
+            ax.grid(True, alpha=0.35)
+        ax.set_xlabel(a)
+        fig.axes[0].set_title(f"the augmented design on the nonlinear model, {where}")
+        return [R.Figure(fig, "Each point's augmented design run on the nonlinear model (irod sweep --nonlinear).")]
+    b = res["axes"][1]["name"]
+    figs = []
+    for c in cols:
+        fig = Figure(figsize=FIGSIZE)
+        ax = fig.add_subplot(1, 1, 1)
+        sc = ax.scatter([p["params"][a] for p in pts], [p["params"][b] for p in pts],
+                        c=[_nl_value(p, res, c) for p in pts], s=60, cmap="viridis", label="grid points")
+        fig.colorbar(sc, ax=ax, label=_nl_label(c))
+        figs.append(_finish(fig, ax, a, b, f"{_nl_label(c)}, {where}", ""))
+    return figs
+
+
 def write_sweep_report(res: dict, path: str | os.PathLike) -> Path:
     """Write the sweep report (figures, explanation, table, timing).
 
@@ -216,6 +273,7 @@ def write_sweep_report(res: dict, path: str | os.PathLike) -> Path:
     Path
     """
     figs = _sweep_figures_1d(res) if len(res["axes"]) == 1 else _sweep_figures_2d(res)
+    figs += _nonlinear_figures(res)
     names = [a["name"] for a in res["axes"]]
     rows = [{**{n: p["params"][n] for n in names}, "gamma nominal": p.get("gamma_nominal"),
              "lower bound (nominal)": p.get("gamma_nominal_lower"),
@@ -223,7 +281,8 @@ def write_sweep_report(res: dict, path: str | os.PathLike) -> Path:
              "performance part": p.get("performance_part"), "sensitivity part": p.get("sensitivity_part"),
              **{f"sensitivity part, {n}": (p.get("sensitivity_part_by_parameter") or {}).get(n)
                 for n in res.get("uncertain_parameters") or []},
-             "seconds": p.get("seconds", {}).get("total"), "error": p.get("error") or ""}
+             **{_nl_label(c): _nl_value(p, res, c) for c in _nl_columns(res)},
+             "seconds": p.get("seconds", {}).get("total"), "error": p.get("error") or p.get("nonlinear_error") or ""}
             for p in res["points"]]
     why = explain_sweep(res)
     secs = [

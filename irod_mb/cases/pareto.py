@@ -56,19 +56,18 @@ from irod_mb.cases.chains import (
     write_json_atomic,
 )
 from irod_mb.cases.machine_plant import control_scales, unscale_controller
-from irod_mb.cases.nonlinear_runs import scenario_steps
 from irod_mb.cases.pareto_front import (
     METRICS,
     front_columns,
     front_values,
     mark_front,
     nonlinear_metrics,
+    nonlinear_settings,
     pareto_mask,
     ranked_metrics,
 )
 from irod_mb.cases.pipeline import pipeline_path
 from irod_mb.cases.pipeline_spec import PipelineSpec, Weight, read_pipeline
-from irod_mb.cases.scenario import metric_window
 from irod_mb.cases.sweep import GridAxis, augmented_parts_by_block
 from irod_mb.control.sensitivity import Controller
 from irod_mb.control.synthesis import synthesize
@@ -340,26 +339,9 @@ def _marks(spec: PipelineSpec, compare: dict | None, scenario: str | None = None
 def _pareto_settings(spec: PipelineSpec, quick: bool, nominal: dict | None = None) -> dict:
     """The points' settings (they key the point store: one parameter and one scenario keep those of before)."""
     s = spec.settings(quick)
-    if nominal is None and len(spec.uncertain_parameters) > 1:
-        nominal = CaseStudy(spec).nominal
-    st = {"polish_iter": min(int(s["polish_iter"]), 60) if quick else int(s["polish_iter"]),
-          # the metric window of irod run: after steady_after and after the fade-in
-          "duration": s["duration"], "steady_after": metric_window(spec, s)[0],
-          "step": float(spec.scenario.get("sensitivity_step", 1e-3)),
-          "outer_iterations": int(s["outer_iterations"]), "outer_xatol": float(s["outer_xatol"])}
-    several = len(spec.uncertain_parameters) > 1
-    if several:                  # each [[uncertain]] entry's own step (default 1e-3 |nominal|, as irod run)
-        st["steps"] = scenario_steps(spec, nominal, spec.scenario)
-        st["step"] = st["steps"][spec.uncertain_parameter]
-    if len(spec.scenarios) > 1:  # every further scenario over its own window, with its own steps
-        st["scenarios"] = {}
-        for sc in spec.scenarios[1:]:
-            own = s["scenarios"][sc["name"]]
-            steps = (scenario_steps(spec, nominal, sc) if several
-                     else {spec.uncertain_parameter: float(sc.get("sensitivity_step", 1e-3))})
-            st["scenarios"][sc["name"]] = {"duration": own["duration"], "steady_after": own["metric_window"][0],
-                                           "steps": steps}
-    return st
+    return {"polish_iter": min(int(s["polish_iter"]), 60) if quick else int(s["polish_iter"]),
+            **nonlinear_settings(spec, quick, nominal),
+            "outer_iterations": int(s["outer_iterations"]), "outer_xatol": float(s["outer_xatol"])}
 
 
 def _check(spec: PipelineSpec, axes: list[GridAxis], at: dict, irod: bool) -> None:

@@ -12,13 +12,14 @@ from __future__ import annotations
 import numpy as np
 
 from irod_mb.cases.casestudy import CaseStudy
-from irod_mb.cases.nonlinear_runs import simulate_job, simulation_job
+from irod_mb.cases.nonlinear_runs import scenario_steps, simulate_job, simulation_job
 from irod_mb.cases.pipeline_spec import PipelineSpec
+from irod_mb.cases.scenario import metric_window
 from irod_mb.cases.simulate import control_energy, rms
 from irod_mb.control.sensitivity import Controller
 
-__all__ = ["METRICS", "front_columns", "front_values", "mark_front", "nonlinear_metrics", "pareto_mask",
-           "ranked_metrics"]
+__all__ = ["METRICS", "front_columns", "front_values", "mark_front", "nonlinear_metrics", "nonlinear_settings",
+           "pareto_mask", "ranked_metrics"]
 
 #: The three objectives, all minimized (with several uncertain parameters the sensitivity is one per parameter).
 METRICS = ("rms_tracking_error", "max_abs_sensitivity", "control_energy")
@@ -192,3 +193,43 @@ def mark_front(pts: list, columns: list, ranked: str | None) -> None:
     rows = np.array([front_values(ranked_metrics(p, ranked), columns) for p in ok])
     for p, keep in zip(ok, pareto_mask(rows) if ok else []):
         p["pareto"] = bool(keep)
+
+
+def nonlinear_settings(spec: PipelineSpec, quick: bool, nominal: dict | None = None) -> dict:
+    """The settings of :func:`nonlinear_metrics`: each scenario's duration, metric window and steps.
+
+    Parameters
+    ----------
+    spec : PipelineSpec
+    quick : bool
+        The ``[quick]`` durations.
+    nominal : dict, optional
+        Nominal parameter values (needed with several uncertain parameters; default: the
+        mechanism's).
+
+    Returns
+    -------
+    dict
+        ``duration``, ``steady_after`` (the start of the first scenario's metric window, s) and
+        ``step`` (the first uncertain parameter's, default 1e-3); with several uncertain parameters
+        ``steps`` (``name -> step``: each entry's, default ``1e-3 |nominal|`` as in ``irod run``); with
+        several scenarios ``scenarios`` (``name -> {duration, steady_after, steps}``, the others).
+    """
+    s = spec.settings(quick)
+    st = {"duration": s["duration"], "steady_after": metric_window(spec, s)[0],
+          "step": float(spec.scenario.get("sensitivity_step", 1e-3))}
+    several = len(spec.uncertain_parameters) > 1
+    if several and nominal is None:
+        nominal = CaseStudy(spec).nominal
+    if several:
+        st["steps"] = scenario_steps(spec, nominal, spec.scenario)
+        st["step"] = st["steps"][spec.uncertain_parameter]
+    if len(spec.scenarios) > 1:  # every further scenario over its own window, with its own steps
+        st["scenarios"] = {}
+        for sc in spec.scenarios[1:]:
+            own = s["scenarios"][sc["name"]]
+            steps = (scenario_steps(spec, nominal, sc) if several
+                     else {spec.uncertain_parameter: float(sc.get("sensitivity_step", 1e-3))})
+            st["scenarios"][sc["name"]] = {"duration": own["duration"], "steady_after": own["metric_window"][0],
+                                           "steps": steps}
+    return st

@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
-import math
 import os
 import pathlib
 import time
@@ -51,6 +50,7 @@ from irod_mb.cases.chains import (
     warn_stale,
     write_json_atomic,
 )
+from irod_mb.cases.grid import GridAxis, parse_grid
 from irod_mb.cases.pipeline import pipeline_path
 from irod_mb.cases.pipeline_spec import PipelineSpec, read_pipeline
 from irod_mb.control.norms import hinf_norm_certified
@@ -60,88 +60,6 @@ from irod_mb.errors import InputError, IrodError
 
 __all__ = ["GridAxis", "SweepResult", "augmented_parts", "augmented_parts_by_block", "parse_grid", "run_sweep",
            "sweep_point"]
-
-
-@dataclasses.dataclass(frozen=True)
-class GridAxis:
-    """``n`` values of parameter ``name`` from ``lo`` to ``hi`` (``spacing`` "lin" or "log").
-
-    Attributes
-    ----------
-    name : str
-        Parameter name.
-    lo : float
-        First value.
-    hi : float
-        Last value.
-    n : int
-        Number of values.
-    spacing : str
-        ``"lin"`` or ``"log"``.
-    """
-
-    name: str
-    lo: float
-    hi: float
-    n: int
-    spacing: str = "lin"
-
-    @property
-    def values(self) -> np.ndarray:
-        """The grid values, shape (n,)."""
-        if self.spacing == "log":
-            return np.geomspace(self.lo, self.hi, self.n)
-        return np.linspace(self.lo, self.hi, self.n)
-
-    def to_dict(self) -> dict:
-        """The axis as a JSON-ready dict of its fields."""
-        return dataclasses.asdict(self)
-
-
-def parse_grid(text: str, spacing: str = "lin") -> GridAxis:
-    """Parse ``NAME=LO:HI:N`` (optionally ``:lin`` or ``:log``) into a :class:`GridAxis`.
-
-    Parameters
-    ----------
-    text : str
-        The command-line value, e.g. ``"LB=1.3:1.75:10"`` (LO, HI in the parameter's units).
-    spacing : str
-        ``"lin"`` or ``"log"`` when the text does not say.
-
-    Returns
-    -------
-    GridAxis
-
-    Raises
-    ------
-    InputError
-        Malformed text, non-numeric bounds, ``LO >= HI``, ``N < 1`` (``N = 1``
-        needs ``LO == HI``), non-positive bounds for log spacing.
-    """
-    form = "NAME=LO:HI:N (e.g. LB=1.3:1.75:10), optionally :log"
-    if not isinstance(text, str) or text.count("=") != 1:
-        raise InputError(f"grid {text!r} must look like {form}")
-    name, rest = (s.strip() for s in text.split("="))
-    parts = rest.split(":")
-    if not name or len(parts) not in (3, 4):
-        raise InputError(f"grid {text!r} must look like {form}")
-    if len(parts) == 4:
-        spacing = parts.pop().strip()
-        if spacing not in ("lin", "log"):
-            raise InputError(f"grid {text!r}: spacing must be 'lin' or 'log', got {spacing!r}")
-    try:
-        lo, hi = float(parts[0]), float(parts[1])
-        n = int(parts[2])
-    except ValueError:
-        raise InputError(f"grid {text!r}: LO and HI must be numbers and N an integer ({form})") from None
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise InputError(f"grid {text!r}: LO and HI must be finite")
-    if n < 1 or (n == 1 and lo != hi) or (n > 1 and not lo < hi):
-        raise InputError(f"grid {text!r}: need LO < HI and N >= 2 (or N = 1 with LO = HI), got "
-                         f"LO={lo:g}, HI={hi:g}, N={n}")
-    if spacing == "log" and lo <= 0:
-        raise InputError(f"grid {text!r}: log spacing needs LO > 0")
-    return GridAxis(name, lo, hi, n, spacing)
 
 
 def check_axes(spec: PipelineSpec, mech, axes: list[GridAxis]) -> None:
@@ -300,6 +218,10 @@ def sweep_point(job: dict) -> dict:
         t1 = time.perf_counter()
         perf, sens, by_block = augmented_parts_by_block(cm.plant, cm.dplants, ra.controller, w)
         sec["norm parts"] = time.perf_counter() - t1
+        if st.get("nonlinear"):
+            t1 = time.perf_counter()
+            rec.update(_nonlinear(study, job["params"], ra.controller, st["nonlinear"]))
+            sec["nonlinear runs"] = time.perf_counter() - t1
     except IrodError as exc:             # a failed design or a mechanism that cannot assemble here
         rec["error"] = " ".join(str(exc).split())[:300]
         rec["seconds"]["total"] = time.perf_counter() - t0
@@ -325,6 +247,17 @@ def sweep_point(job: dict) -> dict:
     rec["seconds"]["total"] = time.perf_counter() - t0
     rec["seconds"]["cpu"] = time.process_time() - c0
     return rec
+
+
+def _nonlinear(study: CaseStudy, params: dict, K: Controller, st: dict) -> dict:
+    """The augmented design's metrics on the nonlinear model in every scenario (or the error)."""
+    from irod_mb.cases.machine_plant import unscale_controller
+    from irod_mb.cases.pareto_front import nonlinear_metrics
+
+    try:
+        return nonlinear_metrics(study.spec, study, params, unscale_controller(study.spec, K), st)
+    except IrodError as exc:             # e.g. the scenario leaves the mechanism's range here: the gammas stand
+        return {"nonlinear_error": " ".join(str(exc).split())[:300]}
 
 
 def _warm_from(rec: dict):
@@ -399,7 +332,7 @@ def _optimum(axes, records, irod_results: dict | None, spec) -> dict:
 def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None,
               out_dir: str | os.PathLike = "sweep", *, quick: bool = False,
               executor: cf.Executor | None = None, chain: int = 5, irod_results: dict | None = None,
-              stop_after: int | None = None) -> SweepResult:
+              stop_after: int | None = None, nonlinear: bool = False, scenario: str | None = None) -> SweepResult:
     """Run (or resume) a sweep and write ``out_dir/results.json`` and ``out_dir/points/``.
 
     Parameters
@@ -420,16 +353,30 @@ def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None,
         An ``irod run`` results.json: its IROD design marks the optimum.
     stop_after : int, optional
         Stop after this many new points (see :func:`irod_mb.cases.chains.run_chains`).
+    nonlinear : bool
+        Also run each point's augmented design on the nonlinear model in every scenario
+        (:func:`irod_mb.cases.pareto_front.nonlinear_metrics`: RMS error, max |sensitivity|
+        per uncertain parameter, control energy).
+    scenario : str, optional
+        The scenario whose metrics the report shows and ``metric_best`` ranks by (default the
+        first); implies ``nonlinear``.
 
     Returns
     -------
     SweepResult
+
+    Raises
+    ------
+    InputError
+        Bad axes or ``chain``, or no scenario named ``scenario``.
     """
     from irod_mb.parallel import SerialExecutor
 
     t0 = time.perf_counter()
     path = pipeline_path(str(case)).resolve()
     spec = read_pipeline(path)
+    ranked = spec.scenario_named(scenario)["name"]    # an unknown name: refused with the list of names
+    nonlinear = bool(nonlinear or scenario is not None)
     study = CaseStudy(spec)
     if axes is None:
         lo, hi = spec.design_bounds
@@ -438,6 +385,10 @@ def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None,
     settings = spec.settings(quick)
     st = {"quick": bool(quick), "polish_iter": int(settings["polish_iter"]),
           "lower_bound": settings["lower_bound"]}
+    if nonlinear:       # (without: the settings, fingerprint and points of before)
+        from irod_mb.cases.pareto_front import nonlinear_settings
+
+        st["nonlinear"] = nonlinear_settings(spec, quick, study.nominal)
     what = {"kind": "sweep", "settings": st, "order": spec.order, "weight": spec.sensitivity_weight,
             "chain": chain, "axes": [a.to_dict() for a in axes]}
     if len(spec.uncertain_parameters) > 1:      # (one parameter: the fingerprint of before, its points reused)
@@ -456,6 +407,8 @@ def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None,
     timing = time_split(run, time.perf_counter() - t0)
     nominal = {a.name: float(study.nominal[a.name]) for a in axes}
     results = _results(spec, axes, records, nominal, st, run, timing, irod_results, chain)
+    if nonlinear:
+        results.update(_metric_best(spec, records, ranked))
     write_json_atomic(out / "results.json", results)
     return SweepResult(spec, results, records)
 
@@ -477,6 +430,23 @@ def _results(spec, axes, records, nominal, st, run, timing, irod_results, chain)
         "failed": [r["key"] for r in records if r.get("error")],
         **_several(spec),
     }
+
+
+def _metric_best(spec, records: list, ranked: str) -> dict:
+    """The point best in each nonlinear metric of the ranked scenario (``metric_best``: metric -> key)."""
+    from irod_mb.cases.pareto_front import front_columns, front_values, ranked_metrics
+
+    several = len(spec.scenarios) > 1
+    ok = [r for r in records if "rms_tracking_error" in r]
+    cols = front_columns(spec.uncertain_parameters)
+    best = {}
+    for i, c in enumerate(cols):
+        vals = [front_values(ranked_metrics(r, ranked if several else None), cols)[i] for r in ok]
+        best[c] = ok[int(np.argmin(vals))]["key"] if ok else None
+    out = {"metric_best": best}
+    if several:
+        out.update(scenario_names=list(spec.scenario_names), ranked_scenario=ranked)
+    return out
 
 
 def _several(spec) -> dict:

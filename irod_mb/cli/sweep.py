@@ -1,4 +1,4 @@
-"""``irod sweep PIPELINE|CASE [--grid NAME=LO:HI:N]... [--out DIR] [--quick]``: design-space sweep.
+"""``irod sweep PIPELINE|CASE [--grid NAME=LO:HI:N]... [--nonlinear] [--scenario NAME] [--out DIR] [--quick]``.
 
 Writes ``DIR/results.json``, ``DIR/report.html`` and ``DIR/points/<key>.json``
 (one per finished point; a rerun of the same command skips them). See
@@ -53,6 +53,12 @@ def add_parser(subparsers) -> None:
                    help="points per warm-start chain of a 1-D sweep (default 5)")
     p.add_argument("--irod-results", type=pathlib.Path, default=None, metavar="RESULTS.json",
                    help="an `irod run` results.json whose IROD design marks the optimum")
+    p.add_argument("--nonlinear", action="store_true",
+                   help="also run each point's augmented design on the nonlinear model in every scenario "
+                        "(RMS error, max |sensitivity| per uncertain parameter, control energy)")
+    p.add_argument("--scenario", default=None, metavar="NAME",
+                   help="the scenario whose nonlinear metrics the report shows and ranks (default: the first; "
+                        "implies --nonlinear)")
     add_executor_arguments(p)
     p.set_defaults(func=run)
 
@@ -89,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else pathlib.Path("results") / f"sweep-{stem}"
     with open_executor(args.workers, args.scheduler, serial=args.serial) as ex:
         res = run_sweep(args.case, axes, out, quick=args.quick, executor=ex, chain=args.chain,
-                        irod_results=irod)
+                        irod_results=irod, nonlinear=args.nonlinear, scenario=args.scenario)
     from viz.sweep_report import write_sweep_report
 
     write_sweep_report(res.results, out / "report.html")
@@ -99,6 +105,10 @@ def run(args: argparse.Namespace) -> int:
     opt = r["optimum"]
     if opt["params"]:
         print(f"  optimum ({opt['source']}): {opt['params']} gamma_augmented={opt['gamma_augmented']:.5g}")
+    if r.get("metric_best"):
+        where = f" in scenario {r['ranked_scenario']!r}" if r.get("ranked_scenario") else ""
+        print(f"  best on the nonlinear model{where}: "
+              + ", ".join(f"{m} at {k}" for m, k in r["metric_best"].items()))
     for key in r["failed"]:
         print(f"  failed point: {key}", file=sys.stderr)
     print("  time: " + ", ".join(f"{k} {v:.1f} s" for k, v in r["timing_seconds"].items()))

@@ -382,18 +382,7 @@ def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None,
         lo, hi = spec.design_bounds
         axes = [GridAxis(spec.design_parameter, lo, hi, 5 if quick else 10)]
     check_axes(spec, study.mech, axes)
-    settings = spec.settings(quick)
-    st = {"quick": bool(quick), "polish_iter": int(settings["polish_iter"]),
-          "lower_bound": settings["lower_bound"]}
-    if nonlinear:       # (without: the settings, fingerprint and points of before)
-        from irod_mb.cases.pareto_front import nonlinear_settings
-
-        st["nonlinear"] = nonlinear_settings(spec, quick, study.nominal)
-    what = {"kind": "sweep", "settings": st, "order": spec.order, "weight": spec.sensitivity_weight,
-            "chain": chain, "axes": [a.to_dict() for a in axes]}
-    if len(spec.uncertain_parameters) > 1:      # (one parameter: the fingerprint of before, its points reused)
-        what["weights"] = dict(zip(spec.uncertain_parameters, spec.sensitivity_weights))
-    fp = file_fingerprint(path, what)
+    st, fp = _settings(spec, study, path, axes, quick, chain, nonlinear)
     chains = [[(point_key(p), {"pipeline": str(path), "fingerprint": fp, "params": p, "settings": st})
                for p in ch] for ch in grid_chains(axes, chain)]
     out = pathlib.Path(out_dir)
@@ -411,6 +400,22 @@ def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None,
         results.update(_metric_best(spec, records, ranked))
     write_json_atomic(out / "results.json", results)
     return SweepResult(spec, results, records)
+
+
+def _settings(spec, study, path, axes, quick: bool, chain: int, nonlinear: bool) -> tuple[dict, str]:
+    """The points' settings and the fingerprint of the sweep (the one-parameter linear sweep's as before)."""
+    settings = spec.settings(quick)
+    st = {"quick": bool(quick), "polish_iter": int(settings["polish_iter"]),
+          "lower_bound": settings["lower_bound"]}
+    if nonlinear:
+        from irod_mb.cases.pareto_front import nonlinear_settings
+
+        st["nonlinear"] = nonlinear_settings(spec, quick, study.nominal)
+    what = {"kind": "sweep", "settings": st, "order": spec.order, "weight": spec.sensitivity_weight,
+            "chain": chain, "axes": [a.to_dict() for a in axes]}
+    if len(spec.uncertain_parameters) > 1:
+        what["weights"] = dict(zip(spec.uncertain_parameters, spec.sensitivity_weights))
+    return st, file_fingerprint(path, what)
 
 
 def _results(spec, axes, records, nominal, st, run, timing, irod_results, chain) -> dict:

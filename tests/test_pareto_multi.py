@@ -166,3 +166,30 @@ def test_pareto_report_of_several_parameters_ranked_by_a_scenario(tmp_path):
     page = write_pareto_report(res, tmp_path / "report.html").read_text()
     assert "max |sensitivity to LB|" in page and "the table are scenario push" in page
     assert page.count("<img") >= 6                                    # every pair of the four objectives
+
+
+@pytest.mark.slow
+def test_cli_pareto_of_two_parameters_ranked_in_push(specs, tmp_path, capsys):
+    """One weight point of the two-parameter lift arm, end to end (about 30 s)."""
+    from irod_mb.cases.pareto import _scaled
+    from irod_mb.cases.sweep import augmented_parts
+
+    out = tmp_path / "out"
+    assert main(["pareto", str(specs["lift_multi"].path), "--quick", "--weights", "sensitivity_weight=1:1:1",
+                 "--scenario", "push", "--serial", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "ranked in scenario 'push'" in text and "max|sens LB|=" in text
+    r = json.loads((out / "results.json").read_text())
+    assert r["ranked_scenario"] == "push" and r["uncertain_parameters"] == ["m_payload", "LB"]
+    assert r["front_columns"] == front_columns(["m_payload", "LB"])
+    (p,) = r["points"]
+    assert p["pareto"] and list(p["scenarios"]) == ["lift", "push"]
+    assert p["scenarios"]["lift"]["max_abs_sensitivity_by_parameter"] == p["max_abs_sensitivity_by_parameter"]
+    # each block's part is the one-parameter pipeline's loop norm under the point's controller
+    K = _scaled(specs["lift_multi"], p["controller_si"])
+    for name, single in (("m_payload", specs["lift_m"]), ("LB", specs["lift_lb"])):
+        cm = CaseStudy(single).model_at({})
+        perf, sens = augmented_parts(cm.plant, cm.dplant, K, single.sensitivity_weight)
+        assert sens == pytest.approx(p["sensitivity_part_by_parameter"][name], rel=1e-6)
+        assert perf == pytest.approx(p["performance_part"], rel=1e-6)
+    assert "max |sensitivity to LB|" in (out / "report.html").read_text()

@@ -18,8 +18,11 @@ With several uncertain parameters (``[[uncertain]]``) the augmented loop has one
 sensitivity block per parameter, ``[z; W_1 z_b1; W_2 z_b2; ...]``, as in ``irod run``;
 ``sensitivity_part`` is then the norm of all the sensitivity channels together and
 ``sensitivity_part_by_parameter`` (``name -> ||W_i T_wz_bi||``) each block's. The
-sweep is of linear designs and norms only: it does not depend on the pipeline's
-test scenarios (``irod pareto`` runs them).
+gammas and parts are of linear loops and do not depend on the test scenarios; with
+``nonlinear`` (``irod sweep --nonlinear``) each point's augmented design also runs on
+the nonlinear model in every scenario, as ``irod pareto`` runs a design
+(:func:`irod_mb.cases.pareto_front.nonlinear_metrics`), and ``metric_best`` names the
+best point per metric in the scenario ``scenario`` names (default the first).
 
 The grid is cut into chains (1-D: runs of ``chain`` neighbouring points; 2-D:
 one chain per value of the first parameter, along the second); each design

@@ -32,8 +32,10 @@ def add_parser(subparsers) -> None:
     p.add_argument("case", help="harvester | excavator | PATH.toml")
     p.add_argument("--weights", action="append", default=None, metavar="NAME=LO:HI:N",
                    help="a weight grid, log-spaced (append :lin for linear); NAME is sensitivity_weight, "
-                        "control_weight (a factor on the control weights) or a [[performance]] name; "
-                        "default: sensitivity_weight around the file's value")
+                        "control_weight (a factor on the control weights) or a [[performance]] name; with "
+                        "several [[uncertain]] entries sensitivity_weight is a factor on every block's weight "
+                        "and sensitivity_weight[PARAM] one block's; default: sensitivity_weight around the "
+                        "file's value")
     p.add_argument("--levels", default=None, metavar="LO:HI:N",
                    help="instead of weights, vary the mixed design's H-infinity level: factors (> 1, linear) on "
                         "the reference design's augmented gamma (IROD; --no-irod: the augmented design at --at; "

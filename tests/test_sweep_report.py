@@ -121,3 +121,19 @@ def test_write_sweep_report_of_two_uncertain_parameters(tmp_path, two_d):
     n_img = len(re.findall(r'<img [^>]*src="data:image/png;base64,', html))
     assert n_img == (5 if two_d else 2)          # 2-D: a map of each block's part besides the three
     assert "sensitivity part, k_tire" in html and "320000 on d/dk_tire" in html
+
+
+@pytest.mark.parametrize("two_d", [False, True])
+def test_write_sweep_report_with_nonlinear_metrics_of_a_ranked_scenario(tmp_path, two_d):
+    res = _sweep(-4.0, two_d)
+    cols = ("rms_tracking_error", "max_abs_sensitivity", "control_energy")
+    for k, p in enumerate(res["points"]):
+        first = dict(zip(cols, (1.0 + k, 2.0 + k, 3.0 + k)))
+        p.update(first, scenarios={"a": first, "b": dict(zip(cols, (100.0 + k, 200.0, 300.0)))})
+    res.update(metric_best={c: res["points"][0]["key"] for c in cols}, scenario_names=["a", "b"],
+               ranked_scenario="b")
+    html = write_sweep_report(res, tmp_path / "report.html").read_text()
+    n_img = len(re.findall(r'<img [^>]*src="data:image/png;base64,', html))
+    assert n_img == (3 + 3 if two_d else 2 + 1)      # 2-D: a map per metric; 1-D: one figure of panels
+    for k in range(len(res["points"])):                # the table shows scenario b's RMS values
+        assert f'<td class="num">{100 + k}</td>' in html

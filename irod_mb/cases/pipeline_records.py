@@ -329,24 +329,6 @@ class PipelineSpec:
         """Weight of each uncertain parameter's sensitivity block (parameter units), in file order."""
         return tuple(float(u.weight) for u in self.uncertain)
 
-    def require_one_uncertain(self, command: str) -> None:
-        """Refuse a pipeline with several uncertain parameters in a command that takes one.
-
-        Parameters
-        ----------
-        command : str
-            The command, for the message (e.g. ``"irod sweep"``).
-
-        Raises
-        ------
-        PipelineError
-            The file lists more than one uncertain parameter.
-        """
-        if len(self.uncertain) > 1:
-            raise PipelineError(f"{self.path}: {command} takes one uncertain parameter; this file lists "
-                                f"{len(self.uncertain)} ({', '.join(self.uncertain_parameters)}): use a pipeline "
-                                "with a single [uncertain] table")
-
     def uncertain_range(self, nominal: float, name: str | None = None) -> tuple[float, float]:
         """``(lo, hi)`` of an uncertain parameter around ``nominal``.
 

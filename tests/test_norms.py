@@ -94,3 +94,19 @@ def test_screening_norm_known_answer_and_same_bracket(zeta):
         assert screen.value == pytest.approx(full.value, rel=5e-7)
         w = np.logspace(-3, 3, 400)
         assert max(sigma_max(A, B, C, D, x) for x in w) <= screen.value * (1 + 4 * screen.rtol)
+
+
+def test_hinted_norm_climbs_from_the_lower_peak():
+    """Two resonances (peaks 1/(2 zeta) at 1 and 10 rad/s, the second four times higher): a hint at
+    the lower peak still gives the global one (the bisection is global), to the full norm's value."""
+    G1 = control.tf([1.0], [1, 2 * 0.05, 1.0])                 # peak ~10 at 1 rad/s
+    G2 = control.tf([100.0], [1, 2 * 0.0125 * 10, 100.0])      # peak ~40 at 10 rad/s
+    G = control.tf2ss(G1 + G2)
+    full = hinf_norm_certified(G)
+    for hint in (1.0, 0.0, 1e3):
+        r = hinf_norm_certified(G, fast=True, omega_hint=hint)
+        assert r.value == pytest.approx(full.value, rel=1e-6)
+        assert r.omega == pytest.approx(full.omega, rel=1e-3)
+    assert full.value > 39.0 and full.omega == pytest.approx(10.0, rel=1e-2)
+    # without fast the hint is ignored: the full lower side runs
+    assert hinf_norm_certified(G, omega_hint=1.0).value == pytest.approx(full.value, rel=1e-9)

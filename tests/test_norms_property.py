@@ -88,6 +88,26 @@ def test_norm_is_bracketed_or_refused(kind, seed):
 
 
 @pytest.mark.parametrize("kind", ["stiff", "lightly damped", "badly scaled"])
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2 ** 31 - 1), hint=st.sampled_from([0.0, 1e-3, 1.0, 1e4]))
+def test_hinted_norm_is_bracketed_or_refused(kind, seed, hint):
+    """An optimizer's norm (no grid, the bisection from ``omega_hint`` and AB13DD): the same bracket.
+
+    The hints are arbitrary frequencies, mostly far from the peak: the bisection must climb to it.
+    """
+    A, B, C, D = random_system(seed, kind)
+    try:
+        r = hinf_norm_certified((A, B, C, D), fast=True, omega_hint=hint)
+    except CertificateError:
+        return
+    grid = float(np.max(sigma_max_grid(A, B, C, D, independent_grid(A))))
+    assert grid <= r.value * (1 + 1e-6)
+    assert np.isnan(r.grid)                        # the grid was skipped
+    assert hamiltonian_test((A, B, C, D), r.value * (1 + r.rtol) * (1 + 1e-9))
+    assert not hamiltonian_test((A, B, C, D), r.value * (1 - 1e-3))
+
+
+@pytest.mark.parametrize("kind", ["stiff", "lightly damped", "badly scaled"])
 def test_refusals_are_rare(kind):
     """The refusal path is for pathological realizations, not for ordinary random systems."""
     refused = 0

@@ -39,12 +39,12 @@ def test_reproducer_loop_is_what_the_issue_says(root):
     assert np.max(np.abs(np.linalg.eigvals(A))) > 1e9
 
 
-@pytest.mark.parametrize("fast", [False, True])
-def test_norm_of_stiff_loop_is_refused_or_above_the_grid(root, fast):
+@pytest.mark.parametrize("fast, hint", [(False, None), (True, None), (True, 1.0), (True, 1e9)])
+def test_norm_of_stiff_loop_is_refused_or_above_the_grid(root, fast, hint):
     pl, dp, K, reported = stiff_case(root)
     T = sensitivity_closed_loop(pl, [dp], K)
     try:
-        r = hinf_norm_certified(T, fast=fast)
+        r = hinf_norm_certified(T, fast=fast, omega_hint=hint)
     except CertificateError as exc:
         assert "unreliable" in str(exc) or "refused" in str(exc)
         return

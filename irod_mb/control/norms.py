@@ -267,11 +267,19 @@ def _bisection(A, B, C, D, g0, w0, rtol, maxit=200):
     raise CertificateError(f"Hamiltonian bisection did not converge in {maxit} steps (norm >= {g:.6g})")
 
 
-def _lower_side(A, B, C, D, fast):
+def _lower_side(A, B, C, D, fast, omega_hint=None):
     """Largest exact sigma_max found by the grid, AB13DD and refinement: (g, w, grid, reported)."""
     # "screen": no Brent refinement (a third of an optimizer's norm cost); the Hamiltonian
     # bisection that follows climbs from any exact lower bound to the peak in a few steps
     screen = isinstance(fast, str) and fast == "screen"
+    if fast and omega_hint is not None and np.isfinite(omega_hint):
+        # an optimizer's next point: its last peak frequency and AB13DD's (global) peak start the
+        # bisection; no grid, no refinement (the bisection is global and its levels are exact)
+        g, w = sigma_max(A, B, C, D, float(omega_hint)), float(omega_hint)
+        s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D, equils=("S",))
+        if s_ab > g:
+            g, w = s_ab, w_ab
+        return g, w, float("nan"), reported
     g, w, gg = grid_peak(A, B, C, D, refine=0 if screen else 1 if fast else 4, coarse=bool(fast))
     s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D, equils=("S",) if fast else ("N", "S"))
     if s_ab > g:
@@ -282,7 +290,7 @@ def _lower_side(A, B, C, D, fast):
 
 
 def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, min_decay: float = 0.0,
-                        agree: tuple = _AGREE) -> NormResult:
+                        agree: tuple = _AGREE, omega_hint: float | None = None) -> NormResult:
     """H-infinity norm bracketed by a peak search and the Hamiltonian test (see the module text).
 
     Parameters
@@ -303,6 +311,12 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, mi
         The Hamiltonian test must refuse ``value (1 - a)`` for each ``a``
         (levels below a proven lower bound; accepting one shows its
         eigenvalues to be unreliable on this system).
+    omega_hint : float, optional
+        With ``fast``: a frequency near the expected peak, rad/s (an optimizer's previous
+        peak). The frequency grid and the Brent refinements are then skipped: the lower
+        side is the larger of ``sigma_max`` there and AB13DD's re-evaluated peak, and the
+        Hamiltonian bisection (global) climbs from it. The same bracket and agreement
+        tests; about half the cost of ``fast=True`` on the case studies' loops.
 
     Returns
     -------
@@ -330,7 +344,7 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, mi
         s = float(np.linalg.norm(D, 2))
         return NormResult(s, np.inf, rtol, s, s, alpha, s, min_decay)
     A, B, C = _balance(A, B, C)
-    g, w, gg, reported = _lower_side(A, B, C, D, fast)
+    g, w, gg, reported = _lower_side(A, B, C, D, fast, omega_hint)
     g_bb = nan
     if not fast:  # independent run: from the response at 0 and at the pole frequencies only
         lam = np.linalg.eigvals(A)

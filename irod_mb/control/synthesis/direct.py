@@ -31,13 +31,18 @@ __all__ = ["direct_hinf"]
 _THREAD_STATES = 12  # closed loops of this many states: a robust design's models' norms on threads
 
 
-def _model_norm(l: LFTModel, theta, stiff_limit, min_decay, fast):
-    """``(closed loop, NormResult)`` of one model, or None where the point is infeasible."""
+def _model_norm(l: LFTModel, theta, stiff_limit, min_decay, fast, hint=None):
+    """``(closed loop, NormResult)`` of one model, or None where the point is infeasible.
+
+    ``hint``: the model's peak frequency at the previous point (rad/s), where the norm's
+    bisection starts instead of a frequency grid (``hinf_norm_certified(omega_hint=...)``).
+    """
     Acl, Bcl, Ccl, Dcl = l.closed_loop(theta)
     if np.linalg.norm(Acl, 1) > stiff_limit or np.max(np.linalg.eigvals(Acl).real) >= -min_decay:
         return None
     try:
-        return (Acl, Bcl, Ccl, Dcl), hinf_norm_certified((Acl, Bcl, Ccl, Dcl), fast=fast, min_decay=min_decay)
+        return (Acl, Bcl, Ccl, Dcl), hinf_norm_certified((Acl, Bcl, Ccl, Dcl), fast=fast, min_decay=min_decay,
+                                                         omega_hint=hint)
     except CertificateError:
         return None
 
@@ -62,13 +67,20 @@ def _peak_grad(l: LFTModel, loop, w: float) -> np.ndarray:
 
 
 def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray, stiff_limit: float = np.inf,
-                min_decay: float = 0.0, max_pole: float = np.inf, fast: bool | str = True):
+                min_decay: float = 0.0, max_pole: float = np.inf, fast: bool | str = True,
+                hints: list | None = None):
+    """Worst norm over the models and its gradient; ``hints`` (one peak frequency per model or None)
+    start each norm's bisection and receive the new peaks."""
     nc = lfts[0].nc
     if nc and np.isfinite(max_pole) and np.max(np.abs(np.linalg.eigvals(theta[:nc, :nc]))) > max_pole:
         return np.inf, np.zeros(theta.shape)
     # the models' norms are independent: on threads (irod_mb.blas_threads.thread_map)
-    outs = thread_map(lambda l: _model_norm(l, theta, stiff_limit, min_decay, fast), lfts,
-                      enabled=lfts[0].N >= _THREAD_STATES)
+    hints = [None] * len(lfts) if hints is None else hints
+    outs = thread_map(lambda k: _model_norm(lfts[k], theta, stiff_limit, min_decay, fast, hints[k]),
+                      range(len(lfts)), enabled=lfts[0].N >= _THREAD_STATES)
+    for k, o in enumerate(outs):
+        if o is not None and np.isfinite(o[1].omega):
+            hints[k] = o[1].omega
     if any(o is None for o in outs):
         return np.inf, np.zeros(theta.shape)
     i = max(range(len(outs)), key=lambda k: (outs[k][1].value, -k))     # the first model at the worst norm
@@ -118,6 +130,7 @@ def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 
     base = theta0.ravel().copy()
     scale = max(float(np.sqrt(np.mean(base[free] ** 2))) if free.any() else 1.0, 1e-6)
     best = {"f": np.inf, "x": base[free] / scale, "n": 0}
+    hints: list = [None] * len(lfts)     # each model's last peak frequency: the next norm starts there
     a0 = max(np.linalg.norm(l.closed_loop(theta0)[0], 1) for l in lfts)
     limit = stiffness * max(a0, 1.0)
 
@@ -128,7 +141,7 @@ def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 
 
     def fun(x):
         best["n"] += 1
-        f, g = _value_grad(lfts, full(x), limit, min_decay, max_pole, "screen" if screen else True)
+        f, g = _value_grad(lfts, full(x), limit, min_decay, max_pole, "screen" if screen else True, hints)
         if f < best["f"]:
             best["f"], best["x"] = f, x.copy()
         if not np.isfinite(f):

@@ -218,6 +218,8 @@ def irod_search(study: CaseStudy, settings: dict, synth_kw: dict, warm_start: Co
         cm = study.model_at({p: float(np.atleast_1d(b)[0])})
         return cm.plant, list(cm.dplants), w
 
+    # the inner designs' norms start at the last peak frequency (no grid): half the cost of a norm
+    synth_kw = dict(synth_kw, warm_peaks=True)
     inner = dict(synth_kw, lower_bound=False, lmi_starts=False, bmi=settings["irod_bmi"] == "all")
     outer = integrated_design(plant_fn, bounds=[spec.design_bounds], grid=[[study.nominal[p]]],
                               executor=SerialExecutor(), maxiter=settings["outer_iterations"],

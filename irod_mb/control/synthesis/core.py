@@ -249,7 +249,8 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
                relaxed_bound: bool | str = "auto", lower_bound: bool | str = True, lmi_starts: bool = True,
                solver_opts: dict | None = None, starts: int | str = "auto", seed: int = 0,
                executor: cf.Executor | None = None, max_controller_pole: float | None = None,
-               min_decay: float | None = None, padded_start: bool | str = "auto") -> SynthesisResult:
+               min_decay: float | None = None, padded_start: bool | str = "auto",
+               warm_peaks: bool = False) -> SynthesisResult:
     """Sensitivity H-infinity synthesis of a controller of any order (thesis chapter 3).
 
     Minimizes the H-infinity norm from w to ``[z; W_1 z_b1; ...]`` of the
@@ -300,6 +301,9 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         Closed-loop poles left of ``-min_decay``, 1/s (default 1e-6 x fastest plant mode).
     padded_start : bool or "auto"
         Also start from the padded order-(nc - 1) design ("auto": 1 <= nc <= 3 below full order).
+    warm_peaks : bool
+        The direct BFGS starts each norm at the previous point's peak frequency (no frequency grid;
+        the same certified bracket at about half the cost, another optimizer path).
 
     Returns
     -------
@@ -316,7 +320,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     nc, plants = _check_inputs(models, order, warm_start, starts), [m[0] for m in models]
     st = _settings(plants, min_decay, max_controller_pole, rtol=rtol, max_steps=max_steps, maxiter=maxiter,
                    polish=polish, polish_iter=polish_iter, time_limit=time_limit, bmi=bmi,
-                   polish_restarts=_restarts(polish_restarts, warm_start, lmi_starts))
+                   polish_restarts=_restarts(polish_restarts, warm_start, lmi_starts), warm_peaks=bool(warm_peaks))
     opts = dict(lower_bound=lower_bound, relaxed_bound=relaxed_bound, lmi_starts=lmi_starts, seed=seed,
                 solver_opts=solver_opts, starts=auto_starts(starts, warm_start, lmi_starts), executor=executor,
                 padded_start=padded_start)

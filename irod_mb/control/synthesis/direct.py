@@ -90,7 +90,8 @@ def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray, stiff_limit: float 
 
 def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 500,
                 time_limit: float | None = None, free_mask=None, stiffness: float = 1e3,
-                min_decay: float = 0.0, max_pole: float = np.inf, screen: bool = False):
+                min_decay: float = 0.0, max_pole: float = np.inf, screen: bool = False,
+                warm_peaks: bool = False):
     """BFGS on the worst closed-loop H-infinity norm over the controller entries.
 
     Parameters
@@ -114,6 +115,9 @@ def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 
         Points whose controller has a pole of magnitude above ``max_pole`` (1/s) are infeasible.
     screen : bool
         Use the cheaper screening norm (``hinf_norm_certified(fast="screen")``), for short screening runs.
+    warm_peaks : bool
+        Start each norm's bisection at the previous point's peak frequency of that model
+        (``hinf_norm_certified(omega_hint=...)``, no frequency grid): the same bracket, about half the cost.
 
     Returns
     -------
@@ -130,7 +134,7 @@ def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 
     base = theta0.ravel().copy()
     scale = max(float(np.sqrt(np.mean(base[free] ** 2))) if free.any() else 1.0, 1e-6)
     best = {"f": np.inf, "x": base[free] / scale, "n": 0}
-    hints: list = [None] * len(lfts)     # each model's last peak frequency: the next norm starts there
+    hints = [None] * len(lfts) if warm_peaks else None   # each model's last peak: the next norm starts there
     a0 = max(np.linalg.norm(l.closed_loop(theta0)[0], 1) for l in lfts)
     limit = stiffness * max(a0, 1.0)
 

@@ -62,6 +62,10 @@ class LocalSettings:
         Restarts of the direct BFGS from its own result with a fresh Hessian while it still
         improves the certified norm by more than 1e-6 relative (HIFOO's restarts; BFGS on a
         nonsmooth norm often stops early in a kink, REA1 order 0: 0.86817 -> 0.86574).
+    warm_peaks : bool
+        The direct BFGS starts each norm's bisection at the previous point's peak frequency
+        instead of a frequency grid (``hinf_norm_certified(omega_hint=...)``): the same bracket
+        at about half the cost, on another optimizer path.
     """
 
     min_decay: float = 0.0
@@ -78,6 +82,7 @@ class LocalSettings:
     objective: object = HINF
     screen: bool = False
     polish_restarts: int = 0
+    warm_peaks: bool = False
 
 
 @contextlib.contextmanager
@@ -158,7 +163,7 @@ def _direct(lfts, theta, gamma, st, cert, statuses, label):
         runs += 1
         th2, _, nfev, _ = direct_hinf(lfts, _balanced(theta, lfts[0].nc), maxiter=st.polish_iter,
                                       time_limit=st.time_limit, min_decay=st.min_decay, max_pole=st.max_pole,
-                                      screen=st.screen)
+                                      screen=st.screen, warm_peaks=st.warm_peaks)
         g2, total = cert(th2), total + nfev
         if not g2 < gamma:
             break

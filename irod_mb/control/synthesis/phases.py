@@ -98,29 +98,39 @@ def nominal_phase(models, lower_bound, solver_opts, statuses, st: LocalSettings)
 _NOMINAL_CACHE: dict = {}   # plant (exact matrices) and settings -> nominal_phase's work for that plant
 
 
+def _cached(key, compute):
+    """``_NOMINAL_CACHE[key]``, computed by ``compute()`` the first time (at most 64 entries kept)."""
+    if key not in _NOMINAL_CACHE:
+        if len(_NOMINAL_CACHE) >= 64:
+            _NOMINAL_CACHE.pop(next(iter(_NOMINAL_CACHE)))
+        _NOMINAL_CACHE[key] = compute()
+    return _NOMINAL_CACHE[key]
+
+
 def _nominal_model(pl, lower_bound: bool, solver_opts, min_decay: float):
     """The full-order LMI of one plant and, if asked, its certified bound: ``(status, K, (lb, s, gK) or None)``.
 
     Deterministic in its inputs, so kept for a plant met again with the same matrices (the nominal
-    plant is also the middle model of a robust design's grid): the repeat costs nothing.
+    plant is also the middle model of a robust design's grid): the repeat costs nothing. The LMI
+    does not depend on ``min_decay`` (a robust design's margin is set by all its plants); the bound
+    is kept per upper end of its bisection (the LMI controller's certified norm with the margin).
     """
-    key = (tuple((M.shape, M.tobytes()) if M is not None else None for M in
-                 (pl.A, pl.B1, pl.B2, pl.C1, pl.C2, pl.D11, pl.D12, pl.D21, pl.D22)),
-           lower_bound, repr(solver_opts), float(min_decay))
-    if key in _NOMINAL_CACHE:
-        status, K, bound = _NOMINAL_CACHE[key]
-        return status, copy.deepcopy(K), bound
-    r = full_order_lmi(pl, solver_opts=solver_opts)
+    pk = (tuple((M.shape, M.tobytes()) if M is not None else None for M in
+                (pl.A, pl.B1, pl.B2, pl.C1, pl.C2, pl.D11, pl.D12, pl.D21, pl.D22)), repr(solver_opts))
+
+    def lmi():
+        r = full_order_lmi(pl, solver_opts=solver_opts)
+        return f"{r.status}, primal gamma={r.gamma:.6g}", r.controller, float(r.gamma)
+
+    status, K, g_lmi = _cached(("lmi",) + pk, lmi)
     bound = None
     if lower_bound:
-        gK = worst_norm([LFTModel.build(pl, [], None, pl.n)], r.controller.theta, min_decay=min_decay)
-        lb, s = full_order_bound(pl, upper=gK if np.isfinite(gK) else r.gamma * 1.01, solver_opts=solver_opts)
+        gK = worst_norm([LFTModel.build(pl, [], None, pl.n)], K.theta, min_decay=min_decay)
+        upper = gK if np.isfinite(gK) else g_lmi * 1.01
+        lb, s = _cached(("bound",) + pk + (float(upper),),
+                        lambda: full_order_bound(pl, upper=upper, solver_opts=solver_opts))
         bound = (lb, s, gK)
-    out = (f"{r.status}, primal gamma={r.gamma:.6g}", r.controller, bound)
-    if len(_NOMINAL_CACHE) >= 32:
-        _NOMINAL_CACHE.pop(next(iter(_NOMINAL_CACHE)))
-    _NOMINAL_CACHE[key] = out
-    return out
+    return status, copy.deepcopy(K), bound
 
 
 @_timed("LMI")

@@ -206,3 +206,51 @@ def test_nominal_phase_of_a_plant_met_again_is_reused_and_the_same(monkeypatch):
     K3, lo3 = PH.nominal_phase([(pl, [], None)], True, None, fresh, st)       # recomputed: the same
     assert np.array_equal(K3[0].theta, K1[0].theta) and lo3 == lo1 and fresh == s1
 
+
+
+def test_bfgs_stall_stop_known_answer():
+    """f = sum |x_i|^1.5 (minimum 0 at 0, slow near it): the stall stop ends the run early, at a point
+    whose last ``stall_iter`` iterations gained less than stall_rtol, and without it the budget runs."""
+    from irod_mb.control.synthesis._bfgs import bfgs
+
+    def fun(x):
+        return float(np.sum(np.abs(x) ** 1.5)) + 1.0, 1.5 * np.sign(x) * np.abs(x) ** 0.5
+
+    x0 = np.linspace(-2.0, 3.0, 6)
+    seen = []
+
+    def counted(x):
+        seen.append(fun(x)[0])
+        return fun(x)
+
+    _, f_all, n_all = bfgs(counted, x0, maxiter=300)
+    full = list(seen)
+    seen.clear()
+    _, f_stall, n_stall = bfgs(counted, x0, maxiter=300, stall_iter=10, stall_rtol=1e-5)
+    assert seen == full[:len(seen)]                # the same path, cut short
+    assert n_stall < n_all
+    assert f_all <= f_stall <= f_all * (1 + 1e-3)  # near the minimum value 1 already
+    assert abs(f_all - 1.0) < 1e-6
+
+
+def test_direct_bfgs_with_warm_peaks_reaches_the_same_norm():
+    """direct_hinf with each norm started at the last peak (no grid): a certified result as good as
+    the grid's to the BFGS's own accuracy, and the stall stop never returns a worse point than its start."""
+    from test_synthesis_plants import dc_motor
+
+    from irod_mb.control.norms import hinf_norm
+    from irod_mb.control.synthesis import synthesize
+    from irod_mb.control.synthesis.direct import direct_hinf
+    from irod_mb.control.synthesis.lft import LFTModel
+
+    pl, dp = dc_motor()[:2]
+    K = synthesize(pl, order=1, polish_iter=5, starts=0, bmi=False, lower_bound=False).controller
+    lfts = [LFTModel.build(pl, [dp], None, K.nc)]
+    g0 = hinf_norm(lfts[0].closed_loop(K.theta))
+    th_a, g_a, _, _ = direct_hinf(lfts, K.theta, maxiter=150)
+    th_b, g_b, _, _ = direct_hinf(lfts, K.theta, maxiter=150, warm_peaks=True)
+    th_c, g_c, n_c, _ = direct_hinf(lfts, K.theta, maxiter=150, warm_peaks=True, stall_iter=10)
+    for th, g in ((th_a, g_a), (th_b, g_b), (th_c, g_c)):
+        assert g <= g0 and abs(hinf_norm(lfts[0].closed_loop(th)) - g) <= 1e-6 * g   # independent norm
+    assert g_b == pytest.approx(g_a, rel=1e-3)
+    assert g_c == pytest.approx(g_b, rel=1e-3)

@@ -63,6 +63,8 @@ from irod_mb.parallel import SerialExecutor, default_executor
 from irod_mb.progress import Progress
 from irod_mb.resources import pipeline_file
 
+INNER_STALL = 30  # BFGS iterations without a 1e-5 relative gain that end an IROD inner design
+
 __all__ = ["CaseResult", "DesignOutcome", "ScenarioError", "irod_search", "pipeline_path",
            "preflight", "run_case"]
 
@@ -220,7 +222,9 @@ def irod_search(study: CaseStudy, settings: dict, synth_kw: dict, warm_start: Co
 
     # the inner designs' norms start at the last peak frequency (no grid): half the cost of a norm
     synth_kw = dict(synth_kw, warm_peaks=True)
-    inner = dict(synth_kw, lower_bound=False, lmi_starts=False, bmi=settings["irod_bmi"] == "all")
+    # each inner design stops where its BFGS stalls; the final one at the optimum runs the whole budget
+    inner = dict(synth_kw, lower_bound=False, lmi_starts=False, bmi=settings["irod_bmi"] == "all",
+                 polish_stall=INNER_STALL)
     outer = integrated_design(plant_fn, bounds=[spec.design_bounds], grid=[[study.nominal[p]]],
                               executor=SerialExecutor(), maxiter=settings["outer_iterations"],
                               xatol=settings["outer_xatol"], synth_kw=inner, progress=False,

@@ -353,8 +353,13 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, mi
         g_bb, w_bb = _bisection(A, B, C, D, float(s0.max()), float(w0[np.argmax(s0)]), rtol)
         if g_bb > g:
             g, w = g_bb, w_bb
+    # an optimizer's norm (omega_hint) tests its lower bound first: AB13DD's re-evaluated peak is
+    # usually the norm to rounding, and then the bisection's own level test is not needed
+    climb = not (fast and omega_hint is not None and np.isfinite(omega_hint))
     for _ in range(5):
-        g, w = _bisection(A, B, C, D, g, w, rtol)
+        if climb:
+            g, w = _bisection(A, B, C, D, g, w, rtol)
+        climb = True
         # the test above the value and the agreement tests below it are independent: on threads
         levels = [g * (1 + 4 * rtol)] + [g * (1 - f) for f in agree]
         ok, *accepted = thread_map(lambda lv: _test_balanced(A, B, C, D, lv), levels, enabled=n >= _THREAD_STATES)

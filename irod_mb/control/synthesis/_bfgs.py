@@ -15,7 +15,7 @@ __all__ = ["bfgs"]
 
 
 def bfgs(fun, x0, *, maxiter: int = 500, c1: float = 1e-4, c2: float = 0.5, max_ls: int = 40,
-         gtol: float = 1e-10, deadline: float | None = None):
+         gtol: float = 1e-10, deadline: float | None = None, stall_iter: int = 0, stall_rtol: float = 1e-5):
     """Minimize ``fun(x) -> (f, g)`` from ``x0``.
 
     Parameters
@@ -29,6 +29,9 @@ def bfgs(fun, x0, *, maxiter: int = 500, c1: float = 1e-4, c2: float = 0.5, max_
         line-search trials per iteration; gradient-norm tolerance.
     deadline : float, optional
         ``time.perf_counter()`` value after which the iteration stops.
+    stall_iter, stall_rtol : int, float
+        Stop when the last ``stall_iter`` iterations lowered ``f`` by less than ``stall_rtol``
+        relative (0: no such stop).
 
     Returns
     -------
@@ -47,6 +50,7 @@ def bfgs(fun, x0, *, maxiter: int = 500, c1: float = 1e-4, c2: float = 0.5, max_
     gn = np.linalg.norm(g)
     if gn > 0:
         H *= min(1.0, 1.0 / gn)
+    fs = [f]      # f after each iteration (the stall test)
     for _ in range(maxiter):
         if deadline is not None and time.perf_counter() > deadline:
             break
@@ -91,5 +95,8 @@ def bfgs(fun, x0, *, maxiter: int = 500, c1: float = 1e-4, c2: float = 0.5, max_
             Hy = H @ y
             H = H - rho * (np.outer(s, Hy) + np.outer(Hy, s)) + (rho * rho * float(y @ Hy) + rho) * np.outer(s, s)
         if np.linalg.norm(g) <= gtol:
+            break
+        fs.append(f)
+        if stall_iter and len(fs) > stall_iter and fs[-1 - stall_iter] - f < stall_rtol * abs(f):
             break
     return x, f, nfev

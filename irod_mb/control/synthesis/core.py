@@ -250,7 +250,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
                solver_opts: dict | None = None, starts: int | str = "auto", seed: int = 0,
                executor: cf.Executor | None = None, max_controller_pole: float | None = None,
                min_decay: float | None = None, padded_start: bool | str = "auto",
-               warm_peaks: bool = False) -> SynthesisResult:
+               warm_peaks: bool = False, polish_stall: int = 0) -> SynthesisResult:
     """Sensitivity H-infinity synthesis of a controller of any order (thesis chapter 3).
 
     Minimizes the H-infinity norm from w to ``[z; W_1 z_b1; ...]`` of the
@@ -304,6 +304,9 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     warm_peaks : bool
         The direct BFGS starts each norm at the previous point's peak frequency (no frequency grid;
         the same certified bracket at about half the cost, another optimizer path).
+    polish_stall : int
+        Stop the direct BFGS when its last ``polish_stall`` iterations lowered the norm by less than
+        1e-5 relative (0: the whole ``polish_iter``; an outer loop's inner designs need less).
 
     Returns
     -------
@@ -320,7 +323,8 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     nc, plants = _check_inputs(models, order, warm_start, starts), [m[0] for m in models]
     st = _settings(plants, min_decay, max_controller_pole, rtol=rtol, max_steps=max_steps, maxiter=maxiter,
                    polish=polish, polish_iter=polish_iter, time_limit=time_limit, bmi=bmi,
-                   polish_restarts=_restarts(polish_restarts, warm_start, lmi_starts), warm_peaks=bool(warm_peaks))
+                   polish_restarts=_restarts(polish_restarts, warm_start, lmi_starts), warm_peaks=bool(warm_peaks),
+                   polish_stall=int(polish_stall))
     opts = dict(lower_bound=lower_bound, relaxed_bound=relaxed_bound, lmi_starts=lmi_starts, seed=seed,
                 solver_opts=solver_opts, starts=auto_starts(starts, warm_start, lmi_starts), executor=executor,
                 padded_start=padded_start)

@@ -91,7 +91,7 @@ def _value_grad(lfts: Sequence[LFTModel], theta: np.ndarray, stiff_limit: float 
 def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 500,
                 time_limit: float | None = None, free_mask=None, stiffness: float = 1e3,
                 min_decay: float = 0.0, max_pole: float = np.inf, screen: bool = False,
-                warm_peaks: bool = False):
+                warm_peaks: bool = False, stall_iter: int = 0):
     """BFGS on the worst closed-loop H-infinity norm over the controller entries.
 
     Parameters
@@ -118,6 +118,9 @@ def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 
     warm_peaks : bool
         Start each norm's bisection at the previous point's peak frequency of that model
         (``hinf_norm_certified(omega_hint=...)``, no frequency grid): the same bracket, about half the cost.
+    stall_iter : int
+        Stop when the last ``stall_iter`` BFGS iterations lowered the norm by less than 1e-5
+        relative (0: the whole ``maxiter``).
 
     Returns
     -------
@@ -152,6 +155,6 @@ def direct_hinf(lfts: Sequence[LFTModel], theta0: np.ndarray, *, maxiter: int = 
             return np.inf, np.zeros(x.shape)
         return f, g.ravel()[free] * scale
 
-    bfgs(fun, base[free] / scale, maxiter=maxiter,
+    bfgs(fun, base[free] / scale, maxiter=maxiter, stall_iter=stall_iter,
          deadline=None if time_limit is None else t0 + time_limit)
     return full(best["x"]), float(best["f"]), best["n"], time.perf_counter() - t0

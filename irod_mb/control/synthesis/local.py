@@ -66,6 +66,9 @@ class LocalSettings:
         The direct BFGS starts each norm's bisection at the previous point's peak frequency
         instead of a frequency grid (``hinf_norm_certified(omega_hint=...)``): the same bracket
         at about half the cost, on another optimizer path.
+    polish_stall : int
+        The direct BFGS stops when its last ``polish_stall`` iterations lowered the norm by
+        less than 1e-5 relative (0: it runs ``polish_iter`` iterations).
     """
 
     min_decay: float = 0.0
@@ -83,6 +86,7 @@ class LocalSettings:
     screen: bool = False
     polish_restarts: int = 0
     warm_peaks: bool = False
+    polish_stall: int = 0
 
 
 @contextlib.contextmanager
@@ -163,7 +167,7 @@ def _direct(lfts, theta, gamma, st, cert, statuses, label):
         runs += 1
         th2, _, nfev, _ = direct_hinf(lfts, _balanced(theta, lfts[0].nc), maxiter=st.polish_iter,
                                       time_limit=st.time_limit, min_decay=st.min_decay, max_pole=st.max_pole,
-                                      screen=st.screen, warm_peaks=st.warm_peaks)
+                                      screen=st.screen, warm_peaks=st.warm_peaks, stall_iter=st.polish_stall)
         g2, total = cert(th2), total + nfev
         if not g2 < gamma:
             break

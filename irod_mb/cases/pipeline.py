@@ -63,8 +63,6 @@ from irod_mb.parallel import SerialExecutor, default_executor
 from irod_mb.progress import Progress
 from irod_mb.resources import pipeline_file
 
-INNER_STALL = 30  # BFGS iterations without a 1e-5 relative gain that end an IROD inner design
-
 __all__ = ["CaseResult", "DesignOutcome", "ScenarioError", "irod_search", "pipeline_path",
            "preflight", "run_case"]
 
@@ -189,8 +187,11 @@ def irod_search(study: CaseStudy, settings: dict, synth_kw: dict, warm_start: Co
     design parameter, then re-solve at the optimum with the lower bound (and BMI where asked).
 
     The outer search is bounded (Brent) and starts with the nominal parameter
-    value; each inner design starts from the full-order LMI design at that
-    value and from the previous controller.
+    value; each inner design starts from the previous controller. Every design
+    of the search, the final one at the optimum included, is a ``repeated``
+    one (:data:`~irod_mb.control.synthesis.local.REPEATED`: its norms start
+    at the last peak frequency, its BFGS stops at a stall) and is certified
+    like every design.
 
     Parameters
     ----------
@@ -220,11 +221,9 @@ def irod_search(study: CaseStudy, settings: dict, synth_kw: dict, warm_start: Co
         cm = study.model_at({p: float(np.atleast_1d(b)[0])})
         return cm.plant, list(cm.dplants), w
 
-    # the inner designs' norms start at the last peak frequency (no grid): half the cost of a norm
-    synth_kw = dict(synth_kw, warm_peaks=True)
-    # each inner design stops where its BFGS stalls; the final one at the optimum runs the whole budget
-    inner = dict(synth_kw, lower_bound=False, lmi_starts=False, bmi=settings["irod_bmi"] == "all",
-                 polish_stall=INNER_STALL)
+    # every design of the search is a repeated one (norms from the last peak, BFGS stopped at a stall)
+    synth_kw = dict(synth_kw, repeated=True)
+    inner = dict(synth_kw, lower_bound=False, lmi_starts=False, bmi=settings["irod_bmi"] == "all")
     outer = integrated_design(plant_fn, bounds=[spec.design_bounds], grid=[[study.nominal[p]]],
                               executor=SerialExecutor(), maxiter=settings["outer_iterations"],
                               xatol=settings["outer_xatol"], synth_kw=inner, progress=False,

@@ -289,6 +289,29 @@ def _lower_side(A, B, C, D, fast, omega_hint=None):
     return g, w, gg, reported
 
 
+def _upper_side(A, B, C, D, g, w, rtol, agree, climb: bool = True):
+    """Bisection from the lower bound ``g`` at ``w`` until the Hamiltonian test accepts ``g (1 + 4 rtol)``:
+    ``(g, w, accepted)``, ``accepted`` the agreement levels ``g (1 - a)`` it (wrongly) accepts.
+
+    ``climb=False``: the first round tests ``g`` itself, without the bisection.
+    """
+    n = A.shape[0]
+    for _ in range(5):
+        if climb:
+            g, w = _bisection(A, B, C, D, g, w, rtol)
+        climb = True
+        # the test above the value and the agreement tests below it are independent: on threads
+        levels = [g * (1 + 4 * rtol)] + [g * (1 - f) for f in agree]
+        ok, *accepted = thread_map(lambda lv: _test_balanced(A, B, C, D, lv), levels, enabled=n >= _THREAD_STATES)
+        if ok:
+            return g, w, accepted
+        s, ws = _probe_max(A, B, C, D, g * (1 + 4 * rtol))
+        if s > g:  # the test's own probes found a higher peak: a new lower bound
+            g, w = s, ws
+    raise CertificateError(f"H-infinity norm could not be certified (lower bound {g:.8g} at {w:.6g} "
+                           "rad/s): the Hamiltonian test does not confirm it")
+
+
 def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, min_decay: float = 0.0,
                         agree: tuple = _AGREE, omega_hint: float | None = None) -> NormResult:
     """H-infinity norm bracketed by a peak search and the Hamiltonian test (see the module text).
@@ -355,22 +378,8 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, mi
             g, w = g_bb, w_bb
     # an optimizer's norm (omega_hint) tests its lower bound first: AB13DD's re-evaluated peak is
     # usually the norm to rounding, and then the bisection's own level test is not needed
-    climb = not (fast and omega_hint is not None and np.isfinite(omega_hint))
-    for _ in range(5):
-        if climb:
-            g, w = _bisection(A, B, C, D, g, w, rtol)
-        climb = True
-        # the test above the value and the agreement tests below it are independent: on threads
-        levels = [g * (1 + 4 * rtol)] + [g * (1 - f) for f in agree]
-        ok, *accepted = thread_map(lambda lv: _test_balanced(A, B, C, D, lv), levels, enabled=n >= _THREAD_STATES)
-        if ok:
-            break
-        s, ws = _probe_max(A, B, C, D, g * (1 + 4 * rtol))
-        if s > g:  # the test's own probes found a higher peak: a new lower bound
-            g, w = s, ws
-    else:
-        raise CertificateError(f"H-infinity norm could not be certified (lower bound {g:.8g} at {w:.6g} "
-                               "rad/s): the Hamiltonian test does not confirm it")
+    g, w, accepted = _upper_side(A, B, C, D, g, w, rtol, agree,
+                                 climb=not (fast and omega_hint is not None and np.isfinite(omega_hint)))
     for f, acc in zip(agree, accepted):
         if acc:
             raise CertificateError(

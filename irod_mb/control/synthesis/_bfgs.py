@@ -14,6 +14,34 @@ import numpy as np
 __all__ = ["bfgs"]
 
 
+def _line_search(fun, x, f, d, gd, c1, c2, max_ls):
+    """Weak-Wolfe bisection along ``d``: ``(xn, fn, gn, evaluations)``, ``xn = None`` on failure.
+
+    Without a Wolfe point the last Armijo point is taken when it lowers ``f``.
+    """
+    lo, hi, t, n = 0.0, np.inf, 1.0, 0
+    for _ in range(max_ls):
+        xn = x + t * d
+        fn, gn_ = fun(xn)
+        n += 1
+        if not np.isfinite(fn) or fn > f + c1 * t * gd:
+            hi = t
+        elif float(gn_ @ d) < c2 * gd:
+            lo = t
+        else:
+            return xn, fn, gn_, n
+        t = 0.5 * (lo + hi) if np.isfinite(hi) else 2.0 * lo
+        if np.isfinite(hi) and hi - lo < 1e-16 * max(1.0, hi):
+            break
+    if lo > 0:  # take the last Armijo point
+        xn = x + lo * d
+        fn, gn_ = fun(xn)
+        if np.isfinite(fn) and fn < f:
+            return xn, fn, gn_, n + 1
+        return None, None, None, n + 1
+    return None, None, None, n
+
+
 def bfgs(fun, x0, *, maxiter: int = 500, c1: float = 1e-4, c2: float = 0.5, max_ls: int = 40,
          gtol: float = 1e-10, deadline: float | None = None, stall_iter: int = 0, stall_rtol: float = 1e-5):
     """Minimize ``fun(x) -> (f, g)`` from ``x0``.
@@ -62,31 +90,11 @@ def bfgs(fun, x0, *, maxiter: int = 500, c1: float = 1e-4, c2: float = 0.5, max_
             gd = float(g @ d)
             if gd >= 0:
                 break
-        lo, hi, t = 0.0, np.inf, 1.0
-        ok = False
-        for _ in range(max_ls):
-            xn = x + t * d
-            fn, gn_ = fun(xn)
-            nfev += 1
-            if not np.isfinite(fn) or fn > f + c1 * t * gd:
-                hi = t
-            elif float(gn_ @ d) < c2 * gd:
-                lo = t
-            else:
-                ok = True
-                break
-            t = 0.5 * (lo + hi) if np.isfinite(hi) else 2.0 * lo
-            if np.isfinite(hi) and hi - lo < 1e-16 * max(1.0, hi):
-                break
-        if not ok:
-            if lo > 0:  # take the last Armijo point
-                xn = x + lo * d
-                fn, gn_ = fun(xn)
-                nfev += 1
-                if not (np.isfinite(fn) and fn < f):
-                    break
-            else:
-                break
+        step = _line_search(fun, x, f, d, gd, c1, c2, max_ls)
+        nfev += step[3]
+        if step[0] is None:
+            break
+        xn, fn, gn_ = step[:3]
         s, y = xn - x, gn_ - g
         x, f, g = xn, fn, gn_
         sy = float(s @ y)

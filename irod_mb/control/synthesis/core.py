@@ -34,7 +34,7 @@ from irod_mb.control.sensitivity import Controller
 from irod_mb.control.synthesis.bmi import LFTModel
 from irod_mb.control.synthesis.certificate import Certificate, certify_models, default_min_decay
 from irod_mb.control.synthesis.lmi import as_models, check_detectable, check_stabilizable
-from irod_mb.control.synthesis.local import LocalSettings, quiet, worst_norm
+from irod_mb.control.synthesis.local import REPEATED, LocalSettings, quiet, worst_norm
 from irod_mb.control.synthesis.phases import (
     augmented_bounds,
     lmi_starts_for,
@@ -193,11 +193,12 @@ def auto_starts(starts, warm_start, lmi_starts: bool) -> int:
     return int(starts)
 
 
-def _settings(plants, min_decay, max_pole, **kw) -> LocalSettings:
-    """The local runs' settings, with the plant-relative defaults of ``min_decay`` and ``max_pole``."""
+def _settings(plants, min_decay, max_pole, repeated: bool = False, **kw) -> LocalSettings:
+    """The local runs' settings, with the plant-relative defaults of ``min_decay`` and ``max_pole``
+    (and those of :data:`~irod_mb.control.synthesis.local.REPEATED` for a ``repeated`` design)."""
     return LocalSettings(min_decay=default_min_decay(plants) if min_decay is None else float(min_decay),
                          max_pole=default_max_controller_pole(plants) if max_pole is None else float(max_pole),
-                         **kw)
+                         **kw, **(REPEATED if repeated else {}))
 
 
 def _restarts(polish_restarts, warm_start, lmi_starts: bool) -> int:
@@ -242,15 +243,14 @@ def _score(cands, nc, lfts, st: LocalSettings, statuses):
 
 
 def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = (), order="full",
-               warm_start: Controller | None = None, *, weights=None,
+               warm_start: Controller | None = None, *, weights=None, repeated: bool = False,
                models: Sequence[tuple] | None = None, bmi: bool | str = "auto", rtol: float = 2e-3,
                max_steps: int = 8, maxiter: int = 150, polish: bool = True,
                polish_iter: int = 1000, polish_restarts: int | str = "auto", time_limit: float | None = None,
                relaxed_bound: bool | str = "auto", lower_bound: bool | str = True, lmi_starts: bool = True,
                solver_opts: dict | None = None, starts: int | str = "auto", seed: int = 0,
                executor: cf.Executor | None = None, max_controller_pole: float | None = None,
-               min_decay: float | None = None, padded_start: bool | str = "auto",
-               warm_peaks: bool = False, polish_stall: int = 0) -> SynthesisResult:
+               min_decay: float | None = None, padded_start: bool | str = "auto") -> SynthesisResult:
     """Sensitivity H-infinity synthesis of a controller of any order (thesis chapter 3).
 
     Minimizes the H-infinity norm from w to ``[z; W_1 z_b1; ...]`` of the
@@ -269,14 +269,14 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         A start (e.g. an outer loop's previous design); reduced or padded to the order.
     weights : sequence, optional
         Static weights on each z_bi (scalar or (k, nz) matrix).
+    repeated : bool
+        A design an outer loop repeats (IROD): the local runs take :data:`~.local.REPEATED`.
     models : sequence of (plant, dplants, weights), optional
         Multi-model robust design: the worst norm over these models is minimized.
     bmi : bool or "auto"
         Run the local BMI (``"auto"``: not at full order without sensitivity blocks).
-    rtol : float
-        Relative gap at which the bisections stop.
-    max_steps, maxiter : int
-        BMI bisection steps; BFGS iterations per step.
+    rtol, max_steps, maxiter : float, int, int
+        Relative gap at which the bisections stop; BMI bisection steps; BFGS iterations per step.
     polish, polish_iter, polish_restarts : bool, int, int or "auto"
         Run the direct nonsmooth BFGS on the certified norm; its iterations; its restarts from its result
         while it improves (``"auto"``: :data:`AUTO_RESTARTS` on a cold design, none when warm-started).
@@ -301,12 +301,6 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         Closed-loop poles left of ``-min_decay``, 1/s (default 1e-6 x fastest plant mode).
     padded_start : bool or "auto"
         Also start from the padded order-(nc - 1) design ("auto": 1 <= nc <= 3 below full order).
-    warm_peaks : bool
-        The direct BFGS starts each norm at the previous point's peak frequency (no frequency grid;
-        the same certified bracket at about half the cost, another optimizer path).
-    polish_stall : int
-        Stop the direct BFGS when its last ``polish_stall`` iterations lowered the norm by less than
-        1e-5 relative (0: the whole ``polish_iter``; an outer loop's inner designs need less).
 
     Returns
     -------
@@ -323,8 +317,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     nc, plants = _check_inputs(models, order, warm_start, starts), [m[0] for m in models]
     st = _settings(plants, min_decay, max_controller_pole, rtol=rtol, max_steps=max_steps, maxiter=maxiter,
                    polish=polish, polish_iter=polish_iter, time_limit=time_limit, bmi=bmi,
-                   polish_restarts=_restarts(polish_restarts, warm_start, lmi_starts), warm_peaks=bool(warm_peaks),
-                   polish_stall=int(polish_stall))
+                   polish_restarts=_restarts(polish_restarts, warm_start, lmi_starts), repeated=repeated)
     opts = dict(lower_bound=lower_bound, relaxed_bound=relaxed_bound, lmi_starts=lmi_starts, seed=seed,
                 solver_opts=solver_opts, starts=auto_starts(starts, warm_start, lmi_starts), executor=executor,
                 padded_start=padded_start)

@@ -254,3 +254,28 @@ def test_direct_bfgs_with_warm_peaks_reaches_the_same_norm():
         assert g <= g0 and abs(hinf_norm(lfts[0].closed_loop(th)) - g) <= 1e-6 * g   # independent norm
     assert g_b == pytest.approx(g_a, rel=1e-3)
     assert g_c == pytest.approx(g_b, rel=1e-3)
+
+
+def test_repeated_design_is_certified_and_as_good(monkeypatch):
+    """synthesize(repeated=True) (IROD's designs: norms from the last peak, BFGS stall stop) takes
+    local.REPEATED's settings, returns a certified gamma (checked by the public norm of the returned
+    loop) and reaches the plain design's gamma to the BFGS's accuracy."""
+    from test_synthesis_plants import dc_motor
+
+    import irod_mb.control.synthesis.local as LO
+    from irod_mb.control.norms import hinf_norm
+    from irod_mb.control.sensitivity import sensitivity_closed_loop
+    from irod_mb.control.synthesis import synthesize
+
+    seen = []
+    real = LO._direct
+    monkeypatch.setattr(LO, "_direct", lambda lfts, th, g, st, *a: seen.append(st) or real(lfts, th, g, st, *a))
+    pl, dp = dc_motor()[:2]
+    kw = dict(order=1, polish_iter=80, starts=0, bmi=False, lower_bound=False)
+    plain = synthesize(pl, [dp], **kw)
+    rep = synthesize(pl, [dp], warm_start=plain.controller, repeated=True, **kw)
+    assert not seen[0].warm_peaks and seen[0].polish_stall == 0
+    assert seen[-1].warm_peaks and seen[-1].polish_stall == LO.REPEATED["polish_stall"]
+    T = sensitivity_closed_loop(pl, [dp], rep.controller)
+    assert abs(hinf_norm(T) - rep.gamma) <= 1e-6 * rep.gamma
+    assert rep.gamma <= plain.gamma * (1 + 1e-3)           # warm-started from it: never worse

@@ -348,10 +348,11 @@ def _inertia_changes(A, B, C, D, k: int, g: float, dual: bool, extra=()) -> bool
     lo, hi = max(np.min(mags), 1e-6) / 100, np.max(mags) * 100
     omegas = np.r_[0.0, np.asarray(extra, dtype=float), np.abs(ev.imag), np.geomspace(lo, hi, 200)]
     eps = np.finfo(float).eps
+    size = np.linalg.norm(C, 2) * np.linalg.norm(B, 2) + np.linalg.norm(D, 2)     # the same at every w
     for w in omegas:
         Mw = 1j * w * np.eye(n) - A
         G = C @ np.linalg.solve(Mw, B) + D
-        err = 1e3 * n * eps * np.linalg.cond(Mw) * (np.linalg.norm(C, 2) * np.linalg.norm(B, 2) + np.linalg.norm(D, 2))
+        err = 1e3 * n * eps * np.linalg.cond(Mw) * size
         Gn = np.linalg.norm(G, 2)
         inertia = _inertia(gram(G) + Jg, 1e-9 * (g * g + Gn * Gn) + 2 * (Gn + err) * err)
         if inertia is not None and inertia != at_inf:

@@ -187,8 +187,11 @@ def irod_search(study: CaseStudy, settings: dict, synth_kw: dict, warm_start: Co
     design parameter, then re-solve at the optimum with the lower bound (and BMI where asked).
 
     The outer search is bounded (Brent) and starts with the nominal parameter
-    value; each inner design starts from the full-order LMI design at that
-    value and from the previous controller.
+    value; each inner design starts from the previous controller. Every design
+    of the search, the final one at the optimum included, is a ``repeated``
+    one (:data:`~irod_mb.control.synthesis.local.REPEATED`: its norms start
+    at the last peak frequency, its BFGS stops at a stall) and is certified
+    like every design.
 
     Parameters
     ----------
@@ -218,6 +221,8 @@ def irod_search(study: CaseStudy, settings: dict, synth_kw: dict, warm_start: Co
         cm = study.model_at({p: float(np.atleast_1d(b)[0])})
         return cm.plant, list(cm.dplants), w
 
+    # every design of the search is a repeated one (norms from the last peak, BFGS stopped at a stall)
+    synth_kw = dict(synth_kw, repeated=True)
     inner = dict(synth_kw, lower_bound=False, lmi_starts=False, bmi=settings["irod_bmi"] == "all")
     outer = integrated_design(plant_fn, bounds=[spec.design_bounds], grid=[[study.nominal[p]]],
                               executor=SerialExecutor(), maxiter=settings["outer_iterations"],

@@ -14,6 +14,16 @@
 * the lower bound where :func:`~irod_mb.control.synthesis.synthesize` computes
   one (not with ``--quick``).
 
+With several uncertain parameters (``[[uncertain]]``) the augmented loop has one
+sensitivity block per parameter, ``[z; W_1 z_b1; W_2 z_b2; ...]``, as in ``irod run``;
+``sensitivity_part`` is then the norm of all the sensitivity channels together and
+``sensitivity_part_by_parameter`` (``name -> ||W_i T_wz_bi||``) each block's. The
+gammas and parts are of linear loops and do not depend on the test scenarios; with
+``nonlinear`` (``irod sweep --nonlinear``) each point's augmented design also runs on
+the nonlinear model in every scenario, as ``irod pareto`` runs a design
+(:func:`irod_mb.cases.pareto_front.nonlinear_metrics`), and ``metric_best`` names the
+best point per metric in the scenario ``scenario`` names (default the first).
+
 The grid is cut into chains (1-D: runs of ``chain`` neighbouring points; 2-D:
 one chain per value of the first parameter, along the second); each design
 is warm-started from its neighbour's (:mod:`irod_mb.cases.chains`), chains
@@ -26,7 +36,6 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
-import math
 import os
 import pathlib
 import time
@@ -44,6 +53,7 @@ from irod_mb.cases.chains import (
     warn_stale,
     write_json_atomic,
 )
+from irod_mb.cases.grid import GridAxis, parse_grid
 from irod_mb.cases.pipeline import pipeline_path
 from irod_mb.cases.pipeline_spec import PipelineSpec, read_pipeline
 from irod_mb.control.norms import hinf_norm_certified
@@ -51,89 +61,8 @@ from irod_mb.control.sensitivity import Controller, sensitivity_closed_loop
 from irod_mb.control.synthesis import synthesize
 from irod_mb.errors import InputError, IrodError
 
-__all__ = ["GridAxis", "SweepResult", "augmented_parts", "parse_grid", "run_sweep", "sweep_point"]
-
-
-@dataclasses.dataclass(frozen=True)
-class GridAxis:
-    """``n`` values of parameter ``name`` from ``lo`` to ``hi`` (``spacing`` "lin" or "log").
-
-    Attributes
-    ----------
-    name : str
-        Parameter name.
-    lo : float
-        First value.
-    hi : float
-        Last value.
-    n : int
-        Number of values.
-    spacing : str
-        ``"lin"`` or ``"log"``.
-    """
-
-    name: str
-    lo: float
-    hi: float
-    n: int
-    spacing: str = "lin"
-
-    @property
-    def values(self) -> np.ndarray:
-        """The grid values, shape (n,)."""
-        if self.spacing == "log":
-            return np.geomspace(self.lo, self.hi, self.n)
-        return np.linspace(self.lo, self.hi, self.n)
-
-    def to_dict(self) -> dict:
-        """The axis as a JSON-ready dict of its fields."""
-        return dataclasses.asdict(self)
-
-
-def parse_grid(text: str, spacing: str = "lin") -> GridAxis:
-    """Parse ``NAME=LO:HI:N`` (optionally ``:lin`` or ``:log``) into a :class:`GridAxis`.
-
-    Parameters
-    ----------
-    text : str
-        The command-line value, e.g. ``"LB=1.3:1.75:10"`` (LO, HI in the parameter's units).
-    spacing : str
-        ``"lin"`` or ``"log"`` when the text does not say.
-
-    Returns
-    -------
-    GridAxis
-
-    Raises
-    ------
-    InputError
-        Malformed text, non-numeric bounds, ``LO >= HI``, ``N < 1`` (``N = 1``
-        needs ``LO == HI``), non-positive bounds for log spacing.
-    """
-    form = "NAME=LO:HI:N (e.g. LB=1.3:1.75:10), optionally :log"
-    if not isinstance(text, str) or text.count("=") != 1:
-        raise InputError(f"grid {text!r} must look like {form}")
-    name, rest = (s.strip() for s in text.split("="))
-    parts = rest.split(":")
-    if not name or len(parts) not in (3, 4):
-        raise InputError(f"grid {text!r} must look like {form}")
-    if len(parts) == 4:
-        spacing = parts.pop().strip()
-        if spacing not in ("lin", "log"):
-            raise InputError(f"grid {text!r}: spacing must be 'lin' or 'log', got {spacing!r}")
-    try:
-        lo, hi = float(parts[0]), float(parts[1])
-        n = int(parts[2])
-    except ValueError:
-        raise InputError(f"grid {text!r}: LO and HI must be numbers and N an integer ({form})") from None
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        raise InputError(f"grid {text!r}: LO and HI must be finite")
-    if n < 1 or (n == 1 and lo != hi) or (n > 1 and not lo < hi):
-        raise InputError(f"grid {text!r}: need LO < HI and N >= 2 (or N = 1 with LO = HI), got "
-                         f"LO={lo:g}, HI={hi:g}, N={n}")
-    if spacing == "log" and lo <= 0:
-        raise InputError(f"grid {text!r}: log spacing needs LO > 0")
-    return GridAxis(name, lo, hi, n, spacing)
+__all__ = ["GridAxis", "SweepResult", "augmented_parts", "augmented_parts_by_block", "parse_grid", "run_sweep",
+           "sweep_point"]
 
 
 def check_axes(spec: PipelineSpec, mech, axes: list[GridAxis]) -> None:
@@ -167,7 +96,7 @@ def check_axes(spec: PipelineSpec, mech, axes: list[GridAxis]) -> None:
 
 
 def augmented_parts(plant, dplant, K: Controller, weight: float) -> tuple[float, float]:
-    """Certified norms of the two output blocks of the sensitivity-augmented loop.
+    """Certified norms of the two output blocks of the sensitivity-augmented loop (one parameter).
 
     Parameters
     ----------
@@ -184,12 +113,47 @@ def augmented_parts(plant, dplant, K: Controller, weight: float) -> tuple[float,
     sensitivity : float
         ``||T_{w->W z_b}||_inf`` of the augmented closed loop.
     """
-    T = sensitivity_closed_loop(plant, [dplant], K, [weight])
+    perf, sens, _ = augmented_parts_by_block(plant, [dplant], K, [weight])
+    return perf, sens
+
+
+def augmented_parts_by_block(plant, dplants, K: Controller, weights) -> tuple[float, float, list[float]]:
+    """Certified norms of the output blocks of the loop augmented by several sensitivity blocks.
+
+    The augmented loop maps ``w`` to ``[z; W_1 z_b1; W_2 z_b2; ...]`` (thesis eq. 3.6, one
+    block per uncertain parameter).
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        ``G(b)``.
+    dplants : sequence of GeneralizedPlant
+        ``dG/db_i``, one per uncertain parameter.
+    K : Controller
+    weights : sequence of float
+        The sensitivity weights ``W_i`` (parameter units).
+
+    Returns
+    -------
+    performance : float
+        ``||T_{w->z}||_inf`` of the augmented closed loop.
+    sensitivity : float
+        ``||T_{w->[W_1 z_b1; W_2 z_b2; ...]}||_inf``: every sensitivity channel together.
+    by_block : list of float
+        ``||T_{w->W_i z_bi}||_inf`` per block, in the order of ``dplants`` (one block: the
+        value of ``sensitivity``, not computed again). Each is at most ``sensitivity``, which is
+        at most the root of their sum of squares.
+    """
+    T = sensitivity_closed_loop(plant, list(dplants), K, list(weights))
     A, B, C, D = (np.asarray(M, dtype=float) for M in (T.A, T.B, T.C, T.D))
     nz = plant.nz
-    perf = hinf_norm_certified((A, B, C[:nz], D[:nz])).value
-    sens = hinf_norm_certified((A, B, C[nz:], D[nz:])).value
-    return float(perf), float(sens)
+    perf = float(hinf_norm_certified((A, B, C[:nz], D[:nz])).value)
+    sens = float(hinf_norm_certified((A, B, C[nz:], D[nz:])).value)
+    if len(dplants) == 1:
+        return perf, sens, [sens]
+    blocks = [float(hinf_norm_certified((A, B, C[nz * i:nz * (i + 1)], D[nz * i:nz * (i + 1)])).value)
+              for i in range(1, len(dplants) + 1)]
+    return perf, sens, blocks
 
 
 def _controller(d: dict | None) -> Controller | None:
@@ -249,14 +213,18 @@ def sweep_point(job: dict) -> dict:
                         polish_iter=st["polish_iter"], lower_bound=lb)
         sec["nominal design"] = time.perf_counter() - t1
         t1 = time.perf_counter()
-        w = spec.sensitivity_weight
-        ra = synthesize(cm.plant, [cm.dplant], weights=[w], order=spec.order,
+        w = list(spec.sensitivity_weights)       # one sensitivity block per uncertain parameter, as irod run
+        ra = synthesize(cm.plant, list(cm.dplants), weights=w, order=spec.order,
                         warm_start=Ka0 if Ka0 is not None else rn.controller, bmi=False, lmi_starts=False,
                         polish_iter=st["polish_iter"], lower_bound=lb is True)
         sec["augmented design"] = time.perf_counter() - t1
         t1 = time.perf_counter()
-        perf, sens = augmented_parts(cm.plant, cm.dplant, ra.controller, w)
+        perf, sens, by_block = augmented_parts_by_block(cm.plant, cm.dplants, ra.controller, w)
         sec["norm parts"] = time.perf_counter() - t1
+        if st.get("nonlinear"):
+            t1 = time.perf_counter()
+            rec.update(_nonlinear(study, job["params"], ra.controller, st["nonlinear"]))
+            sec["nonlinear runs"] = time.perf_counter() - t1
     except IrodError as exc:             # a failed design or a mechanism that cannot assemble here
         rec["error"] = " ".join(str(exc).split())[:300]
         rec["seconds"]["total"] = time.perf_counter() - t0
@@ -273,6 +241,8 @@ def sweep_point(job: dict) -> dict:
         "gamma_augmented_lower_method": aug_method if aug_lb > 0 else "none (not computed)",
         "performance_part": perf,
         "sensitivity_part": sens,
+        **({"sensitivity_part_by_parameter": dict(zip(spec.uncertain_parameters, by_block))}
+           if len(by_block) > 1 else {}),
         "spectral_abscissa": float(ra.spectral_abscissa),
         "controller_nominal": rn.controller.to_dict(),
         "controller_augmented": ra.controller.to_dict(),
@@ -280,6 +250,17 @@ def sweep_point(job: dict) -> dict:
     rec["seconds"]["total"] = time.perf_counter() - t0
     rec["seconds"]["cpu"] = time.process_time() - c0
     return rec
+
+
+def _nonlinear(study: CaseStudy, params: dict, K: Controller, st: dict) -> dict:
+    """The augmented design's metrics on the nonlinear model in every scenario (or the error)."""
+    from irod_mb.cases.machine_plant import unscale_controller
+    from irod_mb.cases.pareto_front import nonlinear_metrics
+
+    try:
+        return nonlinear_metrics(study.spec, study, params, unscale_controller(study.spec, K), st)
+    except IrodError as exc:             # e.g. the scenario leaves the mechanism's range here: the gammas stand
+        return {"nonlinear_error": " ".join(str(exc).split())[:300]}
 
 
 def _warm_from(rec: dict):
@@ -354,7 +335,7 @@ def _optimum(axes, records, irod_results: dict | None, spec) -> dict:
 def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None,
               out_dir: str | os.PathLike = "sweep", *, quick: bool = False,
               executor: cf.Executor | None = None, chain: int = 5, irod_results: dict | None = None,
-              stop_after: int | None = None) -> SweepResult:
+              stop_after: int | None = None, nonlinear: bool = False, scenario: str | None = None) -> SweepResult:
     """Run (or resume) a sweep and write ``out_dir/results.json`` and ``out_dir/points/``.
 
     Parameters
@@ -375,28 +356,36 @@ def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None,
         An ``irod run`` results.json: its IROD design marks the optimum.
     stop_after : int, optional
         Stop after this many new points (see :func:`irod_mb.cases.chains.run_chains`).
+    nonlinear : bool
+        Also run each point's augmented design on the nonlinear model in every scenario
+        (:func:`irod_mb.cases.pareto_front.nonlinear_metrics`: RMS error, max |sensitivity|
+        per uncertain parameter, control energy).
+    scenario : str, optional
+        The scenario whose metrics the report shows and ``metric_best`` ranks by (default the
+        first); implies ``nonlinear``.
 
     Returns
     -------
     SweepResult
+
+    Raises
+    ------
+    InputError
+        Bad axes or ``chain``, or no scenario named ``scenario``.
     """
     from irod_mb.parallel import SerialExecutor
 
     t0 = time.perf_counter()
     path = pipeline_path(str(case)).resolve()
     spec = read_pipeline(path)
-    spec.require_one_uncertain("irod sweep")
+    ranked = spec.scenario_named(scenario)["name"]    # an unknown name: refused with the list of names
+    nonlinear = bool(nonlinear or scenario is not None)
     study = CaseStudy(spec)
     if axes is None:
         lo, hi = spec.design_bounds
         axes = [GridAxis(spec.design_parameter, lo, hi, 5 if quick else 10)]
     check_axes(spec, study.mech, axes)
-    settings = spec.settings(quick)
-    st = {"quick": bool(quick), "polish_iter": int(settings["polish_iter"]),
-          "lower_bound": settings["lower_bound"]}
-    fp = file_fingerprint(path, {"kind": "sweep", "settings": st, "order": spec.order,
-                                 "weight": spec.sensitivity_weight, "chain": chain,
-                                 "axes": [a.to_dict() for a in axes]})
+    st, fp = _settings(spec, study, path, axes, quick, chain, nonlinear)
     chains = [[(point_key(p), {"pipeline": str(path), "fingerprint": fp, "params": p, "settings": st})
                for p in ch] for ch in grid_chains(axes, chain)]
     out = pathlib.Path(out_dir)
@@ -410,8 +399,26 @@ def run_sweep(case: str | os.PathLike, axes: list[GridAxis] | None = None,
     timing = time_split(run, time.perf_counter() - t0)
     nominal = {a.name: float(study.nominal[a.name]) for a in axes}
     results = _results(spec, axes, records, nominal, st, run, timing, irod_results, chain)
+    if nonlinear:
+        results.update(_metric_best(spec, records, ranked))
     write_json_atomic(out / "results.json", results)
     return SweepResult(spec, results, records)
+
+
+def _settings(spec, study, path, axes, quick: bool, chain: int, nonlinear: bool) -> tuple[dict, str]:
+    """The points' settings and the fingerprint of the sweep (the one-parameter linear sweep's as before)."""
+    settings = spec.settings(quick)
+    st = {"quick": bool(quick), "polish_iter": int(settings["polish_iter"]),
+          "lower_bound": settings["lower_bound"]}
+    if nonlinear:
+        from irod_mb.cases.pareto_front import nonlinear_settings
+
+        st["nonlinear"] = nonlinear_settings(spec, quick, study.nominal)
+    what = {"kind": "sweep", "settings": st, "order": spec.order, "weight": spec.sensitivity_weight,
+            "chain": chain, "axes": [a.to_dict() for a in axes]}
+    if len(spec.uncertain_parameters) > 1:
+        what["weights"] = dict(zip(spec.uncertain_parameters, spec.sensitivity_weights))
+    return st, file_fingerprint(path, what)
 
 
 def _results(spec, axes, records, nominal, st, run, timing, irod_results, chain) -> dict:
@@ -429,4 +436,30 @@ def _results(spec, axes, records, nominal, st, run, timing, irod_results, chain)
         "cache": {"computed": len(run.computed), "reused": len(run.cached), "stale": len(run.stale)},
         "timing_seconds": timing,
         "failed": [r["key"] for r in records if r.get("error")],
+        **_several(spec),
     }
+
+
+def _metric_best(spec, records: list, ranked: str) -> dict:
+    """The point best in each nonlinear metric of the ranked scenario (``metric_best``: metric -> key)."""
+    from irod_mb.cases.pareto_front import front_columns, front_values, ranked_metrics
+
+    several = len(spec.scenarios) > 1
+    ok = [r for r in records if "rms_tracking_error" in r]
+    cols = front_columns(spec.uncertain_parameters)
+    best = {}
+    for i, c in enumerate(cols):
+        vals = [front_values(ranked_metrics(r, ranked if several else None), cols)[i] for r in ok]
+        best[c] = ok[int(np.argmin(vals))]["key"] if ok else None
+    out = {"metric_best": best}
+    if several:
+        out.update(scenario_names=list(spec.scenario_names), ranked_scenario=ranked)
+    return out
+
+
+def _several(spec) -> dict:
+    """The keys of several uncertain parameters (none with one: its results keep their keys)."""
+    if len(spec.uncertain_parameters) == 1:
+        return {}
+    return {"uncertain_parameters": list(spec.uncertain_parameters),
+            "sensitivity_weights": dict(zip(spec.uncertain_parameters, spec.sensitivity_weights))}

@@ -267,11 +267,19 @@ def _bisection(A, B, C, D, g0, w0, rtol, maxit=200):
     raise CertificateError(f"Hamiltonian bisection did not converge in {maxit} steps (norm >= {g:.6g})")
 
 
-def _lower_side(A, B, C, D, fast):
+def _lower_side(A, B, C, D, fast, omega_hint=None):
     """Largest exact sigma_max found by the grid, AB13DD and refinement: (g, w, grid, reported)."""
     # "screen": no Brent refinement (a third of an optimizer's norm cost); the Hamiltonian
     # bisection that follows climbs from any exact lower bound to the peak in a few steps
     screen = isinstance(fast, str) and fast == "screen"
+    if fast and omega_hint is not None and np.isfinite(omega_hint):
+        # an optimizer's next point: its last peak frequency and AB13DD's (global) peak start the
+        # bisection; no grid, no refinement (the bisection is global and its levels are exact)
+        g, w = sigma_max(A, B, C, D, float(omega_hint)), float(omega_hint)
+        s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D, equils=("S",))
+        if s_ab > g:
+            g, w = s_ab, w_ab
+        return g, w, float("nan"), reported
     g, w, gg = grid_peak(A, B, C, D, refine=0 if screen else 1 if fast else 4, coarse=bool(fast))
     s_ab, w_ab, reported = _ab13dd_peak(A, B, C, D, equils=("S",) if fast else ("N", "S"))
     if s_ab > g:
@@ -281,8 +289,31 @@ def _lower_side(A, B, C, D, fast):
     return g, w, gg, reported
 
 
+def _upper_side(A, B, C, D, g, w, rtol, agree, climb: bool = True):
+    """Bisection from the lower bound ``g`` at ``w`` until the Hamiltonian test accepts ``g (1 + 4 rtol)``:
+    ``(g, w, accepted)``, ``accepted`` the agreement levels ``g (1 - a)`` it (wrongly) accepts.
+
+    ``climb=False``: the first round tests ``g`` itself, without the bisection.
+    """
+    n = A.shape[0]
+    for _ in range(5):
+        if climb:
+            g, w = _bisection(A, B, C, D, g, w, rtol)
+        climb = True
+        # the test above the value and the agreement tests below it are independent: on threads
+        levels = [g * (1 + 4 * rtol)] + [g * (1 - f) for f in agree]
+        ok, *accepted = thread_map(lambda lv: _test_balanced(A, B, C, D, lv), levels, enabled=n >= _THREAD_STATES)
+        if ok:
+            return g, w, accepted
+        s, ws = _probe_max(A, B, C, D, g * (1 + 4 * rtol))
+        if s > g:  # the test's own probes found a higher peak: a new lower bound
+            g, w = s, ws
+    raise CertificateError(f"H-infinity norm could not be certified (lower bound {g:.8g} at {w:.6g} "
+                           "rad/s): the Hamiltonian test does not confirm it")
+
+
 def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, min_decay: float = 0.0,
-                        agree: tuple = _AGREE) -> NormResult:
+                        agree: tuple = _AGREE, omega_hint: float | None = None) -> NormResult:
     """H-infinity norm bracketed by a peak search and the Hamiltonian test (see the module text).
 
     Parameters
@@ -303,6 +334,12 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, mi
         The Hamiltonian test must refuse ``value (1 - a)`` for each ``a``
         (levels below a proven lower bound; accepting one shows its
         eigenvalues to be unreliable on this system).
+    omega_hint : float, optional
+        With ``fast``: a frequency near the expected peak, rad/s (an optimizer's previous
+        peak). The frequency grid and the Brent refinements are then skipped: the lower
+        side is the larger of ``sigma_max`` there and AB13DD's re-evaluated peak, and the
+        Hamiltonian bisection (global) climbs from it. The same bracket and agreement
+        tests; about half the cost of ``fast=True`` on the case studies' loops.
 
     Returns
     -------
@@ -330,7 +367,7 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, mi
         s = float(np.linalg.norm(D, 2))
         return NormResult(s, np.inf, rtol, s, s, alpha, s, min_decay)
     A, B, C = _balance(A, B, C)
-    g, w, gg, reported = _lower_side(A, B, C, D, fast)
+    g, w, gg, reported = _lower_side(A, B, C, D, fast, omega_hint)
     g_bb = nan
     if not fast:  # independent run: from the response at 0 and at the pole frequencies only
         lam = np.linalg.eigvals(A)
@@ -339,19 +376,10 @@ def hinf_norm_certified(sys, *, rtol: float = 1e-7, fast: bool | str = False, mi
         g_bb, w_bb = _bisection(A, B, C, D, float(s0.max()), float(w0[np.argmax(s0)]), rtol)
         if g_bb > g:
             g, w = g_bb, w_bb
-    for _ in range(5):
-        g, w = _bisection(A, B, C, D, g, w, rtol)
-        # the test above the value and the agreement tests below it are independent: on threads
-        levels = [g * (1 + 4 * rtol)] + [g * (1 - f) for f in agree]
-        ok, *accepted = thread_map(lambda lv: _test_balanced(A, B, C, D, lv), levels, enabled=n >= _THREAD_STATES)
-        if ok:
-            break
-        s, ws = _probe_max(A, B, C, D, g * (1 + 4 * rtol))
-        if s > g:  # the test's own probes found a higher peak: a new lower bound
-            g, w = s, ws
-    else:
-        raise CertificateError(f"H-infinity norm could not be certified (lower bound {g:.8g} at {w:.6g} "
-                               "rad/s): the Hamiltonian test does not confirm it")
+    # an optimizer's norm (omega_hint) tests its lower bound first: AB13DD's re-evaluated peak is
+    # usually the norm to rounding, and then the bisection's own level test is not needed
+    g, w, accepted = _upper_side(A, B, C, D, g, w, rtol, agree,
+                                 climb=not (fast and omega_hint is not None and np.isfinite(omega_hint)))
     for f, acc in zip(agree, accepted):
         if acc:
             raise CertificateError(

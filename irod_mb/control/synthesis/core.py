@@ -35,7 +35,7 @@ from irod_mb.control.synthesis.bmi import LFTModel
 from irod_mb.control.synthesis.certificate import Certificate, certify_models, default_min_decay
 from irod_mb.control.synthesis.direct import direct_hinf
 from irod_mb.control.synthesis.lmi import as_models, check_detectable, check_stabilizable
-from irod_mb.control.synthesis.local import LocalSettings, quiet, worst_norm
+from irod_mb.control.synthesis.local import REPEATED, LocalSettings, quiet, worst_norm
 from irod_mb.control.synthesis.objective import HINF
 from irod_mb.control.synthesis.peak_bundle import peak_bundle_polish
 from irod_mb.control.synthesis.phases import (
@@ -197,11 +197,12 @@ def auto_starts(starts, warm_start, lmi_starts: bool) -> int:
     return int(starts)
 
 
-def _settings(plants, min_decay, max_pole, **kw) -> LocalSettings:
-    """The local runs' settings, with the plant-relative defaults of ``min_decay`` and ``max_pole``."""
+def _settings(plants, min_decay, max_pole, repeated: bool = False, **kw) -> LocalSettings:
+    """The local runs' settings, with the plant-relative defaults of ``min_decay`` and ``max_pole``
+    (and those of :data:`~irod_mb.control.synthesis.local.REPEATED` for a ``repeated`` design)."""
     return LocalSettings(min_decay=default_min_decay(plants) if min_decay is None else float(min_decay),
                          max_pole=default_max_controller_pole(plants) if max_pole is None else float(max_pole),
-                         **kw)
+                         **kw, **(REPEATED if repeated else {}))
 
 
 def _restarts(polish_restarts, warm_start, lmi_starts: bool) -> int:
@@ -246,7 +247,7 @@ def _score(cands, nc, lfts, st: LocalSettings, statuses):
 
 
 def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = (), order="full",
-               warm_start: Controller | None = None, *, weights=None,
+               warm_start: Controller | None = None, *, weights=None, repeated: bool = False,
                models: Sequence[tuple] | None = None, bmi: bool | str = "auto", rtol: float = 2e-3,
                max_steps: int = 8, maxiter: int = 150, polish: bool = True,
                polish_iter: int = 1000, polish_restarts: int | str = "auto", time_limit: float | None = None,
@@ -272,14 +273,14 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
         A start (e.g. an outer loop's previous design); reduced or padded to the order.
     weights : sequence, optional
         Static weights on each z_bi (scalar or (k, nz) matrix).
+    repeated : bool
+        A design an outer loop repeats (IROD): the local runs take :data:`~.local.REPEATED`.
     models : sequence of (plant, dplants, weights), optional
         Multi-model robust design: the worst norm over these models is minimized.
     bmi : bool or "auto"
         Run the local BMI (``"auto"``: not at full order without sensitivity blocks).
-    rtol : float
-        Relative gap at which the bisections stop.
-    max_steps, maxiter : int
-        BMI bisection steps; BFGS iterations per step.
+    rtol, max_steps, maxiter : float, int, int
+        Relative gap at which the bisections stop; BMI bisection steps; BFGS iterations per step.
     polish, polish_iter, polish_restarts : bool, int, int or "auto"
         Run the direct nonsmooth BFGS on the certified norm; its iterations; its restarts from its result
         while it improves (``"auto"``: :data:`AUTO_RESTARTS` on a cold design, none when warm-started).
@@ -320,7 +321,7 @@ def synthesize(plant: GeneralizedPlant, dplants: Sequence[GeneralizedPlant] = ()
     nc, plants = _check_inputs(models, order, warm_start, starts), [m[0] for m in models]
     st = _settings(plants, min_decay, max_controller_pole, rtol=rtol, max_steps=max_steps, maxiter=maxiter,
                    polish=polish, polish_iter=polish_iter, time_limit=time_limit, bmi=bmi,
-                   polish_restarts=_restarts(polish_restarts, warm_start, lmi_starts))
+                   polish_restarts=_restarts(polish_restarts, warm_start, lmi_starts), repeated=repeated)
     opts = dict(lower_bound=lower_bound, relaxed_bound=relaxed_bound, lmi_starts=lmi_starts, seed=seed,
                 solver_opts=solver_opts, starts=auto_starts(starts, warm_start, lmi_starts), executor=executor,
                 padded_start=padded_start)

@@ -23,7 +23,13 @@ from irod_mb.control.sensitivity import Controller
 from irod_mb.control.synthesis.bmi import LFTModel, bmi_bisection
 from irod_mb.control.synthesis.objective import HINF
 
-__all__ = ["LocalSettings", "local_job", "quiet", "worst_norm"]
+__all__ = ["REPEATED", "LocalSettings", "local_job", "quiet", "worst_norm"]
+
+# The local runs of a design an outer loop repeats (IROD's inner designs and its final one): each norm of
+# the direct BFGS starts at the last peak frequency (no frequency grid: the same certified bracket at
+# about half the cost), and the BFGS stops after 30 iterations without a 1e-5 relative gain. Measured
+# on the excavator's full run: the same IROD gamma (1.44429) and design value, 40 % less CPU.
+REPEATED = {"warm_peaks": True, "polish_stall": 30}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,6 +68,13 @@ class LocalSettings:
         Restarts of the direct BFGS from its own result with a fresh Hessian while it still
         improves the certified norm by more than 1e-6 relative (HIFOO's restarts; BFGS on a
         nonsmooth norm often stops early in a kink, REA1 order 0: 0.86817 -> 0.86574).
+    warm_peaks : bool
+        The direct BFGS starts each norm's bisection at the previous point's peak frequency
+        instead of a frequency grid (``hinf_norm_certified(omega_hint=...)``): the same bracket
+        at about half the cost, on another optimizer path.
+    polish_stall : int
+        The direct BFGS stops when its last ``polish_stall`` iterations lowered the norm by
+        less than 1e-5 relative (0: it runs ``polish_iter`` iterations).
     """
 
     min_decay: float = 0.0
@@ -78,6 +91,8 @@ class LocalSettings:
     objective: object = HINF
     screen: bool = False
     polish_restarts: int = 0
+    warm_peaks: bool = False
+    polish_stall: int = 0
 
 
 @contextlib.contextmanager
@@ -158,7 +173,7 @@ def _direct(lfts, theta, gamma, st, cert, statuses, label):
         runs += 1
         th2, _, nfev, _ = direct_hinf(lfts, _balanced(theta, lfts[0].nc), maxiter=st.polish_iter,
                                       time_limit=st.time_limit, min_decay=st.min_decay, max_pole=st.max_pole,
-                                      screen=st.screen)
+                                      screen=st.screen, warm_peaks=st.warm_peaks, stall_iter=st.polish_stall)
         g2, total = cert(th2), total + nfev
         if not g2 < gamma:
             break

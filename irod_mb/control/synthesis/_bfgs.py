@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-__all__ = ["bfgs"]
+__all__ = ["bfgs", "restarted"]
 
 
 def _line_search(fun, x, f, d, gd, c1, c2, max_ls):
@@ -108,3 +108,44 @@ def bfgs(fun, x0, *, maxiter: int = 500, c1: float = 1e-4, c2: float = 0.5, max_
         if stall_iter and len(fs) > stall_iter and fs[-1 - stall_iter] - f < stall_rtol * abs(f):
             break
     return x, f, nfev
+
+
+def restarted(run, theta: np.ndarray, gamma: float, cert, max_runs: int, rtol: float = 1e-6):
+    """Run a local search again from its own result (a fresh Hessian each time) while it improves.
+
+    Parameters
+    ----------
+    run : callable
+        ``run(theta) -> theta2``: one local search from ``theta``.
+    theta : ndarray
+        The start, with its certified norm ``gamma``.
+    gamma : float
+        Certified norm of ``theta``.
+    cert : callable
+        ``cert(theta) -> float``: the certified norm of a result (``inf`` where not admissible).
+    max_runs : int
+        Most runs (the first and the restarts).
+    rtol : float
+        A run that lowers the norm by no more than ``rtol`` relative is kept but ends the restarts.
+
+    Returns
+    -------
+    theta : ndarray
+        The best certified point (the start if no run was better).
+    gamma : float
+        Its certified norm.
+    runs : int
+        Runs made.
+    """
+    runs = 0
+    while runs < max_runs:
+        runs += 1
+        th2 = run(theta)
+        g2 = cert(th2)
+        if not g2 < gamma:
+            break
+        improved = gamma - g2 > rtol * gamma
+        theta, gamma = th2, g2
+        if not improved:
+            break
+    return theta, gamma, runs

@@ -20,6 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from irod_mb.control.sensitivity import Controller
+from irod_mb.control.synthesis._bfgs import restarted
 from irod_mb.control.synthesis.bmi import LFTModel, bmi_bisection
 from irod_mb.control.synthesis.objective import HINF
 
@@ -168,19 +169,17 @@ def _balanced(theta, nc):
 
 def _direct(lfts, theta, gamma, st, cert, statuses, label):
     from irod_mb.control.synthesis.direct import direct_hinf
-    g_in, total, runs = gamma, 0, 0
-    while runs <= (0 if st.screen else st.polish_restarts):
-        runs += 1
-        th2, _, nfev, _ = direct_hinf(lfts, _balanced(theta, lfts[0].nc), maxiter=st.polish_iter,
-                                      time_limit=st.time_limit, min_decay=st.min_decay, max_pole=st.max_pole,
-                                      screen=st.screen, warm_peaks=st.warm_peaks, stall_iter=st.polish_stall)
-        g2, total = cert(th2), total + nfev
-        if not g2 < gamma:
-            break
-        improved = gamma - g2 > 1e-6 * gamma
-        theta, gamma = th2, g2
-        if not improved:
-            break
+    g_in, nfev = gamma, []
+
+    def run(th):
+        th2, _, n, _ = direct_hinf(lfts, _balanced(th, lfts[0].nc), maxiter=st.polish_iter,
+                                   time_limit=st.time_limit, min_decay=st.min_decay, max_pole=st.max_pole,
+                                   screen=st.screen, warm_peaks=st.warm_peaks, stall_iter=st.polish_stall)
+        nfev.append(n)
+        return th2
+
+    theta, gamma, runs = restarted(run, theta, gamma, cert, 1 + (0 if st.screen else st.polish_restarts))
+    total = sum(nfev)
     again = f", {runs - 1} restart(s)" if runs > 1 else ""
     statuses[label] = (f"nonsmooth BFGS on the norm, {total} evaluations{again}, "
                        f"gamma {g_in:.6g} -> {gamma:.6g}")

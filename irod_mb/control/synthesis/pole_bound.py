@@ -28,7 +28,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.linalg as sla
 
-from irod_mb.control.synthesis._bfgs import bfgs
+from irod_mb.control.synthesis._bfgs import bfgs, restarted
 from irod_mb.control.synthesis.bmi import LFTModel
 from irod_mb.control.synthesis.direct import _value_grad
 
@@ -189,16 +189,8 @@ def bounded_polish(lfts: Sequence[LFTModel], theta: np.ndarray, gamma: float, ce
     runs : int
         BFGS runs made.
     """
-    runs = 0
-    while runs <= restarts:
-        runs += 1
+    def run(th):
         deadline = None if time_limit is None else time.perf_counter() + time_limit
-        th2, _ = _retracted_bfgs(lfts, theta, max_pole, min_decay, maxiter, stiffness, deadline)
-        g2 = cert(th2)
-        if not g2 < gamma:
-            break
-        improved = gamma - g2 > 1e-6 * gamma
-        theta, gamma = th2, g2
-        if not improved:
-            break
-    return theta, gamma, runs
+        return _retracted_bfgs(lfts, th, max_pole, min_decay, maxiter, stiffness, deadline)[0]
+
+    return restarted(run, theta, gamma, cert, 1 + restarts)

@@ -361,15 +361,16 @@ def _synthesize(models, nc, warm_start, st: LocalSettings, o: dict, t0: float) -
     return _result(K, c, lower, lmi_upper, nc, statuses, hist, t0, st, n_runs)
 
 
+def _cert_for(lfts, st: LocalSettings):
+    """``cert(theta)``: the certified worst norm over ``lfts`` with the design's margin and pole bound."""
+    return lambda th: worst_norm(lfts, th, min_decay=st.min_decay, max_pole=st.max_pole)
+
+
 def _pole_bound_polish(lfts, best, nc, st: LocalSettings, statuses):
     """``best`` = (gamma, theta), moved along the pole bound where a cold design stopped on it (pole_bound)."""
     if not (st.polish and st.polish_restarts and st.objective is HINF and on_pole_bound(best[1], nc, st.max_pole)):
         return best
-
-    def cert(th):
-        return worst_norm(lfts, th, min_decay=st.min_decay, max_pole=st.max_pole)
-
-    th, g, runs = bounded_polish(lfts, best[1], best[0], cert, max_pole=st.max_pole, min_decay=st.min_decay,
+    th, g, runs = bounded_polish(lfts, best[1], best[0], _cert_for(lfts, st), max_pole=st.max_pole, min_decay=st.min_decay,
                                  maxiter=st.polish_iter, restarts=st.polish_restarts, time_limit=st.time_limit)
     statuses["pole-bound polish"] = (f"the controller stopped on the pole bound {st.max_pole:.6g} 1/s: BFGS along "
                                      f"it, {runs} run(s), gamma {best[0]:.7g} -> {g:.7g}")
@@ -386,10 +387,7 @@ def _kink_polish(lfts, best, st: LocalSettings, statuses):
         return best
     g, th = best
     g_in, steps, rounds = g, 0, 0
-
-    def cert(t):
-        return worst_norm(lfts, t, min_decay=st.min_decay, max_pole=st.max_pole)
-
+    cert = _cert_for(lfts, st)
     while rounds < st.polish_restarts:
         rounds += 1
         th1, g1, acc = peak_bundle_polish(lfts, th, g, cert, min_decay=st.min_decay, max_pole=st.max_pole,

@@ -96,11 +96,6 @@ def _side_fails(pl: GeneralizedPlant, side: str) -> str:
     return ""
 
 
-def _one_side(pl: GeneralizedPlant) -> str:
-    """``"X"`` or ``"Y"``: a side whose assumptions hold on their own (``""`` if neither)."""
-    return next((side for side in "XY" if not _side_fails(pl, side)), "")
-
-
 def _unobservable_mode(A: np.ndarray, C: np.ndarray, stable: bool) -> bool:
     """Whether a mode of ``A`` on the imaginary axis (within :data:`_AXIS`), or also right of it when
     ``not stable``, is unobservable through ``C`` (PBH test, relative floor 1e-7)."""
@@ -203,11 +198,11 @@ class RiccatiTest:
     """
 
     def __init__(self, plant: GeneralizedPlant):
-        self.applies = self._check(plant)
-        self.sides = "XY" if not self.applies else _one_side(plant)
+        fails = {side: _side_fails(plant, side) for side in "XY"}       # each side's assumptions, once
+        self.sides = "".join(side for side in "XY" if not fails[side])     # "XY", "X", "Y" or ""
+        self.applies = "; ".join(r for r in fails.values() if r) if not self.sides else fails["X"] or fails["Y"]
         self.problem = {"XY": "output feedback", "X": "full information", "Y": "full control", "": ""}[self.sides]
         if not self.sides:
-            self.applies = "; ".join(r for r in (_side_fails(plant, "X"), _side_fails(plant, "Y")) if r)
             self.d_bound = 0.0
             return
         A, B1, B2, C1, C2, D11 = _normalized(plant, self.sides)
@@ -215,10 +210,6 @@ class RiccatiTest:
         nr, nc = plant.nz - plant.nu, plant.nw - plant.ny
         tops = ([D11[:nr, :]] if "X" in self.sides else []) + ([D11[:, :nc]] if "Y" in self.sides else [])
         self.d_bound = max((np.linalg.norm(M, 2) for M in tops if M.size), default=0.0)
-
-    @staticmethod
-    def _check(pl: GeneralizedPlant) -> str:
-        return _side_fails(pl, "X") or _side_fails(pl, "Y")
 
     def _solutions(self, g: float):
         """``[(X, e_X) or None, near-axis frequencies]`` for ``H``, then the same for ``J``, at ``g``
